@@ -1,0 +1,33 @@
+"""Task and environment names with their fixed indices: the one place they are defined.
+
+`trainer` and `app` import these; `storage` records them as plain data.
+"""
+
+from __future__ import annotations
+
+TASKS: tuple[str, ...] = (
+    "traverse_hallway",
+    "traverse_classroom",
+    "to_classroom",
+    "to_hallway",
+)
+TASK_INDEX: dict[str, int] = {name: i for i, name in enumerate(TASKS)}
+
+ENVIRONMENTS: tuple[str, ...] = ("hallway", "classroom")
+ENVIRONMENT_INDEX: dict[str, int] = {name: i for i, name in enumerate(ENVIRONMENTS)}
+
+# Where each task starts (paper Table I): the region kind its start poses must lie in.
+START_KIND: dict[str, str] = {
+    "traverse_hallway": "hallway",
+    "traverse_classroom": "classroom",
+    "to_classroom": "hallway",
+    "to_hallway": "classroom",
+}
+
+
+def task_index(name: str) -> int:
+    """Index of a task name; ValueError naming the valid ones otherwise."""
+    try:
+        return TASK_INDEX[name]
+    except KeyError:
+        raise ValueError(f"unknown task {name!r}; expected one of {', '.join(TASKS)}") from None
