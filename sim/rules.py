@@ -8,6 +8,7 @@ the robot is moved back to free space after its first collision).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from sim.mapfile import Region
@@ -146,7 +147,7 @@ def _door_frame(room: Region):
 class TaskRules:
     time_limit: float  # s
     succeed_at_time_limit: bool  # traverse tasks succeed by lasting
-    make_rules: callable  # fresh rule objects per episode (some rules keep state)
+    make_rules: Callable[[], list[Rule]]  # fresh rule objects per episode (some keep state)
 
 
 TASK_RULES: dict[str, TaskRules] = {

@@ -1,0 +1,40 @@
+"""The `smil` command line (DESIGN.md). Each subcommand lives in its own module under
+`app.commands`; this file only assembles the parser and turns known errors into exit 2."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from app.commands import bench_cmd, sim_cmd
+from sim.mapfile import MapError
+
+COMMANDS = (sim_cmd, bench_cmd)
+
+
+class UserError(Exception):
+    """Bad input from the user: printed as one line, exit code 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="smil", description="SMIL Studio")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for module in COMMANDS:
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except (MapError, UserError, ValueError) as e:
+        print(f"smil: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("smil: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

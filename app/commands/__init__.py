@@ -1,0 +1,1 @@
+"""One module per `smil` subcommand; each has `register(subparsers)` setting `run`."""

@@ -1,0 +1,126 @@
+"""`smil sim render|expert|demo`: the simulator from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from PIL import Image
+from tqdm import tqdm
+
+from sim.env import SimEnv, as_world, start_pose
+from sim.expert import make_expert
+from sim.mapfile import load_map
+from sim.render import Renderer
+from sim.tasks import TASKS
+from sim.topdown import draw_topdown
+from sim.trials import run_expert_trials, summarize
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sim", help="the built-in indoor simulator")
+    s = p.add_subparsers(dest="sim_command", required=True, metavar="SUBCOMMAND")
+
+    r = s.add_parser("render", help="render the camera view (or the map) at a task's start")
+    _map_task(r)
+    r.add_argument("--seed", type=int, default=None, help="jittered start (default: the first start)")
+    r.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    r.add_argument("--size", type=_size, default=(320, 240), metavar="WxH")
+    r.add_argument("--view", choices=("camera", "topdown"), default="camera")
+    r.set_defaults(run=render)
+
+    e = s.add_parser("expert", help="run the scripted expert for seeded trials")
+    _map_task(e, allow_all=True)
+    e.add_argument("--trials", type=_positive, required=True)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    e.set_defaults(run=expert)
+
+    d = s.add_parser("demo", help="drive the expert on every task, write pictures of it")
+    d.add_argument("--map", default="floor3")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--out", type=Path, default=Path("data/demo"))
+    d.set_defaults(run=demo)
+
+
+def _map_task(p, allow_all: bool = False) -> None:
+    p.add_argument("--map", required=True, help="built-in map NAME or a smil-map/1 PATH")
+    choices = TASKS + ("all",) if allow_all else TASKS
+    p.add_argument("--task", required=True, choices=choices)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
+    if w < 8 or h < 8:
+        raise argparse.ArgumentTypeError(f"size must be at least 8x8, got {text!r}")
+    return w, h
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def render(args) -> int:
+    world = as_world(load_map(args.map))
+    pose = start_pose(world, args.task, args.seed)
+    if args.view == "camera":
+        img = Image.fromarray(Renderer(world, *args.size).render(pose))
+    else:
+        img = draw_topdown(world.spec, pose)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    img.save(args.out)
+    print(f"wrote {args.out} ({img.width}x{img.height}) at pose "
+          f"({pose[0]:.2f}, {pose[1]:.2f}, {pose[2]:.2f})", file=sys.stderr)
+    return 0
+
+
+def expert(args) -> int:
+    world = as_world(load_map(args.map))
+    tasks = TASKS if args.task == "all" else (args.task,)
+    results = []
+    with tqdm(total=args.trials * len(tasks), desc="expert trials", unit="trial",
+              file=sys.stderr, disable=None) as bar:
+        for task in tasks:
+            results += run_expert_trials(world, task, args.trials, args.seed,
+                                         on_done=lambda _: bar.update())
+    summary = {"map": world.spec.name, "seed": args.seed, "tasks": summarize(results)}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{'task':<20} {'trials':>6} {'success':>8} {'mean s':>7} {'std s':>6}  failures")
+        for task, s in summary["tasks"].items():
+            print(f"{task:<20} {s['trials']:>6} {s['success_rate']:>8.0%} "
+                  f"{s['mean_duration_s']:>7.1f} {s['std_duration_s']:>6.1f}  {s['failures'] or ''}")
+    return 0
+
+
+def demo(args) -> int:
+    """What `make run` shows until the server exists... and a quick look at any map."""
+    world = as_world(load_map(args.map))
+    args.out.mkdir(parents=True, exist_ok=True)
+    env = SimEnv(world, render=True)
+    for task in TASKS:
+        env.reset(task, args.seed)
+        ex = make_expert(world, task, args.seed)
+        ex.reset(env.pose)
+        Image.fromarray(env.renderer.render(env.pose)).save(args.out / f"{task}_start.png")
+        while True:
+            obs, info = env.step(ex.act(env.pose))
+            if info.done:
+                break
+        Image.fromarray(obs).save(args.out / f"{task}_end.png")
+        draw_topdown(world.spec, env.pose, env.trail()).save(args.out / f"{task}_map.png")
+        outcome = "success" if info.success else f"failed: {info.failure_reason}"
+        print(f"{task:<20} {outcome:<28} {info.t:5.1f} s  -> {args.out}/{task}_*.png")
+    return 0

@@ -1,0 +1,120 @@
+"""Simulator benchmarks: renderer against the numpy caster, environment step rates."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bench import Benchmark, Result, rate
+from bench.numpy_caster import NumpyCaster
+from sim.env import SimEnv, VecEnv
+from sim.mapfile import parse_map
+from sim.render import Renderer
+from sim.world import World
+
+RENDER_TARGETS = {(160, 120): 1000, (320, 240): 300}  # frames/s, issue 2
+
+
+def crowded_room() -> World:
+    """A 12 x 9 m classroom with 24 obstacles of four kinds, all in front of the camera."""
+    obstacles = []
+    for i in range(6):
+        for j in range(4):
+            x, y = 3.0 + 1.5 * i, 1.6 + 1.9 * j
+            kind = (i + j) % 4
+            if kind == 0:
+                obstacles.append({"shape": "box", "center": [x, y], "size": [1.0, 0.5],
+                                  "height": 0.75, "material": "desk"})
+            elif kind == 1:
+                obstacles.append({"shape": "box", "center": [x, y], "size": [0.45, 0.45],
+                                  "yaw": 0.4, "height": 0.85, "material": "chair"})
+            elif kind == 2:
+                obstacles.append({"shape": "cylinder", "center": [x, y], "radius": 0.2,
+                                  "height": 0.6, "material": "bin"})
+            else:
+                obstacles.append({"shape": "cylinder", "center": [x, y], "radius": 0.23,
+                                  "height": 1.7, "material": "person"})
+    room = [[0, 0], [12, 0], [12, 9], [0, 9]]
+    outline = [[5, 0], [0, 0], [0, 9], [12, 9], [12, 0], [6, 0]]  # door gap from x 5 to 6
+    walls = [{"from": a, "to": b, "material": "wall"} for a, b in zip(outline, outline[1:])]
+    walls += [{"from": [0, -3], "to": [12, -3], "material": "wall"}]
+    spec = parse_map({
+        "format": "smil-map/1", "name": "bench-room", "wall_height": 2.6,
+        "materials": {"wall": {"color": [200, 196, 180], "pattern": "bricks"},
+                      "floor": {"color": [100, 110, 140], "pattern": "noise"},
+                      "hall": {"color": [150, 150, 150], "pattern": "checker"},
+                      "desk": {"color": [160, 110, 60]}, "chair": {"color": [60, 60, 70]},
+                      "bin": {"color": [40, 120, 60]}, "person": {"color": [40, 60, 150]}},
+        "walls": walls,
+        "regions": [{"id": "room", "kind": "classroom", "polygon": room, "floor": "floor",
+                     "door": {"from": [5, 0], "to": [6, 0]}},
+                    {"id": "hall", "kind": "hallway", "polygon": [[0, -3], [12, -3], [12, 0],
+                                                                  [0, 0]], "floor": "hall"}],
+        "obstacles": obstacles,
+        "starts": {"traverse_hallway": [[6, -1.5, 0]], "traverse_classroom": [[0.8, 4.5, 0]],
+                   "to_classroom": [[6, -1.5, 0]], "to_hallway": [[0.8, 4.5, 0]]},
+    }, "bench-room")
+    return World(spec)
+
+
+CAMERA_POSE = (0.6, 4.5, 0.0)
+
+
+def obstacles_in_view(world: World, pose, hfov: float = math.pi / 2) -> int:
+    x, y, yaw = pose
+    n = 0
+    for ob in world.spec.obstacles:
+        ang = math.atan2(ob.center[1] - y, ob.center[0] - x) - yaw
+        if abs((ang + math.pi) % (2 * math.pi) - math.pi) < hfov / 2:
+            n += 1
+    return n
+
+
+def bench_render() -> list[Result]:
+    world = crowded_room()
+    in_view = obstacles_in_view(world, CAMERA_POSE)
+    return [_render_result(world, w, h, target, in_view) for (w, h), target in RENDER_TARGETS.items()]
+
+
+def _render_result(world: World, w: int, h: int, target: int, in_view: int) -> Result:
+    ours = Renderer(world, w, h)
+    colors = np.array([world.spec.materials["wall"].color] * len(world.segments))
+    base = NumpyCaster(world.segments, colors, w, h)
+    poses = [(CAMERA_POSE[0], CAMERA_POSE[1], CAMERA_POSE[2] + 0.01 * math.sin(i))
+             for i in range(64)]
+    it = iter(range(10**9))
+    ours_fps = rate(lambda: ours.render(poses[next(it) % 64]))
+    base_fps = rate(lambda: base.render(poses[next(it) % 64]))
+    return Result(f"sim.render {w}x{h}", ours_fps, base_fps, "frames/s",
+                  "numpy ray-segment caster", target=f">= {target} frames/s",
+                  details={"obstacles_in_view": in_view})
+
+
+def bench_step() -> list[Result]:
+    """Robot-steps per second: one SimEnv against 16 robots in one VecEnv."""
+    return [_step_result(render) for render in (False, True)]
+
+
+def _step_result(render: bool, n: int = 16) -> Result:
+    action = (0.05, 0.6)
+    single = SimEnv("floor3", 160, 120, render=render)
+    vec = VecEnv("floor3", n, 160, 120, render=render)
+    single.reset("traverse_hallway", 0)
+    vec.reset("traverse_hallway", 0)
+
+    def step_single():
+        if single.step(action)[1].done:
+            single.reset("traverse_hallway", 0)
+
+    def step_vec():
+        vec.step([action] * n)
+        if vec.done.any():
+            vec.reset("traverse_hallway", 0)
+
+    label = "render 160x120" if render else "no render"
+    return Result(f"sim.step vec{n} ({label})", rate(step_vec) * n, rate(step_single),
+                  "robot-steps/s", f"single SimEnv ({label})")
+
+
+BENCHMARKS = [Benchmark("sim.render", bench_render), Benchmark("sim.step", bench_step)]

@@ -1,0 +1,64 @@
+"""Top-down map image with the robot and a path, for docs and the UI (Pillow drawing)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from sim.mapfile import Box, Cylinder, MapSpec
+from sim.world import ROBOT_RADIUS
+
+MARGIN = 0.5  # m around the map's bounds
+
+
+def draw_topdown(spec: MapSpec, pose=None, path=None, scale: float = 20.0,
+                 start_poses: bool = False) -> Image.Image:
+    """The map seen from above at `scale` pixels per metre (y up), optionally with the
+    robot at `pose` (x, y, yaw), a path (an (N, 2+) array of positions) and the starts."""
+    xmin, ymin, xmax, ymax = spec.bounds()
+    xmin, ymin, xmax, ymax = xmin - MARGIN, ymin - MARGIN, xmax + MARGIN, ymax + MARGIN
+    w, h = int(math.ceil((xmax - xmin) * scale)), int(math.ceil((ymax - ymin) * scale))
+    img = Image.new("RGB", (w, h), (28, 28, 32))
+    d = ImageDraw.Draw(img)
+
+    def px(p):
+        return ((p[0] - xmin) * scale, (ymax - p[1]) * scale)
+
+    for r in spec.regions:
+        d.polygon([px(p) for p in r.polygon], fill=tuple(spec.materials[r.floor].color))
+    for ob in spec.obstacles:
+        color = tuple(spec.materials[ob.material].color)
+        if isinstance(ob, Box):
+            d.polygon([px(p) for p in ob.corners()], fill=color, outline=(20, 20, 20))
+        elif isinstance(ob, Cylinder):
+            (cx, cy), rr = px(ob.center), ob.radius * scale
+            d.ellipse([cx - rr, cy - rr, cx + rr, cy + rr], fill=color, outline=(20, 20, 20))
+    line_w = max(2, int(0.12 * scale))
+    for wall in spec.walls:
+        d.line([px(wall.start), px(wall.end)], fill=tuple(spec.materials[wall.material].color),
+               width=line_w)
+        d.line([px(wall.start), px(wall.end)], fill=(15, 15, 15), width=max(1, line_w // 3))
+    for r in spec.regions:
+        if r.door:
+            d.line([px(r.door.start), px(r.door.end)], fill=(80, 200, 120), width=max(1, line_w // 2))
+    if start_poses:
+        for poses in spec.starts.values():
+            for x, y, yaw in poses:
+                _robot(d, px, (x, y, yaw), scale, (250, 200, 60))
+    if path is not None and len(path) > 1:
+        pts = [px(p) for p in np.asarray(path)[:, :2]]
+        d.line(pts, fill=(255, 80, 60), width=max(1, int(0.06 * scale)))
+    if pose is not None:
+        _robot(d, px, pose, scale, (255, 255, 255))
+    return img
+
+
+def _robot(d: ImageDraw.ImageDraw, px, pose, scale, color) -> None:
+    x, y, yaw = pose
+    cx, cy = px((x, y))
+    r = ROBOT_RADIUS * scale
+    d.ellipse([cx - r, cy - r, cx + r, cy + r], fill=color, outline=(0, 0, 0))
+    hx, hy = px((x + 1.8 * ROBOT_RADIUS * math.cos(yaw), y + 1.8 * ROBOT_RADIUS * math.sin(yaw)))
+    d.line([(cx, cy), (hx, hy)], fill=(0, 0, 0), width=max(1, int(0.05 * scale)))

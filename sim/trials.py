@@ -1,0 +1,68 @@
+"""Run many seeded episodes of a driver in the vectorised simulator and summarise them.
+
+The summary has the contract fields of `smil sim expert --json` and `smil eval --json`:
+per task `trials`, `success_rate`, `mean_duration_s`, `std_duration_s`.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.env import VecEnv
+from sim.expert import make_expert
+from sim.world import World
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    task: str
+    seed: int
+    success: bool
+    failure_reason: str | None
+    duration_s: float
+    collisions: int
+
+
+def run_expert_trials(world: World, task: str, trials: int, seed: int = 0,
+                      batch: int = 16, on_done: Callable[[TrialResult], None] | None = None
+                      ) -> list[TrialResult]:
+    """The scripted expert on `trials` starts (seeds seed, seed+1, ...), `batch` at a time."""
+    results: list[TrialResult] = []
+    for first in range(0, trials, batch):
+        seeds = list(range(seed + first, seed + min(trials, first + batch)))
+        env = VecEnv(world, len(seeds), render=False)
+        env.reset(task, seeds)
+        experts = [make_expert(world, task, s) for s in seeds]
+        for i, ex in enumerate(experts):
+            ex.reset(tuple(env.poses[i]))
+        finished: dict[int, TrialResult] = {}
+        while len(finished) < len(seeds):
+            _, infos = env.step([ex.act(tuple(env.poses[i])) for i, ex in enumerate(experts)])
+            for i, info in enumerate(infos):
+                if info.done and i not in finished:
+                    finished[i] = TrialResult(task, seeds[i], info.success, info.failure_reason,
+                                              info.t, info.collisions)
+                    if on_done:
+                        on_done(finished[i])
+        results += [finished[i] for i in range(len(seeds))]
+    return results
+
+
+def summarize(results: list[TrialResult]) -> dict:
+    """Per-task summary in the contract's shape, plus a count of failure reasons."""
+    out = {}
+    for task in dict.fromkeys(r.task for r in results):
+        rs = [r for r in results if r.task == task]
+        durations = np.array([r.duration_s for r in rs])
+        out[task] = {
+            "trials": len(rs),
+            "success_rate": round(sum(r.success for r in rs) / len(rs), 4),
+            "mean_duration_s": round(float(durations.mean()), 3),
+            "std_duration_s": round(float(durations.std()), 3),
+            "failures": dict(Counter(r.failure_reason for r in rs if not r.success)),
+        }
+    return out
