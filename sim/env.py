@@ -211,6 +211,10 @@ class SimEnv:
         return tuple(float(v) for v in self._vec.poses[0])
 
     @property
+    def dt(self) -> float:
+        return self._vec.dt
+
+    @property
     def task(self) -> str | None:
         return self._vec.tasks[0]
 

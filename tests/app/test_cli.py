@@ -1,0 +1,72 @@
+"""The `smil` command as a user runs it: outputs, JSON on stdout only, exit code 2."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from PIL import Image
+
+
+def smil(*args, check=True):
+    p = subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True,
+                       timeout=300)
+    if check:
+        assert p.returncode == 0, p.stderr
+    return p
+
+
+def test_sim_render_writes_a_png_of_the_requested_size(tmp_path):
+    out = tmp_path / "view.png"
+    smil("sim", "render", "--map", "floor3", "--task", "to_classroom", "--seed", "1",
+         "--out", str(out), "--size", "160x120")
+    assert Image.open(out).size == (160, 120)
+    top = tmp_path / "map.png"
+    smil("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
+         "--out", str(top))
+    assert Image.open(top).size[0] > 500
+
+
+def test_sim_expert_json_is_the_only_thing_on_stdout():
+    p = smil("sim", "expert", "--map", "floor1", "--task", "to_classroom", "--trials", "3",
+             "--seed", "2", "--json")
+    doc = json.loads(p.stdout)
+    s = doc["tasks"]["to_classroom"]
+    assert set(s) >= {"trials", "success_rate", "mean_duration_s", "std_duration_s"}
+    assert s["trials"] == 3 and s["success_rate"] == 1.0
+
+
+def test_bad_map_file_exits_2_with_the_path_and_no_traceback(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "smil-map/1", "name": "x", "wall_height": 2.6,
+                               "materials": {"w": {"color": [1, 2, 3], "pattern": "zigzag"}},
+                               "walls": [], "regions": [], "obstacles": [], "starts": {}}))
+    p = smil("sim", "render", "--map", str(bad), "--task", "to_classroom", "--out",
+             str(tmp_path / "x.png"), check=False)
+    assert p.returncode == 2
+    assert f"{bad}: $.materials.w.pattern: unknown pattern 'zigzag'" in p.stderr
+    assert "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("args,words", [
+    (["sim", "expert", "--map", "floor3", "--task", "fly", "--trials", "1"], "invalid choice"),
+    (["sim", "expert", "--map", "floor3", "--task", "to_hallway", "--trials", "0"], "positive"),
+    (["sim", "render", "--map", "floor9", "--task", "to_hallway", "--out", "x.png"], "no such map"),
+])
+def test_bad_arguments_exit_2_naming_the_value(args, words):
+    p = smil(*args, check=False)
+    assert p.returncode == 2 and words in p.stderr and "Traceback" not in p.stderr
+
+
+def test_sim_demo_drives_every_task(tmp_path):
+    p = smil("sim", "demo", "--map", "floor3", "--out", str(tmp_path))
+    assert p.stdout.count("success") == 4
+    assert (tmp_path / "to_classroom_map.png").exists()
+
+
+def test_bench_reports_ratios_against_a_baseline():
+    p = smil("bench", "--json", "--only", "sim.step")
+    results = json.loads(p.stdout)["results"]
+    assert {r["name"] for r in results} == {"sim.step vec16 (no render)", "sim.step vec16 (render 160x120)"}
+    for r in results:
+        assert r["value"] > 0 and r["baseline"] > 0 and r["ratio"] > 0 and r["baseline_name"]

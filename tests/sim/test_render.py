@@ -1,0 +1,65 @@
+"""The camera view: size, determinism, layered obstacles, distance shading, floors differ."""
+
+import numpy as np
+import pytest
+
+from sim.env import as_world, start_pose
+from sim.render import Renderer
+
+
+@pytest.fixture(scope="module")
+def room_renderer(straight_world):
+    return Renderer(straight_world, 320, 240)
+
+
+def test_default_and_requested_sizes(straight_world):
+    assert Renderer(straight_world).render((5, 1.5, 0)).shape == (240, 320, 3)
+    img = Renderer(straight_world, 96, 72).render((5, 1.5, 0))
+    assert img.shape == (72, 96, 3) and img.dtype == np.uint8
+    with pytest.raises(ValueError, match="at least 8x8"):
+        Renderer(straight_world, 4, 4)
+
+
+def test_rendering_is_deterministic(room_renderer):
+    a = room_renderer.render((7.0, 5.0, 0.3))
+    b = room_renderer.render((7.0, 5.0, 0.3))
+    assert np.array_equal(a, b)
+
+
+def test_a_desk_is_lower_than_the_wall_behind_it(room_renderer):
+    # From (5, 6) looking east: the desk's front face is 2.5 m away (0.75 m high), the
+    # east wall 5 m away. Camera 0.35 m up, focal 160 px, horizon at row 120.
+    col = room_renderer.render((5.0, 6.0, 0.0))[:, 160].astype(int)
+    desk_top = 120 - 160 * (0.75 - 0.35) / 2.5  # row 94.4
+    wall_top = 120 - 160 * (2.6 - 0.35) / 5.0  # row 48
+    desk_bottom = 120 + 160 * 0.35 / 2.5  # row 142.4
+    wall_rows = col[int(wall_top) + 3: int(desk_top) - 2]
+    desk_rows = col[int(desk_top) + 2: int(desk_bottom) - 2]
+    # the white wall is grey (r = g = b), the brown desk is red over blue
+    assert np.all(np.abs(wall_rows[:, 0] - wall_rows[:, 2]) < 4)
+    assert np.all(desk_rows[:, 0] - desk_rows[:, 2] > 40)
+    # the ceiling above the wall is not the wall
+    above = col[: int(wall_top) - 2]
+    assert not np.array_equal(above[-1], wall_rows[0])
+
+
+def test_shading_darkens_with_distance(room_renderer):
+    near = room_renderer.render((9.0, 8.0, 0.0))[120, 160].astype(int)  # east wall 1 m away
+    far = room_renderer.render((4.5, 8.0, 0.0))[120, 160].astype(int)  # 5.5 m away
+    assert near.sum() > far.sum() + 60
+
+
+def test_walls_show_their_texture():
+    img = Renderer(as_world("floor3"), 320, 240).render((1.0, 1.5, 0.4))
+    wall = img[60:110, 250:300].reshape(-1, 3).astype(int)  # the south wall, on the right
+    assert wall.std(axis=0).max() > 5  # bricks, not a flat colour
+
+
+def test_views_differ_between_floors_and_poses():
+    r3 = Renderer(as_world("floor3"), 160, 120)
+    r1 = Renderer(as_world("floor1"), 160, 120)
+    pose = start_pose(r3.world, "traverse_hallway", None)
+    a, b = r3.render(pose), r1.render(pose)
+    assert np.abs(a.astype(int) - b.astype(int)).mean() > 10
+    c = r3.render((pose[0] + 3.0, pose[1], pose[2] + 0.5))
+    assert np.abs(a.astype(int) - c.astype(int)).mean() > 10
