@@ -9,7 +9,7 @@ import numpy as np
 from bench import Benchmark, Result, rate
 from bench.numpy_caster import NumpyCaster
 from sim.env import SimEnv, VecEnv
-from sim.mapfile import parse_map
+from sim.mapfile import load_map, parse_map
 from sim.render import Renderer
 from sim.world import World
 
@@ -17,7 +17,7 @@ RENDER_TARGETS = {(160, 120): 1000, (320, 240): 300}  # frames/s, issue 2
 
 
 def crowded_room() -> World:
-    """A 12 x 9 m classroom with 24 obstacles of four kinds, all in front of the camera."""
+    """A 12 x 9 m classroom with 24 obstacles of four kinds in front of the camera."""
     obstacles = []
     for i in range(6):
         for j in range(4):
@@ -71,24 +71,32 @@ def obstacles_in_view(world: World, pose, hfov: float = math.pi / 2) -> int:
     return n
 
 
+FLOOR1_POSE = (12.6, -7.4, 0.9)  # a corner of classroom C101, looking across its desks
+
+
 def bench_render() -> list[Result]:
-    world = crowded_room()
-    in_view = obstacles_in_view(world, CAMERA_POSE)
-    return [_render_result(world, w, h, target, in_view) for (w, h), target in RENDER_TARGETS.items()]
+    """The crowded room (24 obstacles in view) at both sizes, and a whole floor (floor 1:
+    every wall and obstacle of the map is a primitive the casters must consider)."""
+    room, floor1 = crowded_room(), World(load_map("floor1"))
+    out = [_render_result("crowded room", room, CAMERA_POSE, w, h, target)
+           for (w, h), target in RENDER_TARGETS.items()]
+    out += [_render_result("floor1 classroom", floor1, FLOOR1_POSE, w, h, target)
+            for (w, h), target in RENDER_TARGETS.items()]
+    return out
 
 
-def _render_result(world: World, w: int, h: int, target: int, in_view: int) -> Result:
+def _render_result(scene: str, world: World, pose, w: int, h: int, target: int) -> Result:
     ours = Renderer(world, w, h)
-    colors = np.array([world.spec.materials["wall"].color] * len(world.segments))
+    colors = np.full((len(world.segments), 3), 200)
     base = NumpyCaster(world.segments, colors, w, h)
-    poses = [(CAMERA_POSE[0], CAMERA_POSE[1], CAMERA_POSE[2] + 0.01 * math.sin(i))
-             for i in range(64)]
+    poses = [(pose[0], pose[1], pose[2] + 0.01 * math.sin(i)) for i in range(64)]
     it = iter(range(10**9))
     ours_fps = rate(lambda: ours.render(poses[next(it) % 64]))
     base_fps = rate(lambda: base.render(poses[next(it) % 64]))
-    return Result(f"sim.render {w}x{h}", ours_fps, base_fps, "frames/s",
+    return Result(f"sim.render {w}x{h} {scene}", ours_fps, base_fps, "frames/s",
                   "numpy ray-segment caster", target=f">= {target} frames/s",
-                  details={"obstacles_in_view": in_view})
+                  details={"obstacles_in_field_of_view": obstacles_in_view(world, pose),
+                           "segments": len(world.segments), "cylinders": len(world.circles)})
 
 
 def bench_step() -> list[Result]:
