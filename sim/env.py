@@ -197,6 +197,10 @@ class VecEnv:
     def trail(self, i: int) -> np.ndarray:
         return np.asarray(self._trails[i])
 
+    def environment(self, i: int) -> str | None:
+        """The environment label robot i is in now (the last region it was inside)."""
+        return self._last_env[i]
+
 
 class SimEnv:
     """One simulated robot: `reset(task, seed) -> obs`, `step(action) -> (obs, info)`."""
@@ -209,6 +213,10 @@ class SimEnv:
     @property
     def pose(self) -> tuple[float, float, float]:
         return tuple(float(v) for v in self._vec.poses[0])
+
+    @property
+    def environment(self) -> str | None:
+        return self._vec.environment(0)
 
     @property
     def dt(self) -> float:

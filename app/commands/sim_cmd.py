@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -10,6 +9,7 @@ from pathlib import Path
 from PIL import Image
 from tqdm import tqdm
 
+from app.commands.common import image_size, positive_int
 from sim.env import SimEnv, as_world, start_pose
 from sim.expert import make_expert
 from sim.mapfile import load_map
@@ -27,13 +27,13 @@ def register(sub) -> None:
     _map_task(r)
     r.add_argument("--seed", type=int, default=None, help="jittered start (default: the first start)")
     r.add_argument("--out", type=Path, required=True, help="PNG file to write")
-    r.add_argument("--size", type=_size, default=(320, 240), metavar="WxH")
+    r.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
     r.add_argument("--view", choices=("camera", "topdown"), default="camera")
     r.set_defaults(run=render)
 
     e = s.add_parser("expert", help="run the scripted expert for seeded trials")
     _map_task(e, allow_all=True)
-    e.add_argument("--trials", type=_positive, required=True)
+    e.add_argument("--trials", type=positive_int, required=True)
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     e.set_defaults(run=expert)
@@ -49,26 +49,6 @@ def _map_task(p, allow_all: bool = False) -> None:
     p.add_argument("--map", required=True, help="built-in map NAME or a smil-map/1 PATH")
     choices = TASKS + ("all",) if allow_all else TASKS
     p.add_argument("--task", required=True, choices=choices)
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
-    if w < 8 or h < 8:
-        raise argparse.ArgumentTypeError(f"size must be at least 8x8, got {text!r}")
-    return w, h
-
-
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
 
 
 def render(args) -> int:

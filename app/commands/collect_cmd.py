@@ -1,0 +1,85 @@
+"""`smil collect`: the scripted expert drives headless; every episode is recorded."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import simplejpeg
+from tqdm import tqdm
+
+from app.commands.common import add_data_arg, image_size, positive_int
+from sim.env import SimEnv, as_world
+from sim.expert import make_expert
+from sim.mapfile import load_map
+from sim.tasks import TASK_INDEX, TASKS
+from storage.datadir import DataDir
+from storage.schema import Command, EpisodeMeta, FrameRecord
+
+JPEG_QUALITY = 90
+
+
+def register(sub) -> None:
+    p = sub.add_parser("collect", help="record expert demonstrations in the simulator")
+    p.add_argument("--map", required=True, help="built-in map NAME or a smil-map/1 PATH")
+    p.add_argument("--episodes", type=positive_int, required=True, help="episodes per task")
+    p.add_argument("--tasks", type=_tasks, default=TASKS, help="all, or names separated by commas")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
+    add_data_arg(p)
+    p.set_defaults(run=run)
+
+
+def _tasks(text: str) -> tuple[str, ...]:
+    if text == "all":
+        return TASKS
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    bad = [t for t in names if t not in TASK_INDEX]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown task {', '.join(bad) or text!r}; expected "
+                                         f"'all' or some of {', '.join(TASKS)}")
+    return names
+
+
+def run(args) -> int:
+    world = as_world(load_map(args.map))
+    data = DataDir(args.data)
+    env = SimEnv(world, *args.size)
+    total = args.episodes * len(args.tasks)
+    outcomes: dict[str, int] = {}
+    with tqdm(total=total, desc="collect", unit="episode", file=sys.stderr, disable=None) as bar:
+        for task in args.tasks:
+            for k in range(args.episodes):
+                seed = args.seed + 1000 * TASK_INDEX[task] + k
+                ep = record_expert_episode(data, env, task, seed, world.spec.name)
+                outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
+                bar.set_postfix_str(f"{task} {ep.outcome} {ep.frames} frames")
+                bar.update()
+    print(f"recorded {total} episodes in {args.data}: {outcomes}", file=sys.stderr)
+    return 0
+
+
+def record_expert_episode(data: DataDir, env: SimEnv, task: str, seed: int, map_name: str):
+    """One expert episode on the simulated robot, recorded and catalogued."""
+    obs = env.reset(task, seed)
+    expert = make_expert(env.world, task, seed)
+    expert.reset(env.pose)
+    start_ns = time.time_ns()
+    period_ns = int(round(env.dt * 1e9))
+    meta = EpisodeMeta(id=data.new_episode_id(task), task=task, task_index=TASK_INDEX[task],
+                       mode="expert", robot="sim", map=map_name, start_time_ns=start_ns,
+                       extra={"seed": str(seed)})
+    rec = data.start_recording(meta, period_s=env.dt)
+    k = 0
+    while True:
+        action = expert.act(env.pose)
+        cmd = Command(action.steering, action.throttle, "expert")
+        rec.put(FrameRecord(start_ns + k * period_ns, simplejpeg.encode_jpeg(obs, JPEG_QUALITY),
+                            cmd, cmd, task, TASK_INDEX[task], env.environment or "hallway",
+                            env.pose))
+        obs, info = env.step(action)
+        k += 1
+        if info.done:
+            break
+    return data.finish_recording(rec, "success" if info.success else info.failure_reason)

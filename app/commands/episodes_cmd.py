@@ -1,0 +1,123 @@
+"""`smil episodes list|show|trim|relabel|mark-env|delete|restore|rebuild|export`."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from app.commands.common import add_data_arg
+from sim.tasks import ENVIRONMENTS, TASK_INDEX, TASKS
+from storage.catalog import NotFound
+from storage.datadir import DataDir, EditError
+from storage.models import Episode
+from storage.reader import EpisodeFileError
+
+COLUMNS = ("id", "task", "mode", "dart_iteration", "frames", "duration_s", "outcome")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("episodes", help="list and edit recorded episodes (non-destructively)")
+    s = p.add_subparsers(dest="episodes_command", required=True, metavar="SUBCOMMAND")
+
+    def cmd(name, fn, help_text, with_id=True):
+        c = s.add_parser(name, help=help_text)
+        if with_id:
+            c.add_argument("id", help="episode id")
+        add_data_arg(c)
+        c.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+        c.set_defaults(run=_guard(fn))
+        return c
+
+    c = cmd("list", list_, "episodes, filtered", with_id=False)
+    c.add_argument("--task", choices=TASKS)
+    c.add_argument("--mode")
+    c.add_argument("--dart-iteration", type=int)
+    c.add_argument("--deleted", action="store_true", help="show deleted episodes instead")
+    cmd("show", show, "one episode")
+    c = cmd("trim", trim, "use frames START..END-1 only")
+    c.add_argument("--start", type=int, required=True)
+    c.add_argument("--end", type=int, default=None, help="one past the last frame (default: the end)")
+    c = cmd("relabel", relabel, "set the task, for the whole episode or from a frame on")
+    c.add_argument("--task", choices=TASKS, required=True)
+    c.add_argument("--from-frame", type=int, default=0)
+    c = cmd("mark-env", mark_env, "mark the frame where the environment changes")
+    c.add_argument("--frame", type=int, help="first frame in the new environment")
+    c.add_argument("--before", choices=ENVIRONMENTS, default="hallway")
+    c.add_argument("--after", choices=ENVIRONMENTS, default="classroom")
+    c.add_argument("--clear", action="store_true", help="remove the mark")
+    cmd("delete", lambda d, a: d.set_deleted(a.id, True), "soft-delete (restore undoes it)")
+    cmd("restore", lambda d, a: d.set_deleted(a.id, False), "undo a delete")
+    cmd("rebuild", rebuild, "rebuild the catalog from the MCAP files", with_id=False)
+    c = cmd("export", export, "write the used frames, edits applied, to a new MCAP file")
+    c.add_argument("--out", type=Path, required=True)
+
+
+def _guard(fn):
+    """Open the data folder (salvaging unfinished files), run, print the result."""
+    def run(args) -> int:
+        data = DataDir(args.data)
+        try:
+            result = fn(data, args)
+        except (NotFound, EditError, EpisodeFileError) as e:
+            print(f"smil: error: {e}", file=sys.stderr)
+            return 2
+        _print(result, args.json)
+        return 0
+    return run
+
+
+def _print(result, as_json: bool) -> None:
+    if isinstance(result, Episode):
+        result = episode_dict(result)
+    if as_json:
+        print(json.dumps(result))
+    elif isinstance(result, list):
+        widths = {c: max([len(c)] + [len(str(e[c])) for e in result]) for c in COLUMNS}
+        print("  ".join(f"{c:<{widths[c]}}" for c in COLUMNS))
+        for e in result:
+            flag = " (deleted)" if e["deleted"] else " (recovered)" if e["recovered"] else ""
+            print("  ".join(f"{str(e[c]):<{widths[c]}}" for c in COLUMNS) + flag)
+    elif isinstance(result, dict):
+        for k, v in result.items():
+            print(f"{k:>16}: {v}")
+    else:
+        print(result)
+
+
+def episode_dict(ep: Episode) -> dict:
+    d = ep.model_dump(mode="json")
+    d["used_frames"] = list(ep.used_range)
+    return d
+
+
+def list_(data: DataDir, a) -> list[dict]:
+    eps = data.catalog.episodes(task=a.task, mode=a.mode, dart_iteration=a.dart_iteration,
+                                deleted=a.deleted)
+    return [episode_dict(e) for e in eps]
+
+
+def show(data: DataDir, a) -> Episode:
+    return data.catalog.episode(a.id)
+
+
+def trim(data: DataDir, a) -> Episode:
+    return data.trim(a.id, a.start, a.end)
+
+
+def relabel(data: DataDir, a) -> Episode:
+    return data.relabel(a.id, a.task, TASK_INDEX[a.task], a.from_frame)
+
+
+def mark_env(data: DataDir, a) -> Episode:
+    if a.clear == (a.frame is not None):
+        raise EditError("give either --frame K or --clear")
+    return data.mark_environment(a.id, None if a.clear else a.frame, a.before, a.after)
+
+
+def rebuild(data: DataDir, a) -> dict:
+    return {"episodes": data.rebuild_catalog()}
+
+
+def export(data: DataDir, a) -> dict:
+    return {"file": str(data.export(a.id, a.out))}

@@ -1,0 +1,126 @@
+"""The catalog: episodes, DART iterations, jobs and checkpoints in SQLModel tables.
+
+SQLite at `<data>/smil.db` by default; `SMIL_DATABASE_URL` selects another database. The
+schema is kept by alembic migrations (`storage/migrations`), applied on open.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from alembic import command
+from alembic.config import Config
+from sqlalchemy import event
+from sqlmodel import Session, SQLModel, create_engine, select
+
+from storage.models import Checkpoint, DartIteration, Episode, TrainingJob, utcnow
+
+MIGRATIONS = Path(__file__).parent / "migrations"
+
+
+class NotFound(KeyError):
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def database_url(data_dir: Path) -> str:
+    return os.environ.get("SMIL_DATABASE_URL") or f"sqlite:///{Path(data_dir) / 'smil.db'}"
+
+
+class Catalog:
+    def __init__(self, url: str):
+        self.url = url
+        self.engine = create_engine(url)
+        if url.startswith("sqlite"):
+            event.listen(self.engine, "connect", _sqlite_pragmas)
+        self._migrate()
+
+    def _migrate(self) -> None:
+        cfg = Config()
+        cfg.set_main_option("script_location", str(MIGRATIONS))
+        cfg.set_main_option("sqlalchemy.url", self.url)
+        with self.engine.begin() as conn:
+            cfg.attributes["connection"] = conn
+            command.upgrade(cfg, "head")
+
+    @contextmanager
+    def session(self) -> Iterator[Session]:
+        with Session(self.engine, expire_on_commit=False) as s:
+            yield s
+
+    # -- episodes ----------------------------------------------------------------------
+    def put_episode(self, ep: Episode) -> Episode:
+        ep.updated_at = utcnow()
+        with self.session() as s:
+            merged = s.merge(ep)
+            s.commit()
+            s.refresh(merged)
+            return merged
+
+    def episode(self, episode_id: str) -> Episode:
+        with self.session() as s:
+            ep = s.get(Episode, episode_id)
+            if ep is None:
+                raise NotFound(f"no episode {episode_id!r}")
+            return ep
+
+    def episodes(self, task: str | None = None, mode: str | None = None,
+                 dart_iteration: int | None = None, deleted: bool | None = False,
+                 map_name: str | None = None) -> list[Episode]:
+        """Episodes matching every given filter, oldest first. deleted=None: both."""
+        q = select(Episode)
+        if task is not None:
+            q = q.where(Episode.task == task)
+        if mode is not None:
+            q = q.where(Episode.mode == mode)
+        if dart_iteration is not None:
+            q = q.where(Episode.dart_iteration == dart_iteration)
+        if deleted is not None:
+            q = q.where(Episode.deleted == deleted)
+        if map_name is not None:
+            q = q.where(Episode.map == map_name)
+        with self.session() as s:
+            return list(s.exec(q.order_by(Episode.start_time, Episode.id)))
+
+    def delete_episode_row(self, episode_id: str) -> None:
+        with self.session() as s:
+            ep = s.get(Episode, episode_id)
+            if ep is not None:
+                s.delete(ep)
+                s.commit()
+
+    def clear_episodes(self) -> None:
+        with self.session() as s:
+            for ep in s.exec(select(Episode)):
+                s.delete(ep)
+            s.commit()
+
+    # -- the other tables (filled in by the trainer and the server) ----------------------
+    def put(self, row: SQLModel) -> SQLModel:
+        with self.session() as s:
+            merged = s.merge(row)
+            s.commit()
+            s.refresh(merged)
+            return merged
+
+    def dart_iterations(self) -> list[DartIteration]:
+        with self.session() as s:
+            return list(s.exec(select(DartIteration).order_by(DartIteration.iteration)))
+
+    def jobs(self) -> list[TrainingJob]:
+        with self.session() as s:
+            return list(s.exec(select(TrainingJob).order_by(TrainingJob.created_at)))
+
+    def checkpoints(self) -> list[Checkpoint]:
+        with self.session() as s:
+            return list(s.exec(select(Checkpoint).order_by(Checkpoint.created_at)))
+
+
+def _sqlite_pragmas(dbapi_conn, _record) -> None:
+    cur = dbapi_conn.cursor()
+    cur.execute("PRAGMA journal_mode=WAL")  # readers (the page) never block the recorder
+    cur.execute("PRAGMA synchronous=NORMAL")
+    cur.close()

@@ -1,0 +1,211 @@
+"""A data folder: `episodes/` (MCAP files), `smil.db` (the catalog), `cache/` (training
+views). Opening one salvages every unfinished recording first, so no manual step exists.
+"""
+
+from __future__ import annotations
+
+import logging
+import secrets
+from collections.abc import Iterator
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+from storage.catalog import Catalog, NotFound, database_url
+from storage.edits import Edits, load_edits, save_edits
+from storage.mcap_file import EpisodeFile
+from storage.models import Episode, utcnow
+from storage.reader import EpisodeReader, Frame
+from storage.recorder import PART_SUFFIX, Recorder, RecordingResult
+from storage.recovery import RecoveryError, salvage
+from storage.schema import EpisodeEnd, EpisodeMeta
+
+log = logging.getLogger(__name__)
+
+
+class EditError(ValueError):
+    """An edit that does not fit the episode (a trim past its end, an unknown frame)."""
+
+
+@dataclass(frozen=True)
+class EpisodeView:
+    """An episode as training and review see it: the catalog row and its file."""
+
+    episode: Episode
+    reader: EpisodeReader
+    edits: Edits
+
+    def frames(self) -> Iterator[Frame]:
+        """The frames inside the trim, with relabels and the environment mark applied."""
+        start, end = self.edits.used_range(len(self.reader))
+        for f in self.reader.frames(start, end):
+            yield self.edits.apply(f)
+
+    def frame(self, i: int) -> Frame:
+        """Recorded frame i (trimmed or not), with the edits applied."""
+        return self.edits.apply(self.reader.frame(i))
+
+    def close(self) -> None:
+        self.reader.close()
+
+    def __enter__(self) -> EpisodeView:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class DataDir:
+    def __init__(self, root: Path | str, database: str | None = None):
+        self.root = Path(root)
+        self.episodes_dir = self.root / "episodes"
+        self.cache_dir = self.root / "cache"
+        self.episodes_dir.mkdir(parents=True, exist_ok=True)
+        self.catalog = Catalog(database or database_url(self.root))
+        self.recovered = self.recover()
+
+    # -- recording -----------------------------------------------------------------------
+    def new_episode_id(self, task: str) -> str:
+        return f"{datetime.now(UTC):%Y%m%dT%H%M%S}-{task}-{secrets.token_hex(3)}"
+
+    def start_recording(self, meta: EpisodeMeta, period_s: float = 0.05, **kw) -> Recorder:
+        return Recorder(self.episodes_dir, meta, period_s=period_s, **kw)
+
+    def finish_recording(self, recorder: Recorder, outcome: str | None = None) -> Episode:
+        """Close the file and catalogue it; the episode is readable when this returns."""
+        return self._catalogue(recorder.finish(outcome))
+
+    def _catalogue(self, r: RecordingResult) -> Episode:
+        return self.catalog.put_episode(self._row(r.meta, EpisodeEnd(
+            r.frames, r.dropped, r.duration_s, r.outcome), r.path, r.file_size))
+
+    def _row(self, meta: EpisodeMeta, end: EpisodeEnd, path: Path, size: int,
+             edits: Edits | None = None) -> Episode:
+        start = datetime.fromtimestamp(meta.start_time_ns / 1e9, UTC) if meta.start_time_ns \
+            else utcnow()
+        e = edits or Edits()
+        return Episode(id=meta.id, task=meta.task, task_index=meta.task_index, mode=meta.mode,
+                       robot=meta.robot, map=meta.map, dart_iteration=meta.dart_iteration,
+                       start_time=start, duration_s=end.duration_s, frames=end.frames,
+                       dropped=end.dropped, recovered=end.recovered, outcome=end.outcome,
+                       file=str(path.relative_to(self.root)), file_size=size,
+                       trim_start=e.trim_start, trim_end=e.trim_end, relabels=e.relabels,
+                       env_change=e.env_change, deleted=e.deleted, notes=e.notes,
+                       deleted_at=utcnow() if e.deleted else None)
+
+    def recover(self) -> list[Episode]:
+        """Salvage every leftover `.part` file and catalogue it as recovered."""
+        out = []
+        for part in sorted(self.episodes_dir.glob(f"*{PART_SUFFIX}")):
+            try:
+                r = salvage(part)
+            except RecoveryError as e:
+                log.warning("could not recover %s: %s", part, e)
+                continue
+            log.warning("recovered %s: %d frames", r.path.name, r.end.frames)
+            out.append(self.catalog.put_episode(self._row(r.meta, r.end, r.path, r.file_size)))
+        return out
+
+    # -- reading ---------------------------------------------------------------------------
+    def path_of(self, episode: Episode) -> Path:
+        return self.root / episode.file
+
+    def open_episode(self, episode_id: str) -> EpisodeView:
+        ep = self.catalog.episode(episode_id)
+        return EpisodeView(ep, EpisodeReader(self.path_of(ep)), edits_of(ep))
+
+    # -- edits: all non-destructive ----------------------------------------------------------
+    def _edit(self, episode_id: str, change) -> Episode:
+        ep = self.catalog.episode(episode_id)
+        edits = edits_of(ep)
+        change(ep, edits)
+        save_edits(self.path_of(ep), edits)
+        ep.trim_start, ep.trim_end = edits.trim_start, edits.trim_end
+        ep.relabels, ep.env_change, ep.notes = list(edits.relabels), edits.env_change, edits.notes
+        if edits.deleted != ep.deleted:
+            ep.deleted_at = utcnow() if edits.deleted else None
+        ep.deleted = edits.deleted
+        return self.catalog.put_episode(ep)
+
+    def trim(self, episode_id: str, start: int, end: int | None) -> Episode:
+        def change(ep: Episode, e: Edits) -> None:
+            stop = ep.frames if end is None else end
+            if not 0 <= start < stop <= ep.frames:
+                raise EditError(f"trim {start}..{end} does not fit episode {ep.id} "
+                                f"({ep.frames} frames): need 0 <= start < end <= {ep.frames}")
+            e.trim_start, e.trim_end = start, (None if stop == ep.frames else stop)
+        return self._edit(episode_id, change)
+
+    def relabel(self, episode_id: str, task: str, task_index: int, from_frame: int = 0) -> Episode:
+        """The task from `from_frame` on (0: the whole episode)."""
+        def change(ep: Episode, e: Edits) -> None:
+            if not 0 <= from_frame < max(ep.frames, 1):
+                raise EditError(f"frame {from_frame} is not in episode {ep.id} ({ep.frames} frames)")
+            e.relabels = [r for r in e.relabels if r[0] < from_frame] + [[from_frame, task, task_index]]
+            if from_frame == 0:
+                ep.task, ep.task_index = task, task_index
+        return self._edit(episode_id, change)
+
+    def mark_environment(self, episode_id: str, frame: int | None, before: str = "hallway",
+                         after: str = "classroom") -> Episode:
+        """Frames from `frame` on are `after`, earlier ones `before`; None clears the mark."""
+        def change(ep: Episode, e: Edits) -> None:
+            if frame is not None and not 0 <= frame < ep.frames:
+                raise EditError(f"frame {frame} is not in episode {ep.id} ({ep.frames} frames)")
+            e.env_change = None if frame is None else {"frame": frame, "before": before,
+                                                       "after": after}
+        return self._edit(episode_id, change)
+
+    def set_deleted(self, episode_id: str, deleted: bool) -> Episode:
+        def change(_ep: Episode, e: Edits) -> None:
+            e.deleted = deleted
+        return self._edit(episode_id, change)
+
+    def set_notes(self, episode_id: str, notes: str) -> Episode:
+        def change(_ep: Episode, e: Edits) -> None:
+            e.notes = notes
+        return self._edit(episode_id, change)
+
+    # -- whole-folder operations -----------------------------------------------------------
+    def rebuild_catalog(self) -> int:
+        """Replace the catalog's episodes with what the files say (edits from the sidecars)."""
+        rows = []
+        for path in sorted(self.episodes_dir.glob("*.mcap")):
+            with EpisodeReader(path) as r:
+                end = r.end or EpisodeEnd(len(r), 0, 0.0, None)
+                rows.append(self._row(r.meta, end, path, path.stat().st_size, load_edits(path)))
+        self.catalog.clear_episodes()
+        for row in rows:
+            self.catalog.put_episode(row)
+        return len(rows)
+
+    def export(self, episode_id: str, out: Path) -> Path:
+        """A new MCAP file holding the used frames with the edits applied."""
+        with self.open_episode(episode_id) as view:
+            meta = view.reader.meta
+            frames = list(view.frames())
+            ep = view.episode
+            new_meta = EpisodeMeta(meta.id, ep.task, ep.task_index, meta.mode, meta.robot,
+                                   meta.map, meta.dart_iteration, meta.start_time_ns,
+                                   {**meta.extra, "exported_from": meta.id,
+                                    "trim": f"{view.edits.used_range(len(view.reader))}"})
+        out = Path(out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with open(out, "wb") as f:
+            w = EpisodeFile(f, new_meta)
+            for fr in frames:
+                w.write(fr.to_record())
+            w.finish(EpisodeEnd(len(frames), 0, w.duration_s(), ep.outcome))
+        return out
+
+
+def edits_of(ep: Episode) -> Edits:
+    return Edits(ep.trim_start, ep.trim_end, [list(r) for r in ep.relabels], ep.env_change,
+                 ep.deleted, ep.notes)
+
+
+def open_data_dir(root: Path | str) -> DataDir:
+    return DataDir(root)
+
+
+__all__ = ["DataDir", "EditError", "EpisodeView", "NotFound", "open_data_dir"]

@@ -1,0 +1,62 @@
+"""What a user decided about an episode, applied to its frames: trim, relabels, the
+environment mark. Kept in the catalog and, so a rebuilt catalog loses nothing, in a small
+`<id>.edits.json` beside the MCAP file (the recording itself is never rewritten)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from storage.reader import Frame
+
+
+@dataclass
+class Edits:
+    trim_start: int = 0
+    trim_end: int | None = None
+    relabels: list[list] = field(default_factory=list)  # [[from_frame, task, task_index]]
+    env_change: dict | None = None  # {"frame", "before", "after"}
+    deleted: bool = False
+    notes: str = ""
+
+    def used_range(self, frames: int) -> tuple[int, int]:
+        end = frames if self.trim_end is None else min(self.trim_end, frames)
+        return max(0, self.trim_start), end
+
+    def apply(self, frame: Frame) -> Frame:
+        """The frame as training sees it: relabelled task, marked environment."""
+        changes = {}
+        for start, task, index in sorted(self.relabels):
+            if frame.index >= start:
+                changes["task"], changes["task_index"] = task, index
+        if self.env_change:
+            key = "after" if frame.index >= self.env_change["frame"] else "before"
+            changes["environment"] = self.env_change[key]
+        return dataclasses.replace(frame, **changes) if changes else frame
+
+    def is_default(self) -> bool:
+        return self == Edits()
+
+
+def sidecar_path(mcap_path: Path) -> Path:
+    return Path(mcap_path).with_suffix(".edits.json")
+
+
+def load_edits(mcap_path: Path) -> Edits:
+    p = sidecar_path(mcap_path)
+    if not p.exists():
+        return Edits()
+    return Edits(**json.loads(p.read_text()))
+
+
+def save_edits(mcap_path: Path, edits: Edits) -> None:
+    p = sidecar_path(mcap_path)
+    if edits.is_default():
+        p.unlink(missing_ok=True)
+        return
+    tmp = p.with_suffix(".tmp")
+    tmp.write_text(json.dumps(dataclasses.asdict(edits)))
+    os.replace(tmp, p)

@@ -1,0 +1,94 @@
+"""Writing one episode's MCAP file, synchronously. The recorder thread, crash recovery and
+export all write through this, so every file has the same channels and schemas."""
+
+from __future__ import annotations
+
+import math
+from typing import BinaryIO
+
+import orjson
+from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from storage.schema import (
+    JSON_SCHEMAS,
+    METADATA_END,
+    METADATA_EPISODE,
+    TOPIC_DART,
+    TOPIC_ENVIRONMENT,
+    TOPIC_EXECUTED,
+    TOPIC_IMAGE,
+    TOPIC_LABEL,
+    TOPIC_POSE,
+    TOPIC_TASK,
+    EpisodeEnd,
+    EpisodeMeta,
+    FrameRecord,
+)
+
+PROFILE = "smil"
+
+
+class EpisodeFile:
+    """An open MCAP episode: `write(frame)`, `flush()` (closes the chunk so it is on disk,
+    as far as the OS is concerned), `finish(end)`. JPEG does not compress, so chunks are
+    stored uncompressed."""
+
+    def __init__(self, stream: BinaryIO, meta: EpisodeMeta):
+        self.stream = stream
+        self.meta = meta
+        self.frames = 0
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+        w = self._w = Writer(stream, chunk_size=4 * 1024 * 1024, compression=CompressionType.NONE)
+        w.start(profile=PROFILE, library="smil-studio")
+        self._ch: dict[str, int] = {}
+        for topic, cls in ((TOPIC_IMAGE, CompressedImage), (TOPIC_POSE, PoseInFrame)):
+            sid = w.register_schema(cls.DESCRIPTOR.full_name, "protobuf",
+                                    build_file_descriptor_set(cls).SerializeToString())
+            self._ch[topic] = w.register_channel(topic, "protobuf", sid)
+        schema_ids: dict[str, int] = {}
+        for topic, (name, data) in JSON_SCHEMAS.items():
+            if name not in schema_ids:
+                schema_ids[name] = w.register_schema(name, "jsonschema", data)
+            self._ch[topic] = w.register_channel(topic, "json", schema_ids[name])
+        w.add_metadata(METADATA_EPISODE, meta.to_metadata())
+        self._img = CompressedImage(frame_id="camera", format="jpeg")
+        self._pose = PoseInFrame(frame_id="map")
+
+    def write(self, f: FrameRecord) -> None:
+        t = f.time_ns
+        add = self._w.add_message
+        self._img.timestamp.FromNanoseconds(t)
+        self._img.data = f.jpeg
+        add(self._ch[TOPIC_IMAGE], t, self._img.SerializeToString(), t)
+        p = self._pose
+        p.timestamp.FromNanoseconds(t)
+        p.pose.position.x, p.pose.position.y = f.pose[0], f.pose[1]
+        p.pose.orientation.z, p.pose.orientation.w = math.sin(f.pose[2] / 2), math.cos(f.pose[2] / 2)
+        add(self._ch[TOPIC_POSE], t, p.SerializeToString(), t)
+        add(self._ch[TOPIC_LABEL], t, orjson.dumps(f.label), t)
+        add(self._ch[TOPIC_EXECUTED], t, orjson.dumps(f.executed), t)
+        add(self._ch[TOPIC_TASK], t, b'{"task":"%s","index":%d}' % (f.task.encode(), f.task_index), t)
+        add(self._ch[TOPIC_ENVIRONMENT], t, b'{"label":"%s"}' % f.environment.encode(), t)
+        if f.dart is not None:
+            add(self._ch[TOPIC_DART], t, orjson.dumps(f.dart), t)
+        self.frames += 1
+        if self.first_ns is None:
+            self.first_ns = t
+        self.last_ns = t
+
+    def flush(self) -> None:
+        self._w.flush()
+
+    def duration_s(self, period_s: float = 0.0) -> float:
+        if self.first_ns is None:
+            return 0.0
+        return (self.last_ns - self.first_ns) / 1e9 + period_s
+
+    def finish(self, end: EpisodeEnd) -> None:
+        self._w.add_metadata(METADATA_END, end.to_metadata())
+        self._w.finish()
+        self.stream.flush()

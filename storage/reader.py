@@ -1,0 +1,216 @@
+"""Reading episodes: aligned frames in order, or frame i directly.
+
+Frame i is found through the file's own index: the chunk indexes in the summary and the
+camera channel's message-index records give every frame's log_time and chunk, so reading
+one frame reads one chunk, not the file.
+"""
+
+from __future__ import annotations
+
+import bisect
+import io
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import orjson
+from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
+from mcap.records import MessageIndex
+
+from storage.schema import (
+    METADATA_END,
+    METADATA_EPISODE,
+    PER_FRAME_TOPICS,
+    TOPIC_DART,
+    TOPIC_ENVIRONMENT,
+    TOPIC_EXECUTED,
+    TOPIC_IMAGE,
+    TOPIC_LABEL,
+    TOPIC_POSE,
+    TOPIC_TASK,
+    Command,
+    DartNoise,
+    EpisodeEnd,
+    EpisodeMeta,
+    FrameRecord,
+)
+
+MAGIC = b"\x89MCAP0\r\n"
+
+
+class EpisodeFileError(ValueError):
+    """A file that is not a usable episode, with the file's name and the problem."""
+
+    def __init__(self, path: Path | str, problem: str):
+        self.path, self.problem = Path(path), problem
+        super().__init__(f"{path}: {problem}")
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    index: int  # position in the recorded episode (before trimming)
+    time_ns: int
+    t: float  # seconds since the episode's first frame
+    jpeg: bytes
+    label: Command
+    executed: Command
+    task: str
+    task_index: int
+    environment: str
+    pose: tuple[float, float, float]
+    dart: DartNoise | None
+
+    def to_record(self) -> FrameRecord:
+        """The frame as the writer takes it (to rewrite or export a file)."""
+        return FrameRecord(self.time_ns, self.jpeg, self.label, self.executed, self.task,
+                           self.task_index, self.environment, self.pose, self.dart)
+
+
+class EpisodeReader:
+    """An open, finished episode file. Raises EpisodeFileError for truncated files, other
+    formats and missing channels."""
+
+    def __init__(self, path: Path | str):
+        self.path = Path(path)
+        try:
+            self._f = open(self.path, "rb")  # noqa: SIM115 - closed in close()
+        except OSError as e:
+            raise EpisodeFileError(path, f"cannot open: {e.strerror}") from None
+        try:
+            self._open()
+        except EpisodeFileError:
+            self._f.close()
+            raise
+        except (McapError, EOFError, ValueError, KeyError, OSError) as e:
+            self._f.close()
+            raise EpisodeFileError(path, f"unreadable MCAP ({type(e).__name__}: {e})") from None
+
+    def _open(self) -> None:
+        head = self._f.read(len(MAGIC))
+        if len(head) == 0:
+            raise EpisodeFileError(self.path, "empty file")
+        if head != MAGIC:
+            raise EpisodeFileError(self.path, "not an MCAP file")
+        self._f.seek(-len(MAGIC), io.SEEK_END)
+        if self._f.read(len(MAGIC)) != MAGIC:
+            raise EpisodeFileError(self.path, "truncated: the file does not end with the MCAP "
+                                              "footer (an unfinished recording is salvaged by "
+                                              "opening its data folder)")
+        self._f.seek(0)
+        self._reader = SeekingReader(self._f)
+        summary = self._reader.get_summary()
+        if summary is None:
+            raise EpisodeFileError(self.path, "no summary section")
+        self._summary = summary
+        topics = {c.topic: c for c in summary.channels.values()}
+        missing = [t for t in PER_FRAME_TOPICS if t not in topics]
+        if missing:
+            raise EpisodeFileError(self.path, f"missing channels: {', '.join(missing)}")
+        image_channel = topics[TOPIC_IMAGE]
+        schema = summary.schemas.get(image_channel.schema_id)
+        if schema is None or schema.name != "foxglove.CompressedImage":
+            raise EpisodeFileError(self.path, f"{TOPIC_IMAGE} is not foxglove.CompressedImage")
+        meta = {m.name: m.metadata for m in self._reader.iter_metadata()}
+        if METADATA_EPISODE not in meta:
+            raise EpisodeFileError(self.path, "no 'episode' metadata record")
+        self.meta = EpisodeMeta.from_metadata(meta[METADATA_EPISODE])
+        self.end = EpisodeEnd.from_metadata(meta[METADATA_END]) if METADATA_END in meta else None
+        self._times = self._frame_times(image_channel.id)
+
+    def _frame_times(self, channel_id: int) -> list[int]:
+        """log_time of every frame, from the message-index records (no chunk is read)."""
+        times: list[int] = []
+        for ci in sorted(self._summary.chunk_indexes, key=lambda c: c.message_start_time):
+            offset = ci.message_index_offsets.get(channel_id)
+            if offset is None:
+                continue
+            self._f.seek(offset + 1 + 8)  # opcode, record length
+            times += [t for t, _ in MessageIndex.read(ReadDataStream(self._f)).records]
+        times.sort()
+        return times
+
+    def __len__(self) -> int:
+        return len(self._times)
+
+    @property
+    def frame_times_ns(self) -> list[int]:
+        return list(self._times)
+
+    def close(self) -> None:
+        self._f.close()
+
+    def __enter__(self) -> EpisodeReader:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def frames(self, start: int = 0, end: int | None = None) -> Iterator[Frame]:
+        """Frames start..end-1 (recorded indices) in order."""
+        end = len(self._times) if end is None else min(end, len(self._times))
+        if start >= end:
+            return
+        t0, t_end = self._times[start], self._times[end - 1]
+        yield from self._assemble(self._reader.iter_messages(
+            start_time=t0, end_time=t_end + 1, log_time_order=True), start)
+
+    def frame(self, i: int) -> Frame:
+        if not 0 <= i < len(self._times):
+            raise IndexError(f"frame {i} out of range: the episode has {len(self._times)}")
+        t = self._times[i]
+        return next(self._assemble(self._reader.iter_messages(start_time=t, end_time=t + 1), i))
+
+    def index_of_time(self, time_ns: int) -> int:
+        return bisect.bisect_left(self._times, time_ns)
+
+    def _assemble(self, messages, first_index: int) -> Iterator[Frame]:
+        t0 = self._times[0]
+        parts: dict[str, bytes] = {}
+        current: int | None = None
+        index = first_index
+        for _, channel, msg in messages:
+            if current is not None and msg.log_time != current:
+                if TOPIC_IMAGE in parts:
+                    yield self._decode(parts, index, current, t0)
+                    index += 1
+                parts = {}
+            current = msg.log_time
+            parts[channel.topic] = msg.data
+        if current is not None and TOPIC_IMAGE in parts:
+            yield self._decode(parts, index, current, t0)
+
+    def _decode(self, parts, index, time_ns, t0) -> Frame:
+        try:
+            return decode_frame(parts, index, time_ns, t0)
+        except IncompleteFrame as e:
+            raise EpisodeFileError(self.path, str(e)) from None
+
+
+class IncompleteFrame(ValueError):
+    pass
+
+
+def decode_frame(parts: dict[str, bytes], index: int, time_ns: int, t0: int) -> Frame:
+    """One frame from its messages' payloads, keyed by topic."""
+    missing = [t for t in PER_FRAME_TOPICS if t not in parts]
+    if missing:
+        raise IncompleteFrame(f"frame {index} lacks {', '.join(missing)}")
+    img = CompressedImage.FromString(parts[TOPIC_IMAGE])
+    pose = PoseInFrame.FromString(parts[TOPIC_POSE]).pose
+    yaw = 2.0 * math.atan2(pose.orientation.z, pose.orientation.w)
+    task = orjson.loads(parts[TOPIC_TASK])
+    dart = None
+    if TOPIC_DART in parts:
+        d = orjson.loads(parts[TOPIC_DART])
+        dart = DartNoise(d["iteration"], d["alpha"], tuple(tuple(r) for r in d["sigma"]))
+    return Frame(index=index, time_ns=time_ns, t=(time_ns - t0) / 1e9, jpeg=img.data,
+                 label=Command(**orjson.loads(parts[TOPIC_LABEL])),
+                 executed=Command(**orjson.loads(parts[TOPIC_EXECUTED])),
+                 task=task["task"], task_index=task["index"],
+                 environment=orjson.loads(parts[TOPIC_ENVIRONMENT])["label"],
+                 pose=(pose.position.x, pose.position.y, yaw), dart=dart)

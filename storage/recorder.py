@@ -1,0 +1,94 @@
+"""The recorder: a writer thread behind a bounded queue, so the caller never waits on disk.
+
+`put(frame)` never blocks: when the queue is full the frame is dropped and counted (the
+target is zero). The file is `<id>.mcap.part` until `finish()` renames it to `<id>.mcap`.
+Chunks are closed and handed to the OS every `flush_interval_s` of recording time, so a
+crash loses at most that much (see `storage.recovery`).
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+from storage.mcap_file import EpisodeFile
+from storage.schema import EpisodeEnd, EpisodeMeta, FrameRecord
+
+PART_SUFFIX = ".mcap.part"
+DEFAULT_QUEUE_FRAMES = 512  # about 17 s of 30 fps: only a stalled disk fills it
+FLUSH_INTERVAL_S = 0.5
+
+
+@dataclass(frozen=True)
+class RecordingResult:
+    meta: EpisodeMeta
+    path: Path
+    frames: int
+    dropped: int
+    duration_s: float
+    outcome: str | None
+    file_size: int
+
+
+class Recorder:
+    def __init__(self, episodes_dir: Path, meta: EpisodeMeta, period_s: float = 0.05,
+                 queue_frames: int = DEFAULT_QUEUE_FRAMES, flush_interval_s: float = FLUSH_INTERVAL_S):
+        self.meta = meta
+        self.period_s = period_s
+        self.final_path = Path(episodes_dir) / f"{meta.id}.mcap"
+        self.part_path = Path(episodes_dir) / f"{meta.id}{PART_SUFFIX}"
+        self._queue: queue.Queue[FrameRecord | None] = queue.Queue(maxsize=queue_frames)
+        self._flush_ns = int(flush_interval_s * 1e9)
+        self.dropped = 0
+        self.accepted = 0
+        self._error: BaseException | None = None
+        self._stream = open(self.part_path, "xb")  # noqa: SIM115 - closed by the thread
+        self._file = EpisodeFile(self._stream, meta)
+        self._file.flush()  # header, schemas, channels and metadata are on disk at once
+        self._thread = threading.Thread(target=self._run, name=f"recorder-{meta.id}", daemon=True)
+        self._thread.start()
+
+    @property
+    def frames_written(self) -> int:
+        return self._file.frames
+
+    def put(self, frame: FrameRecord) -> bool:
+        """Queue a frame for writing; False (and counted) if the queue was full."""
+        try:
+            self._queue.put_nowait(frame)
+        except queue.Full:
+            self.dropped += 1
+            return False
+        self.accepted += 1
+        return True
+
+    def _run(self) -> None:
+        last_flush: int | None = None
+        try:
+            while (frame := self._queue.get()) is not None:
+                self._file.write(frame)
+                if last_flush is None:
+                    last_flush = frame.time_ns
+                elif frame.time_ns - last_flush >= self._flush_ns:
+                    self._file.flush()
+                    last_flush = frame.time_ns
+        except BaseException as e:  # surfaced by finish(); the .part file stays for recovery
+            self._error = e
+
+    def finish(self, outcome: str | None = None) -> RecordingResult:
+        """Write what is queued, close the file and rename it; returns what was recorded."""
+        self._queue.put(None)
+        self._thread.join()
+        if self._error is not None:
+            self._stream.close()
+            raise RuntimeError(f"recording {self.meta.id} failed: {self._error}") from self._error
+        duration = round(self._file.duration_s(self.period_s), 6)
+        end = EpisodeEnd(self._file.frames, self.dropped, duration, outcome)
+        self._file.finish(end)
+        self._stream.close()
+        os.replace(self.part_path, self.final_path)
+        return RecordingResult(self.meta, self.final_path, self._file.frames, self.dropped,
+                               duration, outcome, self.final_path.stat().st_size)

@@ -1,0 +1,88 @@
+"""Salvaging unfinished recordings (`<id>.mcap.part` left by a crash or a kill).
+
+Read records up to the last complete one, keep the frames that have all their messages,
+rewrite them as a finished file beside the original, verify the rewrite by reading it
+back, and only then rename it into place and remove the `.part` file.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Metadata
+from mcap.stream_reader import StreamReader
+
+from storage.mcap_file import EpisodeFile
+from storage.reader import EpisodeReader, IncompleteFrame, decode_frame
+from storage.recorder import PART_SUFFIX
+from storage.schema import METADATA_EPISODE, EpisodeEnd, EpisodeMeta
+
+INTERRUPTED = "interrupted"
+
+
+class RecoveryError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class Recovered:
+    path: Path
+    meta: EpisodeMeta
+    end: EpisodeEnd
+    file_size: int
+
+
+def salvage(part: Path, period_s: float = 0.05) -> Recovered:
+    """Turn one `.part` file into a finished `<id>.mcap`; raises RecoveryError if nothing
+    usable is in it (the original is then left where it is)."""
+    part = Path(part)
+    meta, frames = _read_complete(part)
+    if meta is None:
+        raise RecoveryError(f"{part}: no episode metadata: not a recording of ours")
+    final = part.with_name(part.name[: -len(PART_SUFFIX)] + ".mcap")
+    tmp = part.with_name(part.name + ".recovering")
+    duration = (frames[-1].time_ns - frames[0].time_ns) / 1e9 + period_s if frames else 0.0
+    end = EpisodeEnd(len(frames), 0, duration, INTERRUPTED, recovered=True)
+    with open(tmp, "wb") as f:
+        out = EpisodeFile(f, meta)
+        for fr in frames:
+            out.write(fr.to_record())
+        out.finish(end)
+        f.flush()
+        os.fsync(f.fileno())
+    with EpisodeReader(tmp) as check:  # verify before anything is removed
+        if len(check) != len(frames):
+            raise RecoveryError(f"{part}: rewrite holds {len(check)} frames, expected {len(frames)}")
+    os.replace(tmp, final)
+    part.unlink()
+    return Recovered(final, meta, end, final.stat().st_size)
+
+
+def _read_complete(part: Path):
+    """The episode metadata and every complete frame before the damage."""
+    meta: EpisodeMeta | None = None
+    channels: dict[int, str] = {}
+    by_time: dict[int, dict[str, bytes]] = {}
+    with open(part, "rb") as f:
+        try:
+            for rec in StreamReader(f, validate_crcs=True).records:
+                if isinstance(rec, Message):
+                    by_time.setdefault(rec.log_time, {})[channels[rec.channel_id]] = rec.data
+                elif isinstance(rec, Metadata) and rec.name == METADATA_EPISODE:
+                    meta = EpisodeMeta.from_metadata(rec.metadata)
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec.topic
+        except (McapError, EOFError, ValueError, KeyError, OSError):
+            pass  # the damaged tail: everything before it is kept
+    frames = []
+    times = sorted(by_time)
+    for i, t in enumerate(times):
+        try:
+            frames.append(decode_frame(by_time[t], len(frames), t, times[0]))
+        except IncompleteFrame:
+            if i != len(times) - 1:  # only the last frame may be cut short
+                raise RecoveryError(f"{part}: frame at {t} is incomplete") from None
+    return meta, frames

@@ -1,0 +1,175 @@
+"""Training views: selected episodes' frames decoded and resized once into a memory-mapped
+uint8 cache with their labels, split into train and validation by episode.
+
+The cache is keyed by the selection and the episodes' content (file, trim, relabels,
+environment mark), so it is rebuilt only when one of those changes. It is written under a
+temporary name and renamed when complete: a crash mid-build never leaves a half cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import simplejpeg
+from PIL import Image
+
+from storage.datadir import DataDir, edits_of
+from storage.models import Episode
+
+CACHE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Which episodes go into a training set. None means any."""
+
+    tasks: tuple[str, ...] | None = None
+    dart_iterations: tuple[int, ...] | None = None
+    modes: tuple[str, ...] | None = None
+    maps: tuple[str, ...] | None = None
+    episode_ids: tuple[str, ...] | None = None
+
+    def matches(self, ep: Episode) -> bool:
+        return (not ep.deleted
+                and (self.tasks is None or ep.task in self.tasks)
+                and (self.dart_iterations is None or ep.dart_iteration in self.dart_iterations)
+                and (self.modes is None or ep.mode in self.modes)
+                and (self.maps is None or ep.map in self.maps)
+                and (self.episode_ids is None or ep.id in self.episode_ids))
+
+
+@dataclass
+class TrainingView:
+    path: Path
+    key: str
+    images: np.ndarray  # (N, H, W, 3) uint8, memory-mapped
+    actions: np.ndarray  # (N, 2) float32: label steering, throttle
+    executed: np.ndarray  # (N, 2) float32
+    task_index: np.ndarray  # (N,) int64
+    environment_index: np.ndarray  # (N,) int64, into `environments`
+    episode_index: np.ndarray  # (N,) int64, into `episode_ids`
+    frame_index: np.ndarray  # (N,) int64: the recorded frame number
+    is_val: np.ndarray  # (N,) bool
+    episode_ids: list[str]
+    environments: list[str]
+    built: bool  # False when it was loaded from the cache
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    @property
+    def train_indices(self) -> np.ndarray:
+        return np.flatnonzero(~self.is_val)
+
+    @property
+    def val_indices(self) -> np.ndarray:
+        return np.flatnonzero(self.is_val)
+
+
+ARRAYS = ("actions", "executed", "task_index", "environment_index", "episode_index",
+          "frame_index", "is_val")
+
+
+def training_view(data: DataDir, selection: Selection, size: tuple[int, int],
+                  environments: Sequence[str], val_fraction: float = 0.2, seed: int = 0,
+                  progress: Callable[[int, int], None] | None = None) -> TrainingView:
+    """The cached view for the selection at `size` (width, height), building it if needed."""
+    episodes = sorted((e for e in data.catalog.episodes(deleted=False) if selection.matches(e)),
+                      key=lambda e: e.id)
+    if not episodes:
+        raise ValueError(f"no episodes match {selection}")
+    key = _key(episodes, selection, size, list(environments), val_fraction, seed)
+    path = data.cache_dir / key
+    if (path / "meta.json").exists():
+        return _load(path, built=False)
+    _build(data, episodes, path, size, list(environments), val_fraction, seed, progress)
+    return _load(path, built=True)
+
+
+def _key(episodes, selection, size, environments, val_fraction, seed) -> str:
+    content = {"v": CACHE_VERSION, "selection": asdict(selection), "size": list(size),
+               "environments": environments, "val_fraction": val_fraction, "seed": seed,
+               "episodes": [[e.id, e.file_size, e.frames, e.trim_start, e.trim_end, e.relabels,
+                             e.env_change] for e in episodes]}
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def split_by_episode(ids: list[str], val_fraction: float, seed: int) -> set[str]:
+    """Validation episodes: a seeded hash order, at least one when there are two or more."""
+    if val_fraction <= 0 or len(ids) < 2:
+        return set()
+    ranked = sorted(ids, key=lambda i: hashlib.sha256(f"{seed}:{i}".encode()).hexdigest())
+    n = min(len(ids) - 1, max(1, round(val_fraction * len(ids))))
+    return set(ranked[:n])
+
+
+def _build(data, episodes, path, size, environments, val_fraction, seed, progress) -> None:
+    w, h = size
+    counts = [_used(e) for e in episodes]
+    n = sum(b - a for a, b in counts)
+    tmp = path.with_name(path.name + ".building")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    images = np.lib.format.open_memmap(tmp / "images.npy", mode="w+", dtype=np.uint8,
+                                       shape=(n, h, w, 3))
+    arrays = {"actions": np.zeros((n, 2), np.float32), "executed": np.zeros((n, 2), np.float32),
+              **{k: np.zeros(n, np.int64) for k in ("task_index", "environment_index",
+                                                    "episode_index", "frame_index")},
+              "is_val": np.zeros(n, bool)}
+    val = split_by_episode([e.id for e in episodes], val_fraction, seed)
+    env_index = {name: i for i, name in enumerate(environments)}
+    k = 0
+    for ei, ep in enumerate(episodes):
+        with data.open_episode(ep.id) as view:
+            for f in view.frames():
+                images[k] = _decode(f.jpeg, w, h)
+                arrays["actions"][k] = (f.label.steering, f.label.throttle)
+                arrays["executed"][k] = (f.executed.steering, f.executed.throttle)
+                arrays["task_index"][k] = f.task_index
+                arrays["environment_index"][k] = env_index.get(f.environment, -1)
+                arrays["episode_index"][k] = ei
+                arrays["frame_index"][k] = f.index
+                arrays["is_val"][k] = ep.id in val
+                k += 1
+                if progress and k % 256 == 0:
+                    progress(k, n)
+    if k != n:
+        raise ValueError(f"expected {n} frames from the catalog, read {k}")
+    images.flush()
+    del images
+    for name, arr in arrays.items():
+        np.save(tmp / f"{name}.npy", arr)
+    (tmp / "meta.json").write_text(json.dumps({"key": path.name, "frames": n, "size": [w, h],
+                                               "episode_ids": [e.id for e in episodes],
+                                               "environments": environments}))
+    shutil.rmtree(path, ignore_errors=True)
+    tmp.rename(path)
+    if progress:
+        progress(n, n)
+
+
+def _used(ep: Episode) -> tuple[int, int]:
+    return edits_of(ep).used_range(ep.frames)
+
+
+def _decode(jpeg: bytes, w: int, h: int) -> np.ndarray:
+    # libjpeg-turbo scales by 1/2, 1/4, 1/8 while decoding; the rest is a Pillow resize
+    img = simplejpeg.decode_jpeg(jpeg, colorspace="RGB", min_width=w, min_height=h)
+    if img.shape[0] != h or img.shape[1] != w:
+        img = np.asarray(Image.fromarray(img).resize((w, h), Image.BILINEAR))
+    return img
+
+
+def _load(path: Path, built: bool) -> TrainingView:
+    meta = json.loads((path / "meta.json").read_text())
+    arrays = {name: np.load(path / f"{name}.npy") for name in ARRAYS}
+    return TrainingView(path=path, key=meta["key"],
+                        images=np.load(path / "images.npy", mmap_mode="r"),
+                        episode_ids=meta["episode_ids"], environments=meta["environments"],
+                        built=built, **arrays)
