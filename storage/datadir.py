@@ -84,14 +84,15 @@ class DataDir:
         start = datetime.fromtimestamp(meta.start_time_ns / 1e9, UTC) if meta.start_time_ns \
             else utcnow()
         e = edits or Edits()
-        return Episode(id=meta.id, task=meta.task, task_index=meta.task_index, mode=meta.mode,
+        task, task_index = e.task_from_start() or (meta.task, meta.task_index)
+        return Episode(id=meta.id, task=task, task_index=task_index, mode=meta.mode,
                        robot=meta.robot, map=meta.map, dart_iteration=meta.dart_iteration,
                        start_time=start, duration_s=end.duration_s, frames=end.frames,
                        dropped=end.dropped, recovered=end.recovered, outcome=end.outcome,
                        file=str(path.relative_to(self.root)), file_size=size,
                        trim_start=e.trim_start, trim_end=e.trim_end, relabels=e.relabels,
                        env_change=e.env_change, deleted=e.deleted, notes=e.notes,
-                       deleted_at=utcnow() if e.deleted else None)
+                       deleted_at=datetime.fromisoformat(e.deleted_at) if e.deleted_at else None)
 
     def recover(self) -> list[Episode]:
         """Salvage every leftover `.part` file and catalogue it as recovered."""
@@ -119,12 +120,13 @@ class DataDir:
         ep = self.catalog.episode(episode_id)
         edits = edits_of(ep)
         change(ep, edits)
+        if edits.deleted != ep.deleted:
+            edits.deleted_at = utcnow().isoformat() if edits.deleted else None
         save_edits(self.path_of(ep), edits)
         ep.trim_start, ep.trim_end = edits.trim_start, edits.trim_end
         ep.relabels, ep.env_change, ep.notes = list(edits.relabels), edits.env_change, edits.notes
-        if edits.deleted != ep.deleted:
-            ep.deleted_at = utcnow() if edits.deleted else None
         ep.deleted = edits.deleted
+        ep.deleted_at = datetime.fromisoformat(edits.deleted_at) if edits.deleted_at else None
         return self.catalog.put_episode(ep)
 
     def trim(self, episode_id: str, start: int, end: int | None) -> Episode:
@@ -201,7 +203,7 @@ class DataDir:
 
 def edits_of(ep: Episode) -> Edits:
     return Edits(ep.trim_start, ep.trim_end, [list(r) for r in ep.relabels], ep.env_change,
-                 ep.deleted, ep.notes)
+                 ep.deleted, ep.deleted_at.isoformat() if ep.deleted_at else None, ep.notes)
 
 
 def open_data_dir(root: Path | str) -> DataDir:

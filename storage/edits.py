@@ -20,6 +20,7 @@ class Edits:
     relabels: list[list] = field(default_factory=list)  # [[from_frame, task, task_index]]
     env_change: dict | None = None  # {"frame", "before", "after"}
     deleted: bool = False
+    deleted_at: str | None = None  # ISO 8601, UTC
     notes: str = ""
 
     def used_range(self, frames: int) -> tuple[int, int]:
@@ -36,6 +37,11 @@ class Edits:
             key = "after" if frame.index >= self.env_change["frame"] else "before"
             changes["environment"] = self.env_change[key]
         return dataclasses.replace(frame, **changes) if changes else frame
+
+    def task_from_start(self) -> tuple[str, int] | None:
+        """The relabelled task of frame 0, if the whole episode was relabelled."""
+        first = [r for r in self.relabels if r[0] == 0]
+        return (first[-1][1], first[-1][2]) if first else None
 
     def is_default(self) -> bool:
         return self == Edits()

@@ -157,13 +157,13 @@ class EpisodeReader:
             return
         t0, t_end = self._times[start], self._times[end - 1]
         yield from self._assemble(self._reader.iter_messages(
-            start_time=t0, end_time=t_end + 1, log_time_order=True), start)
+            starting_at=t0, ending_before=t_end + 1, log_time_order=True), start)
 
     def frame(self, i: int) -> Frame:
         if not 0 <= i < len(self._times):
             raise IndexError(f"frame {i} out of range: the episode has {len(self._times)}")
         t = self._times[i]
-        return next(self._assemble(self._reader.iter_messages(start_time=t, end_time=t + 1), i))
+        return next(self._assemble(self._reader.iter_messages(starting_at=t, ending_before=t + 1), i))
 
     def index_of_time(self, time_ns: int) -> int:
         return bisect.bisect_left(self._times, time_ns)

@@ -88,6 +88,7 @@ class Recorder:
         duration = round(self._file.duration_s(self.period_s), 6)
         end = EpisodeEnd(self._file.frames, self.dropped, duration, outcome)
         self._file.finish(end)
+        os.fsync(self._stream.fileno())  # durable before the rename makes it final
         self._stream.close()
         os.replace(self.part_path, self.final_path)
         return RecordingResult(self.meta, self.final_path, self._file.frames, self.dropped,

@@ -1,0 +1,77 @@
+"""`smil collect` and `smil episodes` as a user runs them."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+
+def smil(*args, check=True):
+    env = {k: v for k, v in os.environ.items() if k != "SMIL_DATABASE_URL"}
+    p = subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True,
+                       timeout=300, env=env)
+    if check:
+        assert p.returncode == 0, p.stderr
+    return p
+
+
+@pytest.fixture(scope="module")
+def collected(tmp_path_factory):
+    data = tmp_path_factory.mktemp("cli") / "data"
+    p = smil("collect", "--map", "floor3", "--episodes", "2", "--tasks", "to_hallway,to_classroom",
+             "--size", "64x48", "--data", str(data))
+    assert "recorded 4 episodes" in p.stderr
+    return data
+
+
+def test_collect_records_and_catalogues_expert_episodes(collected):
+    eps = json.loads(smil("episodes", "list", "--data", str(collected), "--json").stdout)
+    assert sorted(e["task"] for e in eps) == ["to_classroom"] * 2 + ["to_hallway"] * 2
+    for e in eps:
+        assert e["mode"] == "expert" and e["robot"] == "sim" and e["map"] == "floor3"
+        assert e["outcome"] == "success" and e["frames"] > 100 and e["dropped"] == 0
+        assert abs(e["duration_s"] - e["frames"] * 0.05) < 1e-6
+        assert (collected / e["file"]).exists()
+
+
+def test_edit_commands_round_trip(collected, tmp_path):
+    d = str(collected)
+    eps = json.loads(smil("episodes", "list", "--data", d, "--task", "to_hallway", "--json").stdout)
+    eid = eps[0]["id"]
+    shown = json.loads(smil("episodes", "trim", eid, "--start", "10", "--end", "60", "--data", d,
+                            "--json").stdout)
+    assert shown["used_frames"] == [10, 60]
+    shown = json.loads(smil("episodes", "relabel", eid, "--task", "traverse_classroom", "--data", d,
+                            "--json").stdout)
+    assert shown["task"] == "traverse_classroom" and shown["task_index"] == 1
+    smil("episodes", "mark-env", eid, "--frame", "20", "--data", d)
+    smil("episodes", "delete", eid, "--data", d)
+    listed = json.loads(smil("episodes", "list", "--data", d, "--json").stdout)
+    assert eid not in [e["id"] for e in listed]
+    smil("episodes", "restore", eid, "--data", d)
+    out = tmp_path / "trimmed.mcap"
+    smil("episodes", "export", eid, "--out", str(out), "--data", d)
+    assert out.stat().st_size > 0
+    before = json.loads(smil("episodes", "show", eid, "--data", d, "--json").stdout)
+    assert json.loads(smil("episodes", "rebuild", "--data", d, "--json").stdout) == {"episodes": 4}
+    after = json.loads(smil("episodes", "show", eid, "--data", d, "--json").stdout)
+    before.pop("updated_at"), after.pop("updated_at")
+    assert after == before
+
+
+@pytest.mark.parametrize("args,words", [
+    (["episodes", "show", "nope"], "no episode 'nope'"),
+    (["episodes", "relabel", "nope", "--task", "fly"], "invalid choice"),
+])
+def test_errors_exit_2(collected, args, words):
+    p = smil(*args, "--data", str(collected), check=False)
+    assert p.returncode == 2 and words in p.stderr and "Traceback" not in p.stderr
+
+
+def test_bad_trim_exits_2_naming_the_range(collected):
+    d = str(collected)
+    eid = json.loads(smil("episodes", "list", "--data", d, "--json").stdout)[0]["id"]
+    p = smil("episodes", "trim", eid, "--start", "50", "--end", "10", "--data", d, check=False)
+    assert p.returncode == 2 and "trim 50..10 does not fit" in p.stderr

@@ -1,0 +1,46 @@
+"""The catalog: migrations, another database by URL, rebuilt from the files."""
+
+import sqlalchemy
+
+from storage.catalog import Catalog
+from storage.datadir import DataDir
+from tests.storage.helpers import record
+
+
+def _rows(data):
+    return [e.model_dump(exclude={"updated_at"}) for e in data.catalog.episodes(deleted=None)]
+
+
+def test_rebuilt_catalog_equals_the_original(data):
+    a = record(data, n=30, task="traverse_hallway")
+    b = record(data, n=20, task="to_hallway", mode="manual", dart_iteration=2, outcome="timeout")
+    record(data, n=10)
+    data.trim(a.id, 3, 25)
+    data.relabel(a.id, "to_classroom", 2, from_frame=10)
+    data.relabel(b.id, "traverse_classroom", 1)
+    data.mark_environment(a.id, 7)
+    data.set_deleted(b.id, True)
+    data.set_notes(a.id, "bumped the bin")
+    original = _rows(data)
+    (data.root / "smil.db").unlink()
+    for extra in data.root.glob("smil.db-*"):
+        extra.unlink()
+    fresh = DataDir(data.root)
+    assert fresh.rebuild_catalog() == 3
+    assert _rows(fresh) == original
+
+
+def test_schema_is_versioned_by_alembic(data):
+    with data.catalog.engine.connect() as c:
+        version = c.execute(sqlalchemy.text("select version_num from alembic_version")).scalar()
+    assert version == "0001"
+    Catalog(data.catalog.url)  # opening again migrates nothing and keeps the data
+
+
+def test_smil_database_url_selects_another_database(tmp_path, monkeypatch):
+    other = tmp_path / "elsewhere.db"
+    monkeypatch.setenv("SMIL_DATABASE_URL", f"sqlite:///{other}")
+    data = DataDir(tmp_path / "data")
+    record(data, n=5)
+    assert other.exists() and not (tmp_path / "data" / "smil.db").exists()
+    assert len(Catalog(f"sqlite:///{other}").episodes()) == 1

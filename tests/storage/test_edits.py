@@ -1,0 +1,86 @@
+"""Trim, relabel, environment mark, delete and restore change what the reader yields and
+nothing else; the recording itself is never rewritten."""
+
+import hashlib
+
+import pytest
+
+from storage.datadir import EditError
+from storage.reader import EpisodeReader
+from tests.storage.helpers import record
+
+
+def _frames(data, ep_id):
+    with data.open_episode(ep_id) as v:
+        return list(v.frames())
+
+
+def _digest(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_trim_limits_the_frames_and_nothing_else(data):
+    ep = record(data, n=50)
+    before = _frames(data, ep.id)
+    digest = _digest(data.path_of(ep))
+    data.trim(ep.id, 5, 40)
+    after = _frames(data, ep.id)
+    assert [f.index for f in after] == list(range(5, 40))
+    assert after == before[5:40]
+    assert _digest(data.path_of(ep)) == digest
+    assert data.catalog.episode(ep.id).used_range == (5, 40)
+    data.trim(ep.id, 0, None)
+    assert _frames(data, ep.id) == before
+
+
+@pytest.mark.parametrize("start,end", [(-1, 10), (10, 10), (0, 51), (30, 20)])
+def test_bad_trims_are_refused(data, start, end):
+    ep = record(data, n=50)
+    with pytest.raises(EditError, match="does not fit"):
+        data.trim(ep.id, start, end)
+
+
+def test_relabel_whole_episode_and_from_a_frame(data):
+    ep = record(data, n=40, task="traverse_hallway")
+    data.relabel(ep.id, "to_classroom", 2, from_frame=25)
+    fs = _frames(data, ep.id)
+    assert {f.task for f in fs[:25]} == {"traverse_hallway"}
+    assert {(f.task, f.task_index) for f in fs[25:]} == {("to_classroom", 2)}
+    assert data.catalog.episode(ep.id).task == "traverse_hallway"
+    data.relabel(ep.id, "to_hallway", 3)
+    assert {f.task_index for f in _frames(data, ep.id)} == {3}
+    assert data.catalog.episodes(task="to_hallway")[0].id == ep.id
+    with pytest.raises(EditError):
+        data.relabel(ep.id, "to_hallway", 3, from_frame=40)
+
+
+def test_environment_mark(data):
+    ep = record(data, n=50)  # recorded: hallway before frame 30, classroom after
+    data.mark_environment(ep.id, 12, "hallway", "classroom")
+    envs = [f.environment for f in _frames(data, ep.id)]
+    assert envs == ["hallway"] * 12 + ["classroom"] * 38
+    data.mark_environment(ep.id, None)
+    assert [f.environment for f in _frames(data, ep.id)][29:31] == ["hallway", "classroom"]
+
+
+def test_delete_and_restore(data):
+    keep, gone = record(data, n=10), record(data, n=10)
+    data.set_deleted(gone.id, True)
+    assert [e.id for e in data.catalog.episodes()] == [keep.id]
+    assert [e.id for e in data.catalog.episodes(deleted=True)] == [gone.id]
+    assert data.path_of(gone).exists()  # soft: the file stays
+    data.set_deleted(gone.id, False)
+    assert {e.id for e in data.catalog.episodes()} == {keep.id, gone.id}
+
+
+def test_export_writes_the_used_frames_with_edits(data, tmp_path):
+    ep = record(data, n=50)
+    data.trim(ep.id, 10, 20)
+    data.relabel(ep.id, "to_hallway", 3, from_frame=15)
+    out = data.export(ep.id, tmp_path / "out.mcap")
+    with EpisodeReader(out) as r:
+        fs = list(r.frames())
+        assert r.meta.extra["exported_from"] == ep.id
+    assert len(fs) == 10
+    assert [f.task for f in fs] == ["to_classroom"] * 5 + ["to_hallway"] * 5
+    assert fs[0].jpeg == _frames(data, ep.id)[0].jpeg

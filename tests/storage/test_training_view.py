@@ -1,0 +1,66 @@
+"""Training views: only used frames, labels beside them, split by episode, cached."""
+
+import numpy as np
+import pytest
+
+from storage.training_view import Selection, split_by_episode, training_view
+from tests.storage.helpers import frame, record
+
+ENVS = ("hallway", "classroom")
+
+
+def test_view_holds_the_used_frames_decoded_and_resized(data):
+    a = record(data, n=40, task="traverse_hallway")
+    record(data, n=20, task="to_hallway")
+    data.trim(a.id, 5, 35)
+    v = training_view(data, Selection(), (32, 24), ENVS)
+    assert len(v) == 30 + 20 and v.images.shape == (50, 24, 32, 3) and v.images.dtype == np.uint8
+    rows = np.flatnonzero(v.episode_index == v.episode_ids.index(a.id))
+    assert v.frame_index[rows].tolist() == list(range(5, 35))
+    first = rows[0]
+    want = frame(5, "traverse_hallway")
+    assert np.allclose(v.actions[first], (want.label.steering, want.label.throttle))
+    assert np.allclose(v.executed[first], (want.executed.steering, want.executed.throttle))
+    assert v.task_index[first] == 0 and v.environment_index[first] == 0
+    # the pixels are the frame's: the left half's green channel encodes the frame number
+    assert abs(int(v.images[first, 12, 4, 1]) - (255 - 35)) < 6
+
+
+def test_selection_by_task_iteration_mode_and_deleted(data):
+    a = record(data, n=10, task="traverse_hallway")
+    b = record(data, n=10, task="to_hallway", dart_iteration=1)
+    c = record(data, n=10, task="to_hallway", mode="manual")
+    data.set_deleted(c.id, True)
+    assert training_view(data, Selection(tasks=("to_hallway",)), (16, 12), ENVS).episode_ids == [b.id]
+    assert training_view(data, Selection(dart_iterations=(0,)), (16, 12), ENVS).episode_ids == [a.id]
+    assert training_view(data, Selection(modes=("expert",)), (16, 12), ENVS).episode_ids == sorted(
+        [a.id, b.id])
+    with pytest.raises(ValueError, match="no episodes match"):
+        training_view(data, Selection(modes=("manual",)), (16, 12), ENVS)
+
+
+def test_cache_is_rebuilt_only_when_it_must_be(data):
+    a = record(data, n=20)
+    record(data, n=20)
+    first = training_view(data, Selection(), (16, 12), ENVS)
+    assert first.built
+    again = training_view(data, Selection(), (16, 12), ENVS)
+    assert not again.built and again.key == first.key
+    data.trim(a.id, 2, 18)  # an edit changes what training sees
+    trimmed = training_view(data, Selection(), (16, 12), ENVS)
+    assert trimmed.built and trimmed.key != first.key and len(trimmed) == 36
+    assert training_view(data, Selection(), (24, 18), ENVS).built  # another size
+    data.relabel(a.id, "to_hallway", 3, from_frame=5)
+    relabelled = training_view(data, Selection(), (16, 12), ENVS)
+    assert relabelled.built and 3 in relabelled.task_index
+
+
+def test_split_is_by_episode(data):
+    for _ in range(10):
+        record(data, n=8)
+    v = training_view(data, Selection(), (16, 12), ENVS, val_fraction=0.3)
+    val_eps = set(v.episode_index[v.is_val])
+    train_eps = set(v.episode_index[~v.is_val])
+    assert val_eps and train_eps and not (val_eps & train_eps)
+    assert len(val_eps) == 3
+    assert split_by_episode(["a", "b"], 0.2, 0) and not split_by_episode(["a"], 0.2, 0)
