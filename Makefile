@@ -11,9 +11,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet --disable-pip-version-check -e '.[dev]'
 	@touch $(STAMP)
 
-# Until the server lands (issue 4) this drives the simulated robot's expert on every task
-# of floor 3 and writes what it saw to data/demo/.
+# The server on the simulated robot (floor 3); it prints the URL to open, token included.
 run: $(STAMP)
+	$(BIN)/smil serve --robot sim --map floor3 --data data
+
+demo: $(STAMP)
 	$(BIN)/smil sim demo --map floor3 --out data/demo
 
 test: $(STAMP)

@@ -6,10 +6,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from app.commands import bench_cmd, collect_cmd, episodes_cmd, sim_cmd
+from app.commands import bench_cmd, collect_cmd, episodes_cmd, serve_cmd, sim_cmd
 from sim.mapfile import MapError
 
-COMMANDS = (sim_cmd, collect_cmd, episodes_cmd, bench_cmd)
+COMMANDS = (serve_cmd, sim_cmd, collect_cmd, episodes_cmd, bench_cmd)
 
 
 class UserError(Exception):

@@ -1,0 +1,46 @@
+"""`smil serve`: the web page a person drives the robot from."""
+
+from __future__ import annotations
+
+import sys
+
+from app.auth import InsecureBindError, resolve_token
+from app.commands.common import add_data_arg
+
+
+def register(sub) -> None:
+    p = sub.add_parser("serve", help="start the web server on the (simulated) robot")
+    p.add_argument("--robot", default="sim", help="robot backend (default: sim)")
+    p.add_argument("--map", default="floor3", help="map NAME or PATH for the simulated robot")
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=8000)
+    p.add_argument("--rate", type=float, default=20.0, help="control loop rate, Hz")
+    p.add_argument("--max-throttle", type=float, default=1.0,
+                   help="teleop throttle limit, enforced by the server")
+    p.add_argument("--viser-port", type=int, default=8080)
+    p.add_argument("--no-viser", action="store_true", help="do not start the 3D view")
+    add_data_arg(p)
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    import uvicorn
+
+    from app.runtime import ServeConfig, build, page_url
+
+    try:
+        token, _ = resolve_token(args.host)
+    except InsecureBindError as e:
+        print(f"smil: error: {e}", file=sys.stderr)
+        return 2
+    if not 0 < args.max_throttle <= 1:
+        raise ValueError(f"--max-throttle must be in (0, 1], got {args.max_throttle}")
+    config = ServeConfig(robot=args.robot, map=args.map, host=args.host, port=args.port,
+                         data=args.data, rate_hz=args.rate, viser=not args.no_viser,
+                         viser_port=args.viser_port, max_throttle=args.max_throttle)
+    app, state, token = build(config, token)
+    url = page_url(config, token)
+    print(f"SMIL Studio on the {state.robot.kind} robot ({state.robot.map_name}); open\n\n"
+          f"    {url}\n", flush=True)
+    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    return 0

@@ -1,0 +1,215 @@
+"""The control loop: a fixed-rate thread that reads the camera, asks the current source for
+a command, sends it to the robot and hands the frame to the recorder.
+
+It never waits on disk or on a client: frames go to viewers through the camera hub's
+latest-frame slots and to disk through the recorder's bounded queue.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+import simplejpeg
+
+from app.camera_hub import CameraHub, EncodedFrame
+from app.cycle_timer import CycleTimer
+from app.robots.base import Robot
+from app.teleop import Teleop
+from sim.actions import Action
+from sim.expert import Expert, make_expert
+from sim.tasks import TASK_INDEX
+from storage.datadir import DataDir
+from storage.models import Episode
+from storage.recorder import Recorder
+from storage.schema import Command, EpisodeMeta, FrameRecord
+
+log = logging.getLogger(__name__)
+MODES = ("manual", "expert", "autonomous")
+SOURCE_OF_MODE = {"manual": "human", "expert": "expert", "autonomous": "policy"}
+
+
+class ModeError(ValueError):
+    """A mode the robot cannot be put in now (HTTP 409)."""
+
+
+@dataclass(frozen=True)
+class RecordingState:
+    episode_id: str
+    task: str
+    frames: int
+    dropped: int
+    started: float  # time.monotonic()
+
+
+class ManualSource:
+    def __init__(self, teleop: Teleop):
+        self.teleop = teleop
+
+    def decide(self, pose) -> Action:
+        return self.teleop.current()[0]
+
+
+class ExpertSource:
+    """The simulator's scripted expert for the current task, from wherever the robot is."""
+
+    def __init__(self, expert: Expert):
+        self.expert = expert
+
+    def decide(self, pose) -> Action:
+        return self.expert.act(pose)
+
+
+class ControlLoop:
+    def __init__(self, robot: Robot, teleop: Teleop, hub: CameraHub, data: DataDir,
+                 rate_hz: float = 20.0, jpeg_quality: int = 85):
+        if rate_hz <= 0:
+            raise ValueError(f"control rate must be positive, got {rate_hz}")
+        self.robot, self.teleop, self.hub, self.data = robot, teleop, hub, data
+        self.period = 1.0 / rate_hz
+        self.jpeg_quality = jpeg_quality
+        self.timer = CycleTimer()
+        self.mode = "manual"
+        self.task = "traverse_hallway"
+        self._source = ManualSource(teleop)
+        self._lock = threading.Lock()  # guards mode, source and recorder swaps
+        self._recorder: Recorder | None = None
+        self._recording_started = 0.0
+        self._running = False
+        self._thread: threading.Thread | None = None
+        self.last_action = Action(0.0, 0.0)
+        self.cycles = 0
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def start(self) -> None:
+        self._running = True
+        self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._running = False
+        if self._thread:
+            self._thread.join(timeout=5)
+        if self._recorder is not None:
+            self.stop_recording("stopped")
+        self.robot.stop()
+
+    # -- what the API changes ------------------------------------------------------------------
+    def set_mode(self, mode: str) -> None:
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+        with self._lock:
+            self._source = self._make_source(mode, self.task)
+            self.mode = mode
+
+    def set_task(self, task: str) -> Episode | None:
+        """Switch the task. A recording in progress ends and the next one starts under the
+        new task, so every episode holds one task (relabel in review to change that)."""
+        if task not in TASK_INDEX:
+            raise ValueError(f"unknown task {task!r}")
+        finished = None
+        if self._recorder is not None and task != self.task:
+            finished = self.stop_recording("task_switched")
+            with self._lock:
+                self.task = task
+                self._source = self._make_source(self.mode, task)
+            self.start_recording()
+            return finished
+        with self._lock:
+            self.task = task
+            self._source = self._make_source(self.mode, task)
+        return finished
+
+    def reset_robot(self, task: str | None = None, seed: int | None = None):
+        """Simulator only: put the robot at the (current) task's start pose."""
+        if not hasattr(self.robot, "reset_to"):
+            raise ModeError(f"the {self.robot.kind} robot cannot be moved by software")
+        if task is not None:
+            self.set_task(task)
+        pose = self.robot.reset_to(self.task, seed)
+        with self._lock:
+            self._source = self._make_source(self.mode, self.task)
+        return pose
+
+    def _make_source(self, mode: str, task: str):
+        if mode == "manual":
+            return ManualSource(self.teleop)
+        if mode == "expert":
+            world = getattr(self.robot, "world", None)
+            if not self.robot.supports_expert or world is None:
+                raise ModeError(f"the scripted expert needs the simulator, not {self.robot.kind}")
+            expert = make_expert(world, task)
+            expert.reset(self.robot.pose())
+            return ExpertSource(expert)
+        raise ModeError("no policy is deployed: train one and deploy it first")
+
+    def start_recording(self, task: str | None = None) -> str:
+        if task is not None and task != self.task:
+            self.set_task(task)
+        if self._recorder is not None:
+            raise ModeError(f"already recording {self._recorder.meta.id}")
+        meta = EpisodeMeta(id=self.data.new_episode_id(self.task), task=self.task,
+                           task_index=TASK_INDEX[self.task], mode=self.mode, robot=self.robot.kind,
+                           map=self.robot.map_name, start_time_ns=time.time_ns())
+        rec = self.data.start_recording(meta, period_s=self.period)
+        with self._lock:
+            self._recorder = rec
+            self._recording_started = time.monotonic()
+        return meta.id
+
+    def stop_recording(self, outcome: str | None = "stopped") -> Episode:
+        with self._lock:
+            rec, self._recorder = self._recorder, None
+        if rec is None:
+            raise ModeError("not recording")
+        return self.data.finish_recording(rec, outcome)  # in the caller's thread, not the loop's
+
+    def recording(self) -> RecordingState | None:
+        rec = self._recorder
+        if rec is None:
+            return None
+        return RecordingState(rec.meta.id, rec.meta.task, rec.accepted, rec.dropped,
+                              self._recording_started)
+
+    # -- the loop ------------------------------------------------------------------------------
+    def _run(self) -> None:
+        next_t = time.perf_counter()
+        while self._running:
+            try:
+                self._cycle()
+            except Exception:  # a bad cycle must not kill the robot's loop
+                log.exception("control cycle failed; stopping the robot")
+                self.robot.stop()
+            next_t += self.period
+            delay = next_t - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                next_t = time.perf_counter()  # fell behind: do not try to catch up
+
+    def _cycle(self) -> None:
+        t = self.timer
+        t.start_cycle()
+        with t.section("camera"):
+            frame = self.robot.read_latest_frame()
+            pose = self.robot.pose()
+            env = self.robot.environment() or "hallway"
+        with t.section("encode"):
+            jpeg = simplejpeg.encode_jpeg(frame.rgb, self.jpeg_quality)
+            self.hub.publish(EncodedFrame(frame.seq, frame.capture_ns, jpeg))
+        with self._lock:
+            source, mode, task, rec = self._source, self.mode, self.task, self._recorder
+        with t.section("decide"):
+            action = source.decide(pose)
+        with t.section("act"):
+            self.robot.send_command(action, self.period)
+        with t.section("record"):
+            if rec is not None:
+                cmd = Command(action.steering, action.throttle, SOURCE_OF_MODE[mode])
+                rec.put(FrameRecord(frame.capture_ns, jpeg, cmd, cmd, task, TASK_INDEX[task],
+                                    env, pose))
+        self.last_action = action
+        self.cycles += 1
+        t.cycle_done()

@@ -1,0 +1,49 @@
+"""The robot interface the control loop drives: connect, observe, act."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.actions import Action
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    seq: int
+    capture_ns: int  # time.time_ns() when the image was taken
+    rgb: np.ndarray  # (H, W, 3) uint8
+
+
+class Robot(ABC):
+    kind: str = "robot"
+    supports_expert: bool = False  # the scripted expert needs the simulator's map knowledge
+
+    @abstractmethod
+    def connect(self) -> None: ...
+
+    @abstractmethod
+    def read_latest_frame(self) -> CameraFrame:
+        """The newest camera image; never waits for a new one."""
+
+    @abstractmethod
+    def send_command(self, action: Action, dt: float) -> None:
+        """Execute the action for the next control period."""
+
+    @abstractmethod
+    def pose(self) -> tuple[float, float, float]: ...
+
+    @abstractmethod
+    def environment(self) -> str | None: ...
+
+    def stop(self) -> None:
+        self.send_command(Action(0.0, 0.0), 0.0)
+
+    @abstractmethod
+    def disconnect(self) -> None: ...
+
+    @property
+    def map_name(self) -> str:
+        return ""

@@ -1,0 +1,61 @@
+"""The simulated robot: the default backend. Free driving (no task rules) on a map."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from app.robots.base import CameraFrame, Robot
+from sim.actions import Action
+from sim.env import SimEnv, as_world, start_pose
+from sim.mapfile import load_map
+from sim.world import World
+
+
+class SimRobot(Robot):
+    kind = "sim"
+    supports_expert = True
+
+    def __init__(self, map_name: str = "floor3", width: int = 320, height: int = 240,
+                 dt: float = 0.05):
+        self.world: World = as_world(load_map(map_name))
+        self._env = SimEnv(self.world, width, height, dt=dt)
+        self._lock = threading.Lock()  # the loop steps it, the API may reset it
+        self._seq = 0
+        self.collisions = 0
+
+    @property
+    def map_name(self) -> str:
+        return self.world.spec.name
+
+    def connect(self) -> None:
+        self.reset_to("traverse_hallway")
+
+    def reset_to(self, task: str, seed: int | None = None) -> tuple[float, float, float]:
+        """Put the robot at a task's start pose (jittered by the seed)."""
+        pose = start_pose(self.world, task, seed)
+        with self._lock:
+            self._env.reset(None, pose=pose)
+        return pose
+
+    def read_latest_frame(self) -> CameraFrame:
+        with self._lock:
+            rgb = self._env.renderer.render(self._env.pose)
+            self._seq += 1
+            return CameraFrame(self._seq, time.time_ns(), rgb)
+
+    def send_command(self, action: Action, dt: float) -> None:
+        if dt <= 0:
+            return
+        with self._lock:
+            _, info = self._env.step(action)
+        self.collisions = info.collisions
+
+    def pose(self) -> tuple[float, float, float]:
+        return self._env.pose
+
+    def environment(self) -> str | None:
+        return self._env.environment
+
+    def disconnect(self) -> None:
+        pass

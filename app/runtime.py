@@ -1,0 +1,55 @@
+"""Assembling a running server from its parts (used by `smil serve` and the tests)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from app.auth import Guard, origins_for, resolve_token
+from app.camera_hub import CameraHub
+from app.control_loop import ControlLoop
+from app.robots import ROBOTS
+from app.server import AppState, create_app
+from app.teleop import Teleop
+from storage.datadir import DataDir
+
+
+@dataclass
+class ServeConfig:
+    robot: str = "sim"
+    map: str = "floor3"
+    host: str = "127.0.0.1"
+    port: int = 8000
+    data: Path = Path("data")
+    rate_hz: float = 20.0
+    viser: bool = True
+    viser_port: int = 8080
+    max_throttle: float = 1.0
+    width: int = 320
+    height: int = 240
+
+
+def build(config: ServeConfig, token: str | None = None):
+    """(FastAPI app, AppState, token). Opening the data folder salvages unfinished files."""
+    if config.robot not in ROBOTS:
+        raise ValueError(f"unknown robot {config.robot!r}; expected one of {', '.join(ROBOTS)}")
+    token = token or resolve_token(config.host)[0]
+    data = DataDir(config.data)
+    robot = ROBOTS[config.robot](config.map, config.width, config.height, 1.0 / config.rate_hz)
+    robot.connect()
+    teleop = Teleop(max_throttle=config.max_throttle)
+    hub = CameraHub()
+    loop = ControlLoop(robot, teleop, hub, data, rate_hz=config.rate_hz)
+    state = AppState(robot=robot, data=data, loop=loop, teleop=teleop, hub=hub,
+                     guard=Guard(token, origins_for(config.host, config.port)))
+    if config.viser and hasattr(robot, "world"):
+        from app.scene import LiveScene
+
+        state.scene = LiveScene(robot.world, loop, data, config.host, config.viser_port)
+        state.viser_url = f"http://{config.host}:{config.viser_port}"
+    return create_app(state), state, token
+
+
+def page_url(config: ServeConfig, token: str) -> str:
+    host = "127.0.0.1" if config.host in ("0.0.0.0", "::") else config.host
+    return f"http://{host}:{config.port}/?token={token}"

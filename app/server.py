@@ -1,0 +1,332 @@
+"""The FastAPI app: the page, the HTTP API and the two WebSockets of DESIGN.md."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import time
+import uuid
+from contextlib import asynccontextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fastapi import Depends, FastAPI, HTTPException, Query, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
+from fastapi.staticfiles import StaticFiles
+from pydantic import BaseModel, Field
+
+from app.auth import Guard
+from app.camera_hub import CameraHub
+from app.control_loop import ControlLoop, ModeError
+from app.robots.base import Robot
+from app.teleop import CommandError, Teleop, parse_command
+from sim.tasks import TASK_INDEX, TASKS
+from storage.catalog import NotFound
+from storage.datadir import DataDir, EditError
+from storage.reader import EpisodeFileError
+
+log = logging.getLogger(__name__)
+FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
+STATUS_HZ = 10
+
+
+@dataclass
+class AppState:
+    robot: Robot
+    data: DataDir
+    loop: ControlLoop
+    teleop: Teleop
+    hub: CameraHub
+    guard: Guard
+    viser_url: str | None = None
+    scene: object | None = None  # app.scene.LiveScene when viser runs
+    started: float = field(default_factory=time.monotonic)
+
+
+class TaskBody(BaseModel):
+    task: str
+
+
+class ModeBody(BaseModel):
+    mode: str
+
+
+class RecordingBody(BaseModel):
+    task: str | None = None
+
+
+class ResetBody(BaseModel):
+    task: str | None = None
+    seed: int | None = None
+
+
+class TeleopSettings(BaseModel):
+    max_throttle: float = Field(ge=0.0, le=1.0)
+
+
+class EpisodePatch(BaseModel):
+    trim_start: int | None = None
+    trim_end: int | None = None
+    task: str | None = None
+    relabel_from: int = 0
+    deleted: bool | None = None
+    notes: str | None = None
+
+
+def create_app(state: AppState) -> FastAPI:
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI):
+        state.loop.start()
+        if state.scene is not None:
+            state.scene.start()
+        try:
+            yield
+        finally:
+            if state.scene is not None:
+                state.scene.stop()
+            state.loop.stop()
+
+    app = FastAPI(title="SMIL Studio", lifespan=lifespan)
+    app.state.smil = state
+    auth = Depends(state.guard.require)
+
+    @app.exception_handler(ModeError)
+    async def _mode_error(_r, e: ModeError):
+        return JSONResponse({"detail": str(e)}, status_code=409)
+
+    @app.exception_handler(NotFound)
+    async def _not_found(_r, e: NotFound):
+        return JSONResponse({"detail": str(e)}, status_code=404)
+
+    @app.exception_handler(EditError)
+    async def _edit_error(_r, e: EditError):
+        return JSONResponse({"detail": str(e)}, status_code=422)
+
+    # -- the page ----------------------------------------------------------------------------
+    @app.get("/", response_class=HTMLResponse)
+    def index(request: Request):
+        if state.guard.presented(request.headers, request.query_params) != state.guard.token:
+            return HTMLResponse("<h1>SMIL Studio</h1><p>Open the URL that <code>smil serve</code> "
+                                "printed: it carries the access token.</p>", status_code=401)
+        return FileResponse(FRONTEND / "index.html")
+
+    app.mount("/static", StaticFiles(directory=FRONTEND), name="static")
+
+    # -- status and control --------------------------------------------------------------------
+    @app.get("/api/health")
+    def health():
+        return {"ok": True}
+
+    @app.get("/api/status", dependencies=[auth])
+    def status():
+        return status_of(state)
+
+    @app.post("/api/task", dependencies=[auth])
+    def set_task(body: TaskBody):
+        _check_task(body.task)
+        finished = state.loop.set_task(body.task)
+        out = {"task": body.task, "index": TASK_INDEX[body.task]}
+        if finished is not None:
+            rec = state.loop.recording()
+            out["finished_episode"] = finished.id
+            out["episode_id"] = rec.episode_id if rec else None
+        return out
+
+    @app.post("/api/mode", dependencies=[auth])
+    def set_mode(body: ModeBody):
+        try:
+            state.loop.set_mode(body.mode)
+        except ModeError:
+            raise
+        except ValueError as e:
+            raise HTTPException(422, str(e)) from None
+        return {"mode": body.mode}
+
+    @app.post("/api/robot/reset", dependencies=[auth])
+    def reset_robot(body: ResetBody):
+        if body.task is not None:
+            _check_task(body.task)
+        pose = state.loop.reset_robot(body.task, body.seed)
+        return {"pose": list(pose), "task": state.loop.task}
+
+    @app.post("/api/recording/start", dependencies=[auth])
+    def start_recording(body: RecordingBody | None = None):
+        task = body.task if body else None
+        if task is not None:
+            _check_task(task)
+        return {"episode_id": state.loop.start_recording(task)}
+
+    @app.post("/api/recording/stop", dependencies=[auth])
+    def stop_recording():
+        ep = state.loop.stop_recording("stopped")
+        if state.scene is not None:
+            state.scene.add_past_episode(ep.id)
+        return {"episode_id": ep.id, "frames": ep.frames}
+
+    @app.get("/api/teleop", dependencies=[auth])
+    def teleop_settings():
+        return {"max_throttle": state.teleop.max_throttle}
+
+    @app.put("/api/teleop", dependencies=[auth])
+    def put_teleop(body: TeleopSettings):
+        state.teleop.max_throttle = body.max_throttle
+        return {"max_throttle": body.max_throttle}
+
+    # -- episodes ------------------------------------------------------------------------------
+    @app.get("/api/episodes", dependencies=[auth])
+    def episodes(task: str | None = None, mode: str | None = None,
+                 dart_iteration: int | None = None, deleted: bool = False):
+        return [episode_json(e) for e in state.data.catalog.episodes(
+            task=task, mode=mode, dart_iteration=dart_iteration, deleted=deleted)]
+
+    @app.get("/api/episodes/{episode_id}", dependencies=[auth])
+    def episode(episode_id: str):
+        return episode_json(state.data.catalog.episode(episode_id))
+
+    @app.patch("/api/episodes/{episode_id}", dependencies=[auth])
+    def patch_episode(episode_id: str, body: EpisodePatch):
+        ep = state.data.catalog.episode(episode_id)
+        if body.trim_start is not None or body.trim_end is not None:
+            start = ep.trim_start if body.trim_start is None else body.trim_start
+            ep = state.data.trim(episode_id, start, body.trim_end)
+        if body.task is not None:
+            _check_task(body.task)
+            ep = state.data.relabel(episode_id, body.task, TASK_INDEX[body.task], body.relabel_from)
+        if body.deleted is not None:
+            ep = state.data.set_deleted(episode_id, body.deleted)
+        if body.notes is not None:
+            ep = state.data.set_notes(episode_id, body.notes)
+        return episode_json(ep)
+
+    @app.get("/api/episodes/{episode_id}/frames/{index}.jpg", dependencies=[auth])
+    def frame_jpeg(episode_id: str, index: int):
+        try:
+            with state.data.open_episode(episode_id) as view:
+                frame = view.reader.frame(index)
+        except IndexError as e:
+            raise HTTPException(404, str(e)) from None
+        except EpisodeFileError as e:
+            raise HTTPException(422, str(e)) from None
+        return Response(frame.jpeg, media_type="image/jpeg",
+                        headers={"Cache-Control": "private, max-age=3600"})
+
+    @app.get("/api/episodes/{episode_id}/file", dependencies=[auth])
+    def episode_file(episode_id: str):
+        ep = state.data.catalog.episode(episode_id)
+        return FileResponse(state.data.path_of(ep), media_type="application/octet-stream",
+                            filename=f"{ep.id}.mcap")
+
+    # -- WebSockets ----------------------------------------------------------------------------
+    @app.websocket("/ws/camera")
+    async def camera(ws: WebSocket):
+        if not await _accept(ws, state.guard):
+            return
+        viewer = state.hub.add(asyncio.get_running_loop())
+        try:
+            while True:
+                frame = await viewer.next()
+                await ws.send_bytes(frame.message())
+        except (WebSocketDisconnect, RuntimeError):
+            pass
+        finally:
+            state.hub.remove(viewer)
+
+    @app.websocket("/ws/teleop")
+    async def teleop(ws: WebSocket, take_over: bool = Query(False)):
+        if not await _accept(ws, state.guard):
+            return
+        client = uuid.uuid4().hex[:8]
+        state.teleop.claim(client, take_over)
+        sender = asyncio.create_task(_send_status(ws, state, client))
+        try:
+            while True:
+                text = await ws.receive_text()
+                await _on_teleop_message(ws, state.teleop, client, text)
+        except (WebSocketDisconnect, RuntimeError):
+            pass
+        finally:
+            sender.cancel()
+            state.teleop.release(client)  # the socket closed: the robot stops
+
+    return app
+
+
+async def _accept(ws: WebSocket, guard: Guard) -> bool:
+    refusal = guard.websocket_refusal(ws)
+    if refusal:
+        await ws.close(code=1008, reason=refusal)
+        return False
+    await ws.accept()
+    return True
+
+
+async def _on_teleop_message(ws: WebSocket, teleop: Teleop, client: str, text: str) -> None:
+    try:
+        msg = json.loads(text)
+    except json.JSONDecodeError:
+        teleop.refuse()
+        await ws.send_json({"type": "error", "detail": "not JSON"})
+        return
+    if isinstance(msg, dict) and msg.get("take_over") is True:
+        teleop.claim(client, take_over=True)
+        return
+    try:
+        action = parse_command(msg)
+    except CommandError as e:
+        teleop.refuse()
+        await ws.send_json({"type": "error", "detail": str(e)})
+        return
+    if not teleop.submit(client, action):
+        await ws.send_json({"type": "error", "detail": "another client is driving; send "
+                                                       "{\"take_over\": true} to take over"})
+
+
+async def _send_status(ws: WebSocket, state: AppState, client: str) -> None:
+    try:
+        while True:
+            s = status_of(state)
+            s["type"] = "status"
+            s["you_drive"] = state.teleop.driver() == client
+            await ws.send_json(s)
+            await asyncio.sleep(1 / STATUS_HZ)
+    except (WebSocketDisconnect, RuntimeError, asyncio.CancelledError):
+        pass
+
+
+def _check_task(task: str) -> None:
+    if task not in TASK_INDEX:
+        raise HTTPException(422, f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
+
+
+def episode_json(ep) -> dict:
+    d = ep.model_dump(mode="json")
+    d["used_frames"] = list(ep.used_range)
+    return d
+
+
+def status_of(state: AppState) -> dict:
+    loop, robot = state.loop, state.robot
+    rec = loop.recording()
+    timing = loop.timer.stats()
+    x, y, yaw = robot.pose()
+    return {
+        "robot": {"kind": robot.kind, "map": robot.map_name, "pose": [x, y, yaw],
+                  "environment": robot.environment(),
+                  "collisions": getattr(robot, "collisions", 0)},
+        "mode": loop.mode,
+        "task": loop.task,
+        "task_index": TASK_INDEX[loop.task],
+        "recording": None if rec is None else {
+            "episode_id": rec.episode_id, "task": rec.task, "frames": rec.frames,
+            "dropped": rec.dropped, "duration_s": round(time.monotonic() - rec.started, 2)},
+        "loop": {"hz": timing["hz"], "period_p99_ms": timing["period_p99_ms"],
+                 "period_p50_ms": timing["period_p50_ms"], "target_hz": round(1 / loop.period, 3),
+                 "sections": timing["sections"]},
+        "driver": state.teleop.driver() is not None,
+        "teleop": {"max_throttle": state.teleop.max_throttle, "refused": state.teleop.refused,
+                   "accepted": state.teleop.accepted},
+        "command": {"steering": loop.last_action.steering, "throttle": loop.last_action.throttle},
+        "camera": {"viewers": state.hub.viewers, "published": state.hub.published},
+        "viser_url": state.viser_url,
+    }

@@ -1,0 +1,99 @@
+"""Teleop commands from the browser: validation, the deadman, and the driver's lease."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+from sim.actions import Action
+
+DEADMAN_S = 0.3
+
+
+class CommandError(ValueError):
+    pass
+
+
+def parse_command(msg: object) -> Action:
+    """A valid {"steering", "throttle"} in [-1, 1]; CommandError saying what is wrong."""
+    if not isinstance(msg, dict):
+        raise CommandError("expected a JSON object {\"steering\": s, \"throttle\": v}")
+    unknown = set(msg) - {"steering", "throttle"}
+    if unknown:
+        raise CommandError(f"unknown keys: {', '.join(sorted(unknown))}")
+    values = []
+    for key in ("steering", "throttle"):
+        v = msg.get(key)
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise CommandError(f"{key} must be a number, got {v!r}")
+        if not math.isfinite(v):
+            raise CommandError(f"{key} must be finite, got {v}")
+        if not -1.0 <= v <= 1.0:
+            raise CommandError(f"{key} must be in [-1, 1], got {v}")
+        values.append(float(v))
+    return Action(*values)
+
+
+@dataclass(frozen=True)
+class Lease:
+    driver_id: str | None
+    since: float
+
+
+class Teleop:
+    """The latest human command and who may send it. Thread-safe: the server writes, the
+    control loop reads. A command older than DEADMAN_S, or none, reads as a stop."""
+
+    def __init__(self, max_throttle: float = 1.0):
+        self._lock = threading.Lock()
+        self._action = Action(0.0, 0.0)
+        self._at = 0.0
+        self._driver: str | None = None
+        self.max_throttle = max_throttle
+        self.refused = 0
+        self.accepted = 0
+
+    def claim(self, client_id: str, take_over: bool = False) -> bool:
+        """Become the driver if nobody is, or by taking over explicitly."""
+        with self._lock:
+            if self._driver is None or take_over or self._driver == client_id:
+                if self._driver != client_id:
+                    self._action, self._at = Action(0.0, 0.0), 0.0
+                self._driver = client_id
+                return True
+            return False
+
+    def release(self, client_id: str) -> None:
+        with self._lock:
+            if self._driver == client_id:
+                self._driver = None
+                self._action, self._at = Action(0.0, 0.0), 0.0  # socket closed: stop
+
+    def driver(self) -> str | None:
+        with self._lock:
+            return self._driver
+
+    def submit(self, client_id: str, action: Action) -> bool:
+        """Store a validated command from a client; False if it is not the driver."""
+        with self._lock:
+            if client_id != self._driver:
+                return False
+            limit = self.max_throttle  # enforced here, whatever the page sends
+            self._action = Action(action.steering, max(-limit, min(limit, action.throttle)))
+            self._at = time.monotonic()
+            self.accepted += 1
+            return True
+
+    def refuse(self) -> None:
+        with self._lock:
+            self.refused += 1
+
+    def current(self, now: float | None = None) -> tuple[Action, bool]:
+        """(command, alive): a stop when the deadman has expired."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            if self._driver is None or now - self._at > DEADMAN_S:
+                return Action(0.0, 0.0), False
+            return self._action, True

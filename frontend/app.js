@@ -1,0 +1,219 @@
+// SMIL Studio: the drive page. Camera stream, teleop (gamepad, on-screen stick, keyboard),
+// task buttons, recording, HUD. Talks to the server with the token from the page's URL.
+"use strict";
+
+const token = new URLSearchParams(location.search).get("token") || "";
+const $ = (id) => document.getElementById(id);
+const SEND_HZ = 30;
+const HEADER_BYTES = 24;
+
+async function api(method, path, body) {
+  const res = await fetch(path, {
+    method,
+    headers: { "Authorization": `Bearer ${token}`, "Content-Type": "application/json" },
+    body: body === undefined ? undefined : JSON.stringify(body),
+  });
+  const data = await res.json().catch(() => ({}));
+  if (!res.ok) {
+    say(data.detail || `${method} ${path}: ${res.status}`);
+    throw new Error(data.detail);
+  }
+  return data;
+}
+
+function say(text) {
+  $("message").textContent = text;
+  if (text) setTimeout(() => { if ($("message").textContent === text) $("message").textContent = ""; }, 5000);
+}
+
+function wsUrl(path, extra = "") {
+  const proto = location.protocol === "https:" ? "wss" : "ws";
+  return `${proto}://${location.host}${path}?token=${encodeURIComponent(token)}${extra}`;
+}
+
+// ---- camera -------------------------------------------------------------------------
+const camera = { frames: 0, lastSeq: 0, fps: 0, latencyMs: null, windowStart: performance.now() };
+
+function connectCamera() {
+  const ws = new WebSocket(wsUrl("/ws/camera"));
+  ws.binaryType = "arraybuffer";
+  const canvas = $("video");
+  const ctx = canvas.getContext("2d");
+  let busy = false;
+  ws.onmessage = async (ev) => {
+    const view = new DataView(ev.data);
+    const seq = Number(view.getBigUint64(0, true));
+    const captureNs = view.getBigUint64(8, true);
+    camera.latencyMs = Date.now() - Number(captureNs / 1000000n);
+    camera.lastSeq = seq;
+    camera.frames += 1;
+    if (busy) return; // still drawing the previous frame: skip this one
+    busy = true;
+    try {
+      const bitmap = await createImageBitmap(new Blob([ev.data.slice(HEADER_BYTES)], { type: "image/jpeg" }));
+      if (canvas.width !== bitmap.width) { canvas.width = bitmap.width; canvas.height = bitmap.height; }
+      ctx.drawImage(bitmap, 0, 0);
+      bitmap.close();
+    } finally { busy = false; }
+  };
+  ws.onclose = () => setTimeout(connectCamera, 1000);
+}
+
+setInterval(() => {
+  const now = performance.now();
+  camera.fps = (camera.frames * 1000) / (now - camera.windowStart);
+  camera.frames = 0;
+  camera.windowStart = now;
+  $("hud-fps").textContent = camera.fps.toFixed(1);
+  $("hud-lat").textContent = camera.latencyMs === null ? "–" : camera.latencyMs.toFixed(0);
+}, 1000);
+
+// ---- inputs -------------------------------------------------------------------------
+const keys = new Set();
+const stick = { steering: 0, throttle: 0, active: false };
+
+function keyboardCommand() {
+  const limit = parseFloat($("kbd-throttle").value) || 0.6;
+  let s = 0, t = 0;
+  if (keys.has("ArrowUp") || keys.has("w")) t += limit;
+  if (keys.has("ArrowDown") || keys.has("s")) t -= limit;
+  if (keys.has("ArrowLeft") || keys.has("a")) s += 0.5; // steering > 0 turns left
+  if (keys.has("ArrowRight") || keys.has("d")) s -= 0.5;
+  return { steering: s, throttle: t, active: s !== 0 || t !== 0 };
+}
+
+function gamepadCommand() {
+  const pads = navigator.getGamepads ? navigator.getGamepads() : [];
+  const pad = Array.from(pads).find((p) => p && p.connected);
+  $("gp-name").textContent = pad ? pad.id : "no gamepad";
+  if (!pad) return { steering: 0, throttle: 0, active: false };
+  const dead = parseFloat($("gp-dead").value) || 0;
+  const axis = (i) => {
+    const v = pad.axes[parseInt(i, 10)] || 0;
+    return Math.abs(v) < dead ? 0 : (v - Math.sign(v) * dead) / (1 - dead);
+  };
+  const s = -axis($("gp-steer").value); // stick right is +x on the pad, a right turn here
+  const t = -axis($("gp-throttle").value); // stick up is -y on the pad
+  return { steering: s, throttle: t, active: s !== 0 || t !== 0 };
+}
+
+function currentCommand() {
+  for (const c of [gamepadCommand(), stick, keyboardCommand()]) {
+    if (c.active) return { steering: clamp(c.steering), throttle: clamp(c.throttle) };
+  }
+  return { steering: 0, throttle: 0 };
+}
+
+const clamp = (v) => Math.max(-1, Math.min(1, v));
+
+function setupJoystick() {
+  if (!window.nipplejs) return;
+  const manager = nipplejs.create({ zone: $("joystick"), mode: "static",
+                                    position: { left: "50%", top: "50%" }, color: "#4fa3ff" });
+  manager.on("move", (_e, data) => {
+    if (!data || !data.vector) return;
+    stick.steering = -data.vector.x * Math.min(1, data.force);
+    stick.throttle = data.vector.y * Math.min(1, data.force);
+    stick.active = true;
+  });
+  manager.on("end", () => { stick.steering = 0; stick.throttle = 0; stick.active = false; });
+}
+
+// ---- teleop socket ----------------------------------------------------------------------
+let teleop = null;
+let youDrive = false;
+
+function connectTeleop(takeOver = false) {
+  teleop = new WebSocket(wsUrl("/ws/teleop", takeOver ? "&take_over=true" : ""));
+  teleop.onopen = () => { $("conn").textContent = "online"; $("conn").classList.add("ok"); };
+  teleop.onmessage = (ev) => {
+    const msg = JSON.parse(ev.data);
+    if (msg.type === "status") showStatus(msg);
+    else if (msg.type === "error") say(msg.detail);
+  };
+  teleop.onclose = () => {
+    $("conn").textContent = "offline"; $("conn").classList.remove("ok");
+    setTimeout(() => connectTeleop(false), 1000);
+  };
+}
+
+setInterval(() => {
+  if (teleop && teleop.readyState === WebSocket.OPEN && youDrive) {
+    teleop.send(JSON.stringify(currentCommand()));
+  }
+}, 1000 / SEND_HZ);
+
+$("takeover").onclick = () => {
+  if (teleop && teleop.readyState === WebSocket.OPEN) teleop.send(JSON.stringify({ take_over: true }));
+};
+
+// ---- status -----------------------------------------------------------------------------
+let lastStatus = null;
+
+function showStatus(s) {
+  lastStatus = s;
+  youDrive = s.you_drive;
+  $("robot").textContent = `${s.robot.kind} robot on ${s.robot.map}`;
+  $("driver").textContent = youDrive ? "you drive" : (s.driver ? "someone else drives" : "nobody drives");
+  $("driver").classList.toggle("ok", youDrive);
+  $("takeover").hidden = youDrive;
+  $("hud-hz").textContent = s.loop.hz.toFixed(1);
+  $("hud-p99").textContent = s.loop.period_p99_ms.toFixed(1);
+  $("max-throttle").textContent = s.teleop.max_throttle;
+  for (const b of document.querySelectorAll("#tasks button")) b.classList.toggle("active", b.dataset.task === s.task);
+  for (const b of document.querySelectorAll("#modes button")) b.classList.toggle("active", b.dataset.mode === s.mode);
+  const rec = s.recording;
+  $("record").classList.toggle("active", !!rec);
+  $("record").textContent = rec ? "Stop recording (R)" : "Record (R)";
+  $("rec-badge").hidden = !rec;
+  $("recording").textContent = rec
+    ? `recording ${rec.episode_id}: ${rec.frames} frames, ${rec.duration_s.toFixed(1)} s, ${rec.dropped} dropped`
+    : "not recording";
+  const [x, y, yaw] = s.robot.pose;
+  const rows = [
+    ["task", `${s.task} (${s.task_index})`], ["mode", s.mode],
+    ["pose", `${x.toFixed(2)}, ${y.toFixed(2)}, ${yaw.toFixed(2)}`],
+    ["environment", s.robot.environment], ["collisions", s.robot.collisions],
+    ["command", `${s.command.steering.toFixed(2)}, ${s.command.throttle.toFixed(2)}`],
+    ["viewers", s.camera.viewers], ["refused msgs", s.teleop.refused],
+  ];
+  for (const [name, sec] of Object.entries(s.loop.sections)) rows.push([name, `${sec.mean_ms.toFixed(2)} ms (p99 ${sec.p99_ms.toFixed(2)})`]);
+  $("state").tBodies[0].innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${v}</td></tr>`).join("");
+  if (s.viser_url && !$("viser").src) {
+    const url = s.viser_url.replace("127.0.0.1", location.hostname);
+    $("viser").src = url; $("viser-link").href = url;
+  }
+}
+
+// ---- buttons and keys ---------------------------------------------------------------------
+const TASKS = ["traverse_hallway", "traverse_classroom", "to_classroom", "to_hallway"];
+const setTask = (task) => api("POST", "/api/task", { task }).catch(() => {});
+const toggleRecord = () => {
+  const recording = lastStatus && lastStatus.recording;
+  api("POST", recording ? "/api/recording/stop" : "/api/recording/start", recording ? undefined : {})
+    .then((r) => say(recording ? `saved ${r.episode_id}: ${r.frames} frames` : `recording ${r.episode_id}`))
+    .catch(() => {});
+};
+
+for (const b of document.querySelectorAll("#tasks button")) b.onclick = () => setTask(b.dataset.task);
+for (const b of document.querySelectorAll("#modes button")) {
+  b.onclick = () => api("POST", "/api/mode", { mode: b.dataset.mode }).catch(() => {});
+}
+$("record").onclick = toggleRecord;
+$("reset").onclick = () => api("POST", "/api/robot/reset", {}).catch(() => {});
+
+const DRIVE_KEYS = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "w", "a", "s", "d"]);
+window.addEventListener("keydown", (e) => {
+  if (e.target.tagName === "INPUT") return;
+  const k = e.key.length === 1 ? e.key.toLowerCase() : e.key;
+  if (DRIVE_KEYS.has(k)) { keys.add(k); e.preventDefault(); return; }
+  if (e.repeat) return;
+  if (k >= "1" && k <= "4") setTask(TASKS[Number(k) - 1]);
+  else if (k === "r") toggleRecord();
+});
+window.addEventListener("keyup", (e) => keys.delete(e.key.length === 1 ? e.key.toLowerCase() : e.key));
+window.addEventListener("blur", () => keys.clear());
+
+setupJoystick();
+connectCamera();
+connectTeleop(false);

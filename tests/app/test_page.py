@@ -1,0 +1,90 @@
+"""The drive page in real headless Chromium (Debian's, driven by Playwright)."""
+
+import os
+import shutil
+import time
+
+import pytest
+
+from tests.app.conftest import TOKEN
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+if not shutil.which(CHROMIUM) and not os.environ.get("CI"):
+    pytest.skip("Debian's chromium is not installed (apt-get install chromium); "
+                "CI installs it and runs these tests", allow_module_level=True)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser, live):
+    with live.client() as c:
+        c.post("/api/mode", json={"mode": "manual"})
+        c.post("/api/robot/reset", json={"task": "traverse_hallway"})
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    pg = context.new_page()
+    pg.goto(f"{live.url}/?token={TOKEN}")
+    yield pg
+    context.close()
+
+
+def test_page_shows_the_camera(page):
+    page.wait_for_function("Number(document.getElementById('hud-fps').textContent) > 5",
+                           timeout=15000)
+    lit = page.evaluate("""() => {
+        const c = document.getElementById('video');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        let lit = 0;
+        for (let i = 0; i < d.length; i += 4) if (d[i] + d[i + 1] + d[i + 2] > 60) lit++;
+        return lit / (d.length / 4);
+    }""")
+    assert lit > 0.5  # the hallway, not a black canvas
+    page.wait_for_function("document.getElementById('driver').textContent === 'you drive'")
+
+
+def test_task_key_and_arrow_drive_the_robot(page, live):
+    page.wait_for_function("document.getElementById('driver').textContent === 'you drive'",
+                           timeout=15000)
+    page.keyboard.press("2")
+    page.wait_for_function("document.querySelector('#tasks .active')?.dataset.task === "
+                           "'traverse_classroom'")
+    assert live.status()["task"] == "traverse_classroom"
+    before = live.status()["robot"]["pose"]
+    page.keyboard.down("ArrowUp")
+    page.wait_for_timeout(2000)
+    page.keyboard.up("ArrowUp")
+    after = live.status()["robot"]["pose"]
+    assert after[0] - before[0] > 0.3  # forward along the hallway
+
+
+def test_recording_from_the_page_lands_in_the_catalog(page, live):
+    page.wait_for_function("document.getElementById('driver').textContent === 'you drive'",
+                           timeout=15000)
+    page.keyboard.press("2")
+    page.wait_for_function("document.querySelector('#tasks .active')?.dataset.task === "
+                           "'traverse_classroom'")
+    with live.client() as c:
+        known = {e["id"] for e in c.get("/api/episodes").json()}
+    page.keyboard.press("r")
+    page.wait_for_function("document.getElementById('rec-badge').hidden === false")
+    page.keyboard.down("ArrowUp")
+    page.wait_for_timeout(1000)
+    page.keyboard.up("ArrowUp")
+    page.keyboard.press("r")
+    page.wait_for_function("document.getElementById('rec-badge').hidden === true")
+    time.sleep(0.2)
+    with live.client() as c:
+        new = [e for e in c.get("/api/episodes").json() if e["id"] not in known]
+    assert len(new) == 1
+    assert new[0]["task_index"] == 1 and new[0]["frames"] >= 15
