@@ -242,7 +242,9 @@ def create_app(state: AppState) -> FastAPI:
         try:
             while True:
                 text = await ws.receive_text()
-                await _on_teleop_message(ws, state.teleop, client, text)
+                action = await _on_teleop_message(ws, state.teleop, client, text)
+                if action is not None and state.loop.mode == "manual":
+                    state.robot.actuate(state.teleop.current()[0])  # now, not at the next tick
         except (WebSocketDisconnect, RuntimeError):
             pass
         finally:
@@ -261,25 +263,28 @@ async def _accept(ws: WebSocket, guard: Guard) -> bool:
     return True
 
 
-async def _on_teleop_message(ws: WebSocket, teleop: Teleop, client: str, text: str) -> None:
+async def _on_teleop_message(ws: WebSocket, teleop: Teleop, client: str, text: str):
+    """Handle one client message; the accepted command, or None."""
     try:
         msg = json.loads(text)
     except json.JSONDecodeError:
         teleop.refuse()
         await ws.send_json({"type": "error", "detail": "not JSON"})
-        return
+        return None
     if isinstance(msg, dict) and msg.get("take_over") is True:
         teleop.claim(client, take_over=True)
-        return
+        return None
     try:
         action = parse_command(msg)
     except CommandError as e:
         teleop.refuse()
         await ws.send_json({"type": "error", "detail": str(e)})
-        return
+        return None
     if not teleop.submit(client, action):
         await ws.send_json({"type": "error", "detail": "another client is driving; send "
                                                        "{\"take_over\": true} to take over"})
+        return None
+    return action
 
 
 async def _send_status(ws: WebSocket, state: AppState, client: str) -> None:

@@ -60,9 +60,9 @@ def run_benchmarks(benchmarks: list[Benchmark], progress=None) -> list[Result]:
 
 
 def _all() -> list[Benchmark]:
-    from bench import sim_bench, storage_bench
+    from bench import app_bench, sim_bench, storage_bench
 
-    return sim_bench.BENCHMARKS + storage_bench.BENCHMARKS
+    return sim_bench.BENCHMARKS + storage_bench.BENCHMARKS + app_bench.BENCHMARKS
 
 
 BENCHMARKS: list[Benchmark] = _all()

@@ -30,7 +30,12 @@ class Robot(ABC):
 
     @abstractmethod
     def send_command(self, action: Action, dt: float) -> None:
-        """Execute the action for the next control period."""
+        """Execute the action for the next control period (the control loop's call)."""
+
+    @abstractmethod
+    def actuate(self, action: Action) -> None:
+        """Set the motor command now, between control ticks (a teleop command as it arrives).
+        Must not block: a real backend hands it to its serial writer."""
 
     @abstractmethod
     def pose(self) -> tuple[float, float, float]: ...

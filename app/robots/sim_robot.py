@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 
 from app.robots.base import CameraFrame, Robot
 from sim.actions import Action
@@ -23,6 +24,8 @@ class SimRobot(Robot):
         self._lock = threading.Lock()  # the loop steps it, the API may reset it
         self._seq = 0
         self.collisions = 0
+        self.command = Action(0.0, 0.0)  # the motor command register
+        self.actuations: deque[tuple[Action, int]] = deque(maxlen=2048)  # (command, time_ns)
 
     @property
     def map_name(self) -> str:
@@ -44,11 +47,18 @@ class SimRobot(Robot):
             self._seq += 1
             return CameraFrame(self._seq, time.time_ns(), rgb)
 
+    def actuate(self, action: Action) -> None:
+        self.command = action
+        self.actuations.append((action, time.time_ns()))
+
     def send_command(self, action: Action, dt: float) -> None:
+        """Set the command and advance the world one control period with it."""
+        if action != self.command:
+            self.actuate(action)
         if dt <= 0:
             return
         with self._lock:
-            _, info = self._env.step(action)
+            _, info = self._env.step(self.command)
         self.collisions = info.collisions
 
     def pose(self) -> tuple[float, float, float]:
