@@ -6,10 +6,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from app.commands import bench_cmd, collect_cmd, episodes_cmd, serve_cmd, sim_cmd
+from app.commands import bench_cmd, collect_cmd, episodes_cmd, serve_cmd, sim_cmd, train_cmd
 from sim.mapfile import MapError
 
-COMMANDS = (serve_cmd, sim_cmd, collect_cmd, episodes_cmd, bench_cmd)
+COMMANDS = (serve_cmd, sim_cmd, collect_cmd, episodes_cmd, train_cmd, bench_cmd)
 
 
 class UserError(Exception):
@@ -28,7 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.run(args) or 0)
-    except (MapError, UserError, ValueError) as e:
+    except (MapError, UserError, ValueError, FileNotFoundError) as e:
         print(f"smil: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

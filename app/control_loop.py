@@ -24,7 +24,7 @@ from sim.tasks import TASK_INDEX
 from storage.datadir import DataDir
 from storage.models import Episode
 from storage.recorder import Recorder
-from storage.schema import Command, EpisodeMeta, FrameRecord
+from storage.schema import JPEG_QUALITY, Command, EpisodeMeta, FrameRecord
 
 log = logging.getLogger(__name__)
 MODES = ("manual", "expert", "autonomous")
@@ -64,7 +64,7 @@ class ExpertSource:
 
 class ControlLoop:
     def __init__(self, robot: Robot, teleop: Teleop, hub: CameraHub, data: DataDir,
-                 rate_hz: float = 20.0, jpeg_quality: int = 85):
+                 rate_hz: float = 20.0, jpeg_quality: int = JPEG_QUALITY):
         if rate_hz <= 0:
             raise ValueError(f"control rate must be positive, got {rate_hz}")
         self.robot, self.teleop, self.hub, self.data = robot, teleop, hub, data

@@ -122,3 +122,5 @@ class EpisodeEnd:
     def from_metadata(cls, d: dict[str, str]) -> EpisodeEnd:
         return cls(int(d["frames"]), int(d.get("dropped", 0)), float(d.get("duration_s", 0)),
                    d.get("outcome") or None, d.get("recovered") == "true")
+
+JPEG_QUALITY = 90  # of recorded camera frames; the policy runtime sees frames encoded alike

@@ -128,7 +128,7 @@ def _build(data, episodes, path, size, environments, val_fraction, seed, progres
     for ei, ep in enumerate(episodes):
         with data.open_episode(ep.id) as view:
             for f in view.frames():
-                images[k] = _decode(f.jpeg, w, h)
+                images[k] = decode_resize(f.jpeg, w, h)
                 arrays["actions"][k] = (f.label.steering, f.label.throttle)
                 arrays["executed"][k] = (f.executed.steering, f.executed.throttle)
                 arrays["task_index"][k] = f.task_index
@@ -158,7 +158,9 @@ def _used(ep: Episode) -> tuple[int, int]:
     return edits_of(ep).used_range(ep.frames)
 
 
-def _decode(jpeg: bytes, w: int, h: int) -> np.ndarray:
+def decode_resize(jpeg: bytes, w: int, h: int) -> np.ndarray:
+    """JPEG to (h, w, 3) uint8, exactly as the cache does it (the policy runtime uses this
+    too, so training and deployment see the same pixels)."""
     # libjpeg-turbo scales by 1/2, 1/4, 1/8 while decoding; the rest is a Pillow resize
     img = simplejpeg.decode_jpeg(jpeg, colorspace="RGB", min_width=w, min_height=h)
     if img.shape[0] != h or img.shape[1] != w:

@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 
+import numpy as np
 import simplejpeg
 from tqdm import tqdm
 
@@ -15,9 +16,7 @@ from sim.expert import make_expert
 from sim.mapfile import load_map
 from sim.tasks import TASK_INDEX, TASKS
 from storage.datadir import DataDir
-from storage.schema import Command, EpisodeMeta, FrameRecord
-
-JPEG_QUALITY = 90
+from storage.schema import JPEG_QUALITY, Command, EpisodeMeta, FrameRecord
 
 
 def register(sub) -> None:
@@ -27,6 +26,9 @@ def register(sub) -> None:
     p.add_argument("--tasks", type=_tasks, default=TASKS, help="all, or names separated by commas")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
+    p.add_argument("--noise", type=_noise, default=(0.0, 0.0), metavar="STEER[,THROTTLE]",
+                   help="standard deviations of Gaussian noise added to what the robot "
+                        "executes (DART-style); the recorded label stays the expert's")
     add_data_arg(p)
     p.set_defaults(run=run)
 
@@ -42,6 +44,16 @@ def _tasks(text: str) -> tuple[str, ...]:
     return names
 
 
+def _noise(text: str) -> tuple[float, float]:
+    try:
+        parts = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected STEER[,THROTTLE] numbers, got {text!r}") from None
+    if len(parts) not in (1, 2) or any(p < 0 for p in parts):
+        raise argparse.ArgumentTypeError(f"expected one or two non-negative numbers, got {text!r}")
+    return (parts[0], parts[1] if len(parts) == 2 else 0.0)
+
+
 def run(args) -> int:
     world = as_world(load_map(args.map))
     data = DataDir(args.data)
@@ -52,7 +64,7 @@ def run(args) -> int:
         for task in args.tasks:
             for k in range(args.episodes):
                 seed = args.seed + 1000 * TASK_INDEX[task] + k
-                ep = record_expert_episode(data, env, task, seed, world.spec.name)
+                ep = record_expert_episode(data, env, task, seed, world.spec.name, args.noise)
                 outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
                 bar.set_postfix_str(f"{task} {ep.outcome} {ep.frames} frames")
                 bar.update()
@@ -60,8 +72,10 @@ def run(args) -> int:
     return 0
 
 
-def record_expert_episode(data: DataDir, env: SimEnv, task: str, seed: int, map_name: str):
-    """One expert episode on the simulated robot, recorded and catalogued."""
+def record_expert_episode(data: DataDir, env: SimEnv, task: str, seed: int, map_name: str,
+                          noise: tuple[float, float] = (0.0, 0.0)):
+    """One expert episode on the simulated robot, recorded and catalogued. With noise, the
+    robot executes clip(label + n) and the clean label is recorded beside it."""
     obs = env.reset(task, seed)
     expert = make_expert(env.world, task, seed)
     expert.reset(env.pose)
@@ -69,16 +83,20 @@ def record_expert_episode(data: DataDir, env: SimEnv, task: str, seed: int, map_
     period_ns = int(round(env.dt * 1e9))
     meta = EpisodeMeta(id=data.new_episode_id(task), task=task, task_index=TASK_INDEX[task],
                        mode="expert", robot="sim", map=map_name, start_time_ns=start_ns,
-                       extra={"seed": str(seed)})
+                       extra={"seed": str(seed), "noise": f"{noise[0]},{noise[1]}"})
     rec = data.start_recording(meta, period_s=env.dt)
+    rng = np.random.default_rng(seed)
     k = 0
     while True:
         action = expert.act(env.pose)
-        cmd = Command(action.steering, action.throttle, "expert")
+        label = Command(action.steering, action.throttle, "expert")
+        n = rng.normal(0.0, 1.0, 2) * noise if any(noise) else (0.0, 0.0)
+        executed = Command(float(np.clip(action.steering + n[0], -1, 1)),
+                           float(np.clip(action.throttle + n[1], -1, 1)), "expert")
         rec.put(FrameRecord(start_ns + k * period_ns, simplejpeg.encode_jpeg(obs, JPEG_QUALITY),
-                            cmd, cmd, task, TASK_INDEX[task], env.environment or "hallway",
+                            label, executed, task, TASK_INDEX[task], env.environment or "hallway",
                             env.pose))
-        obs, info = env.step(action)
+        obs, info = env.step((executed.steering, executed.throttle))
         k += 1
         if info.done:
             break

@@ -1,0 +1,126 @@
+"""`smil train`, `smil eval`, `smil export`: the trainer from the command line."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from app.commands.common import add_data_arg, positive_int
+from sim.tasks import ENVIRONMENTS, TASKS
+
+
+def register(sub) -> None:
+    from trainer.config import PRESETS, VARIANTS
+
+    p = sub.add_parser("train", help="train a policy (smil or a baseline) on recorded episodes")
+    add_data_arg(p)
+    p.add_argument("--variant", choices=list(VARIANTS), default="smil")
+    p.add_argument("--preset", choices=list(PRESETS), default="cpu-quick")
+    p.add_argument("--epochs", type=positive_int)
+    p.add_argument("--batch-size", type=positive_int)
+    p.add_argument("--tasks", help="only episodes of these tasks (comma separated)")
+    p.add_argument("--dart-iterations", help="only episodes of these DART iterations (e.g. 0,1,2)")
+    p.add_argument("--maps", help="only episodes recorded on these maps")
+    p.add_argument("--pretrained", help="'imagenet' or a ResNet-18 weights file (resnet18 only)")
+    p.add_argument("--backbone", choices=("compact", "resnet18"))
+    p.add_argument("--device", help="cpu, cuda, cuda:1 (default: cuda if there is one)")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--events", type=Path, help="also append the JSON events to this file")
+    p.add_argument("--out", type=Path, required=True, help="checkpoint file to write")
+    p.set_defaults(run=train)
+
+    e = sub.add_parser("eval", help="drive a policy in the simulator under the task rules")
+    e.add_argument("--checkpoint", type=Path, required=True)
+    e.add_argument("--map", required=True)
+    e.add_argument("--trials", type=positive_int, required=True, help="per task")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--tasks", default="all")
+    e.add_argument("--backend", choices=("eager", "torchscript", "onnx"), default="eager")
+    e.add_argument("--export", type=Path, help="the exported file for torchscript or onnx")
+    e.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    e.set_defaults(run=evaluate)
+
+    x = sub.add_parser("export", help="export a checkpoint to TorchScript or ONNX")
+    x.add_argument("--checkpoint", type=Path, required=True)
+    x.add_argument("--format", choices=("torchscript", "onnx"), required=True)
+    x.add_argument("--out", type=Path, required=True)
+    x.set_defaults(run=export)
+
+
+def _names(text: str | None, allowed, what: str):
+    if text is None:
+        return None
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    bad = [n for n in names if allowed is not None and n not in allowed]
+    if bad or not names:
+        raise ValueError(f"unknown {what} {', '.join(bad) or text!r}")
+    return names
+
+
+def train(args) -> int:
+    from storage.datadir import DataDir
+    from storage.training_view import Selection, training_view
+    from trainer.config import make_config
+    from trainer.train import train as run_training
+
+    cfg = make_config(args.variant, args.preset, epochs=args.epochs, batch_size=args.batch_size,
+                      pretrained=args.pretrained, backbone=args.backbone, seed=args.seed)
+    iterations = _names(args.dart_iterations, None, "DART iterations")
+    selection = Selection(tasks=_names(args.tasks, TASKS, "task"),
+                          dart_iterations=tuple(int(i) for i in iterations) if iterations else None,
+                          maps=_names(args.maps, None, "map"))
+    data = DataDir(args.data)
+    bar = tqdm(desc="training view", unit="frame", file=sys.stderr, disable=None)
+
+    def progress(done, total):
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    view = training_view(data, selection, cfg.input_size, ENVIRONMENTS, cfg.val_fraction,
+                         cfg.seed, progress=progress)
+    bar.close()
+    print(f"training view {view.key}: {len(view)} frames ({len(view.train_indices)} train, "
+          f"{len(view.val_indices)} validation) from {len(view.episode_ids)} episodes"
+          f"{'' if view.built else ' (cached)'}", file=sys.stderr)
+    result = run_training(view, cfg, args.out, device=args.device, events_path=args.events)
+    m = result.metrics
+    print(f"wrote {result.checkpoint}: val_loss {m.get('val_loss')}, baseline "
+          f"{m.get('baseline_val_loss')}, env_accuracy {m.get('env_accuracy')}, "
+          f"{m['images_per_s']:.0f} images/s", file=sys.stderr)
+    return 0
+
+
+def evaluate(args) -> int:
+    from sim.env import as_world
+    from sim.mapfile import load_map
+    from sim.trials import summarize
+    from trainer.evaluate import evaluate as run_eval
+    from trainer.runtime import PolicyRuntime
+
+    tasks = TASKS if args.tasks == "all" else _names(args.tasks, TASKS, "task")
+    world = as_world(load_map(args.map))
+    rt = PolicyRuntime.load(args.checkpoint, args.backend, args.export)
+    with tqdm(total=args.trials * len(tasks), desc="eval", unit="trial", file=sys.stderr,
+              disable=None) as bar:
+        results = run_eval(rt, world, args.trials, args.seed, tasks, on_done=lambda _: bar.update())
+    summary = {"map": world.spec.name, "checkpoint": str(args.checkpoint), "seed": args.seed,
+               "tasks": summarize(results)}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for task, s in summary["tasks"].items():
+            print(f"{task:<20} {s['success_rate']:>6.0%} of {s['trials']}  "
+                  f"{s['mean_duration_s']:6.1f} ± {s['std_duration_s']:.1f} s  {s['failures'] or ''}")
+    return 0
+
+
+def export(args) -> int:
+    from trainer.runtime import export_onnx, export_torchscript
+
+    fn = {"torchscript": export_torchscript, "onnx": export_onnx}[args.format]
+    print(f"wrote {fn(args.checkpoint, args.out)}", file=sys.stderr)
+    return 0

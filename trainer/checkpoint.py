@@ -1,0 +1,109 @@
+"""Checkpoints as safetensors files: the weights, and in the header's metadata the full
+config, the preprocessing, the task map, the metrics and the training set's hash.
+
+Loading reads tensors and JSON only: nothing in the file is executed, so a checkpoint may
+come from another machine. Anything else (a pickle, a truncated file) is refused.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+
+from sim.tasks import ENVIRONMENTS, TASKS
+from trainer.config import TrainConfig
+from trainer.models import MEAN, STD, SmilNet, build_model
+
+FORMAT = "smil-checkpoint/1"
+MAX_BYTES = 512 * 1024 * 1024
+
+
+class CheckpointError(ValueError):
+    pass
+
+
+@dataclass
+class Checkpoint:
+    config: TrainConfig
+    state_dict: dict[str, torch.Tensor]
+    metrics: dict
+    dataset_hash: str
+    preprocess: dict
+    tasks: list[str]
+    environments: list[str]
+
+    def model(self) -> SmilNet:
+        net = build_model(self.config)
+        net.load_state_dict(self.state_dict)
+        return net.eval()
+
+
+def preprocess_of(config: TrainConfig) -> dict:
+    w, h = config.input_size
+    return {"input": "jpeg", "resize": "storage.training_view.decode_resize", "width": w,
+            "height": h, "scale": 1 / 255, "mean": list(MEAN), "std": list(STD),
+            "layout": "NCHW RGB"}
+
+
+def save_checkpoint(path: Path | str, net: SmilNet, metrics: dict, dataset_hash: str) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
+    meta = {"format": FORMAT, "config": json.dumps(net.config.to_dict()),
+            "preprocess": json.dumps(preprocess_of(net.config)), "tasks": json.dumps(list(TASKS)),
+            "environments": json.dumps(list(ENVIRONMENTS)), "metrics": json.dumps(metrics),
+            "dataset_hash": dataset_hash}
+    tmp = path.with_name(path.name + ".tmp")
+    save_file(state, str(tmp), metadata=meta)
+    tmp.replace(path)
+    return path
+
+
+def read_metadata(path: Path | str) -> dict[str, str]:
+    from safetensors import safe_open
+
+    path = Path(path)
+    _check_size(path)
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            meta = f.metadata() or {}
+    except (SafetensorError, OSError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{path}: not a SMIL checkpoint (not a safetensors file: {e})") from None
+    if meta.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not a SMIL checkpoint (format {meta.get('format')!r}, "
+                              f"expected {FORMAT!r})")
+    return meta
+
+
+def load_checkpoint(path: Path | str) -> Checkpoint:
+    meta = read_metadata(path)
+    try:
+        config = TrainConfig.from_dict(json.loads(meta["config"]))
+        state = load_file(str(path))
+        ckpt = Checkpoint(config, state, json.loads(meta.get("metrics", "{}")),
+                          meta.get("dataset_hash", ""), json.loads(meta["preprocess"]),
+                          json.loads(meta["tasks"]), json.loads(meta["environments"]))
+    except (KeyError, ValueError, TypeError, SafetensorError) as e:
+        raise CheckpointError(f"{path}: damaged SMIL checkpoint ({e})") from None
+    if ckpt.tasks != list(TASKS):
+        raise CheckpointError(f"{path}: trained for tasks {ckpt.tasks}, this build has {list(TASKS)}")
+    try:
+        ckpt.model()
+    except RuntimeError as e:
+        raise CheckpointError(f"{path}: weights do not fit the model its config describes: {e}") \
+            from None
+    return ckpt
+
+
+def _check_size(path: Path) -> None:
+    try:
+        size = path.stat().st_size
+    except OSError as e:
+        raise CheckpointError(f"{path}: cannot read ({e.strerror})") from None
+    if size > MAX_BYTES:
+        raise CheckpointError(f"{path}: {size} bytes is larger than the {MAX_BYTES} allowed")

@@ -1,0 +1,103 @@
+"""Training configuration: presets (the paper's schedule, a quick CPU one) and the variants
+of the paper's Section IV-C as changes to one model, not copies of it."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from sim.tasks import TASKS
+
+# Flipping a goal-directed task's image swaps the side its goal is on (a door on the left
+# becomes a door on the right that the floor does not have), so only the traverse tasks,
+# whose mirror images are as valid as the originals, are flipped by default.
+DEFAULT_FLIP_TASKS = ("traverse_hallway", "traverse_classroom")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    variant: str = "smil"
+    preset: str = "cpu-quick"
+    backbone: str = "compact"  # compact | resnet18
+    pretrained: str | None = None  # "imagenet" (torchvision's file, if cached) or a path
+    input_size: tuple[int, int] = (80, 60)  # width, height
+    epochs: int = 8
+    batch_size: int = 128
+    optimizer: str = "adam"  # sgd | adam
+    lr: float = 1e-3
+    lr_step_epochs: int = 3  # divide the rate by lr_gamma every this many epochs
+    lr_gamma: float = 0.1
+    momentum: float = 0.9
+    weight_decay: float = 5e-4
+    dropout: float = 0.2
+    hidden: int = 256
+    feature_dim: int = 512
+    env_loss_weight: float = 0.5
+    share_layer2: bool = True  # SMIL's sum over sub-policies' layer-2 outputs
+    task_conditioned: bool = True  # False: the plain network, one head
+    balanced_batches: bool = True  # exactly batch/4 per task
+    env_head: bool = True
+    augment: bool = True
+    flip_tasks: tuple[str, ...] = DEFAULT_FLIP_TASKS
+    contrast: tuple[float, float] = (0.6, 1.4)
+    noise_std: float = 0.04
+    pixel_dropout: float = 0.02
+    crop_shift: float = 0.08  # largest random shift of the crop, as a fraction of the size
+    val_fraction: float = 0.15
+    seed: int = 0
+    amp: bool = True  # mixed precision, on CUDA only
+    channels_last: bool = True  # on CUDA only
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = set(d) - set(fields)
+        if unknown:
+            raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
+        out = {}
+        for k, v in d.items():
+            out[k] = tuple(v) if isinstance(v, list) else v
+        return cls(**out)
+
+
+PRESETS: dict[str, dict] = {
+    # Paper Section IV-C. Momentum and input size are not stated there: 0.9 and 224x224.
+    "paper": dict(backbone="resnet18", pretrained="imagenet", input_size=(224, 224), epochs=30,
+                  batch_size=256, optimizer="sgd", lr=0.01, lr_step_epochs=5, lr_gamma=0.1,
+                  momentum=0.9, weight_decay=5e-4),
+    # About ten minutes on a 2-core CPU: the compact backbone at 80x60, Adam.
+    "cpu-quick": dict(backbone="compact", pretrained=None, input_size=(80, 60), epochs=8,
+                      batch_size=128, optimizer="adam", lr=1e-3, lr_step_epochs=3, lr_gamma=0.3,
+                      weight_decay=1e-5),
+}
+
+VARIANTS: dict[str, dict] = {
+    "smil": {},
+    "multihead": dict(share_layer2=False),
+    "plain": dict(task_conditioned=False, balanced_batches=False, share_layer2=False),
+    "no_aug": dict(augment=False),
+    "no_dropout": dict(dropout=0.0),
+    "no_env": dict(env_head=False, env_loss_weight=0.0),
+}
+
+
+def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -> TrainConfig:
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
+    cfg = TrainConfig(variant=variant, preset=preset, **{**PRESETS[preset], **VARIANTS[variant]})
+    cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+    bad = [t for t in cfg.flip_tasks if t not in TASKS]
+    if bad:
+        raise ValueError(f"unknown task in flip_tasks: {', '.join(bad)}")
+    if cfg.balanced_batches and cfg.batch_size % len(TASKS):
+        raise ValueError(f"balanced batches need a batch size divisible by {len(TASKS)}, "
+                         f"got {cfg.batch_size}")
+    return cfg
+
+
+__all__ = ["DEFAULT_FLIP_TASKS", "PRESETS", "TrainConfig", "VARIANTS", "make_config"]

@@ -1,0 +1,219 @@
+"""Training on a storage training view: balanced batches, augmentation, the schedule,
+progress on the terminal and as events, a checkpoint at the end."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm import tqdm
+
+from storage.training_view import TrainingView
+from trainer.augment import Augmenter
+from trainer.checkpoint import save_checkpoint
+from trainer.config import TrainConfig
+from trainer.models import SmilNet, build_model
+from trainer.sampler import BalancedBatches, ShuffledBatches
+
+log = logging.getLogger(__name__)
+IN_MEMORY_LIMIT = 6 * 1024**3  # bytes of images copied into RAM; beyond, read the memmap
+EVENT_EVERY = 20  # steps
+
+
+@dataclass
+class TrainResult:
+    checkpoint: Path
+    metrics: dict
+    model: SmilNet
+
+
+class Cancelled(Exception):
+    pass
+
+
+def pick_device(name: str | None = None) -> torch.device:
+    if name:
+        return torch.device(name)
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def make_optimizer(net: SmilNet, c: TrainConfig) -> torch.optim.Optimizer:
+    if c.optimizer == "sgd":
+        return torch.optim.SGD(net.parameters(), lr=c.lr, momentum=c.momentum,
+                               weight_decay=c.weight_decay)
+    if c.optimizer == "adam":
+        return torch.optim.AdamW(net.parameters(), lr=c.lr, weight_decay=c.weight_decay)
+    raise ValueError(f"unknown optimizer {c.optimizer!r}")
+
+
+def make_schedule(opt: torch.optim.Optimizer, c: TrainConfig):
+    """Divide the rate by 1/gamma every lr_step_epochs epochs (stepped once per epoch)."""
+    return torch.optim.lr_scheduler.StepLR(opt, step_size=c.lr_step_epochs, gamma=c.lr_gamma)
+
+
+class Images:
+    """Batches of images from the view: all in RAM when they fit, else from the memmap."""
+
+    def __init__(self, view: TrainingView, device: torch.device):
+        self.device = device
+        if view.images.nbytes <= IN_MEMORY_LIMIT:
+            self.source = torch.from_numpy(np.ascontiguousarray(view.images))
+            if device.type == "cuda":
+                self.source = self.source.pin_memory()
+        else:
+            self.source = None
+            self.view = view
+
+    def batch(self, idx: np.ndarray) -> torch.Tensor:
+        """(B, 3, H, W) float in [0, 1] on the device."""
+        if self.source is not None:
+            x = self.source[torch.from_numpy(idx)]
+        else:
+            x = torch.from_numpy(self.view.images[np.sort(idx)])
+        x = x.to(self.device, non_blocking=True).permute(0, 3, 1, 2).float().div_(255.0)
+        return x
+
+
+def losses(net: SmilNet, c: TrainConfig, x, task, actions, env):
+    pred, env_logits = net(x, task)
+    action_loss = F.mse_loss(pred.float(), actions)
+    loss = action_loss
+    if env_logits is not None and c.env_loss_weight > 0:
+        loss = loss + c.env_loss_weight * F.cross_entropy(env_logits.float(), env)
+    return loss, action_loss, pred, env_logits
+
+
+@torch.no_grad()
+def validate(net: SmilNet, c: TrainConfig, images: Images, view: TrainingView, idx: np.ndarray,
+             device, batch: int = 512) -> dict:
+    net.eval()
+    se, n, correct = 0.0, 0, 0
+    for i in range(0, len(idx), batch):
+        b = idx[i:i + batch]
+        x = images.batch(b)
+        if c.channels_last and device.type == "cuda":
+            x = x.contiguous(memory_format=torch.channels_last)
+        task = torch.from_numpy(view.task_index[b]).to(device)
+        with _autocast(c, device):
+            pred, env_logits = net(x, task)
+        target = torch.from_numpy(view.actions[b]).to(device)
+        se += float(((pred.float() - target) ** 2).mean(dim=1).sum())
+        n += len(b)
+        if env_logits is not None:
+            env = torch.from_numpy(view.environment_index[b]).to(device)
+            correct += int((env_logits.argmax(dim=1) == env).sum())
+    net.train()
+    return {"val_loss": se / max(n, 1), "env_accuracy": correct / max(n, 1) if net.env_head else None}
+
+
+def _autocast(c: TrainConfig, device):
+    enabled = c.amp and device.type == "cuda"
+    return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
+
+
+def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str | None = None,
+          on_event: Callable[[dict], None] | None = None, events_path: Path | None = None,
+          stop: threading.Event | None = None, progress: bool = True,
+          max_steps: int | None = None) -> TrainResult:
+    """Train `config` on the view's train split and save the checkpoint to `out`."""
+    dev = pick_device(device)
+    torch.manual_seed(config.seed)
+    c = config
+    train_idx, val_idx = view.train_indices, view.val_indices
+    if len(train_idx) == 0:
+        raise ValueError("the training split is empty: record more episodes")
+    net = build_model(c).to(dev)
+    if c.channels_last and dev.type == "cuda":
+        net = net.to(memory_format=torch.channels_last)
+    opt = make_optimizer(net, c)
+    sched = make_schedule(opt, c)
+    images = Images(view, dev)
+    aug = Augmenter(c, dev, c.seed) if c.augment else None
+    batches = (BalancedBatches(view.task_index, train_idx, c.batch_size, c.seed)
+               if c.balanced_batches else ShuffledBatches(train_idx, c.batch_size, c.seed))
+    actions_all = torch.from_numpy(view.actions)
+    baseline = float(((view.actions[val_idx] - view.actions[train_idx].mean(axis=0)) ** 2)
+                     .mean()) if len(val_idx) else None
+    events = open(events_path, "a") if events_path else None  # noqa: SIM115
+
+    def emit(ev: dict) -> None:
+        if on_event:
+            on_event(ev)
+        if events:
+            events.write(json.dumps(ev) + "\n")
+            events.flush()
+
+    total_steps = c.epochs * len(batches) if max_steps is None else min(max_steps, c.epochs * len(batches))
+    bar = tqdm(total=total_steps, desc=f"train {c.variant}", unit="step", file=sys.stderr,
+               disable=not progress or None)
+    emit({"type": "start", "variant": c.variant, "preset": c.preset, "device": str(dev),
+          "train_frames": int(len(train_idx)), "val_frames": int(len(val_idx)),
+          "steps": total_steps, "baseline_val_loss": baseline})
+    step, seen, train_time = 0, 0, 0.0
+    metrics: dict = {}
+    net.train()
+    try:
+        for epoch in range(c.epochs):
+            t_epoch, running, count = time.perf_counter(), 0.0, 0
+            for idx in batches:
+                if stop is not None and stop.is_set():
+                    raise Cancelled()
+                t = time.perf_counter()
+                x = images.batch(idx)
+                tidx = torch.from_numpy(idx)
+                task = torch.from_numpy(view.task_index[idx]).to(dev, non_blocking=True)
+                env = torch.from_numpy(view.environment_index[idx]).to(dev, non_blocking=True)
+                act = actions_all[tidx].to(dev, non_blocking=True)
+                if aug is not None:
+                    x, act = aug(x, act, task)
+                if c.channels_last and dev.type == "cuda":
+                    x = x.contiguous(memory_format=torch.channels_last)
+                with _autocast(c, dev):
+                    loss, action_loss, _, _ = losses(net, c, x, task, act, env)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                if dev.type == "cuda" and step % EVENT_EVERY == 0:
+                    torch.cuda.synchronize()
+                train_time += time.perf_counter() - t
+                seen += len(idx)
+                running += float(action_loss.detach())
+                count += 1
+                step += 1
+                bar.update()
+                if step % EVENT_EVERY == 0:
+                    ips = seen / train_time
+                    bar.set_postfix(loss=f"{running / count:.4f}", img_s=f"{ips:.0f}")
+                    emit({"type": "step", "epoch": epoch, "step": step,
+                          "train_loss": running / count, "images_per_s": ips,
+                          "lr": opt.param_groups[0]["lr"]})
+                if max_steps is not None and step >= max_steps:
+                    break
+            sched.step()
+            val = validate(net, c, images, view, val_idx, dev) if len(val_idx) else {}
+            metrics = {"epoch": epoch + 1, "train_loss": running / max(count, 1),
+                       "images_per_s": seen / max(train_time, 1e-9),
+                       "baseline_val_loss": baseline, **val,
+                       "epoch_s": time.perf_counter() - t_epoch}
+            emit({"type": "epoch", "step": step, **metrics})
+            if max_steps is not None and step >= max_steps:
+                break
+    finally:
+        bar.close()
+    metrics.update({"steps": step, "train_frames": int(len(train_idx)),
+                    "val_frames": int(len(val_idx)), "train_time_s": train_time,
+                    "device": str(dev)})
+    path = save_checkpoint(out, net.cpu().eval(), metrics, view.key)
+    emit({"type": "done", "checkpoint": str(path), **metrics})
+    if events:
+        events.close()
+    return TrainResult(path, metrics, net)
