@@ -22,7 +22,7 @@ from PIL import Image
 from storage.datadir import DataDir, edits_of
 from storage.models import Episode
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -100,13 +100,22 @@ def _key(episodes, selection, size, environments, val_fraction, seed) -> str:
     return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:20]
 
 
-def split_by_episode(ids: list[str], val_fraction: float, seed: int) -> set[str]:
-    """Validation episodes: a seeded hash order, at least one when there are two or more."""
-    if val_fraction <= 0 or len(ids) < 2:
+def split_by_episode(ids: list[str], val_fraction: float, seed: int,
+                     groups: list[str] | None = None) -> set[str]:
+    """Validation episodes, chosen within each group (the task) in a seeded hash order:
+    about val_fraction of each group, at least one where a group has two or more, never
+    all of a group, so every task keeps training episodes."""
+    if val_fraction <= 0:
         return set()
-    ranked = sorted(ids, key=lambda i: hashlib.sha256(f"{seed}:{i}".encode()).hexdigest())
-    n = min(len(ids) - 1, max(1, round(val_fraction * len(ids))))
-    return set(ranked[:n])
+    groups = groups or [""] * len(ids)
+    out: set[str] = set()
+    for g in dict.fromkeys(groups):
+        members = [i for i, gi in zip(ids, groups) if gi == g]
+        if len(members) < 2:
+            continue
+        ranked = sorted(members, key=lambda i: hashlib.sha256(f"{seed}:{i}".encode()).hexdigest())
+        out |= set(ranked[:min(len(members) - 1, max(1, round(val_fraction * len(members))))])
+    return out
 
 
 def _build(data, episodes, path, size, environments, val_fraction, seed, progress) -> None:
@@ -122,7 +131,7 @@ def _build(data, episodes, path, size, environments, val_fraction, seed, progres
               **{k: np.zeros(n, np.int64) for k in ("task_index", "environment_index",
                                                     "episode_index", "frame_index")},
               "is_val": np.zeros(n, bool)}
-    val = split_by_episode([e.id for e in episodes], val_fraction, seed)
+    val = split_by_episode([e.id for e in episodes], val_fraction, seed, [e.task for e in episodes])
     env_index = {name: i for i, name in enumerate(environments)}
     k = 0
     for ei, ep in enumerate(episodes):

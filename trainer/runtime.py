@@ -83,8 +83,8 @@ class PolicyRuntime:
 
     def act_batch(self, images: np.ndarray, tasks: np.ndarray) -> np.ndarray:
         """(N, H, W, 3) uint8 preprocessed images and (N,) task indices -> (N, 2) actions."""
-        return self._infer(np.ascontiguousarray(images, dtype=np.uint8),
-                           np.asarray(tasks, dtype=np.int64))
+        return self._infer(np.require(images, np.uint8, ["C", "W"]),
+                           np.require(tasks, np.int64, ["C", "W"]))
 
     @torch.inference_mode()
     def _eager(self, images, tasks):

@@ -66,7 +66,7 @@ class Images:
     def __init__(self, view: TrainingView, device: torch.device):
         self.device = device
         if view.images.nbytes <= IN_MEMORY_LIMIT:
-            self.source = torch.from_numpy(np.ascontiguousarray(view.images))
+            self.source = torch.from_numpy(np.array(view.images))  # a writable copy in RAM
             if device.type == "cuda":
                 self.source = self.source.pin_memory()
         else:

@@ -64,3 +64,14 @@ def test_split_is_by_episode(data):
     assert val_eps and train_eps and not (val_eps & train_eps)
     assert len(val_eps) == 3
     assert split_by_episode(["a", "b"], 0.2, 0) and not split_by_episode(["a"], 0.2, 0)
+
+
+def test_split_keeps_training_episodes_of_every_task():
+    ids = [f"e{i}" for i in range(8)]
+    tasks = ["t0", "t0", "t1", "t1", "t2", "t2", "t3", "t3"]
+    for seed in range(20):
+        val = split_by_episode(ids, 0.5, seed, tasks)
+        assert len(val) == 4
+        for t in set(tasks):
+            members = {i for i, g in zip(ids, tasks) if g == t}
+            assert members - val and members & val
