@@ -27,6 +27,25 @@ class TrialResult:
     collisions: int
 
 
+def run_trials(world: World, task: str, seeds: list[int],
+               act: Callable[[VecEnv, np.ndarray | None], list], camera: tuple[int, int] | None = None,
+               on_done: Callable[[TrialResult], None] | None = None) -> list[TrialResult]:
+    """One episode per seed, all at once in a VecEnv, until every one is done. `act` gets
+    the env and its observations (None without a camera) and returns one action each."""
+    env = VecEnv(world, len(seeds), *(camera or (320, 240)), render=camera is not None)
+    obs = env.reset(task, seeds)
+    finished: dict[int, TrialResult] = {}
+    while len(finished) < len(seeds):
+        obs, infos = env.step(act(env, obs))
+        for i, info in enumerate(infos):
+            if info.done and i not in finished:
+                finished[i] = TrialResult(task, seeds[i], info.success, info.failure_reason,
+                                          info.t, info.collisions)
+                if on_done:
+                    on_done(finished[i])
+    return [finished[i] for i in range(len(seeds))]
+
+
 def run_expert_trials(world: World, task: str, trials: int, seed: int = 0,
                       batch: int = 16, on_done: Callable[[TrialResult], None] | None = None
                       ) -> list[TrialResult]:
@@ -34,21 +53,16 @@ def run_expert_trials(world: World, task: str, trials: int, seed: int = 0,
     results: list[TrialResult] = []
     for first in range(0, trials, batch):
         seeds = list(range(seed + first, seed + min(trials, first + batch)))
-        env = VecEnv(world, len(seeds), render=False)
-        env.reset(task, seeds)
-        experts = [make_expert(world, task, s) for s in seeds]
-        for i, ex in enumerate(experts):
-            ex.reset(tuple(env.poses[i]))
-        finished: dict[int, TrialResult] = {}
-        while len(finished) < len(seeds):
-            _, infos = env.step([ex.act(tuple(env.poses[i])) for i, ex in enumerate(experts)])
-            for i, info in enumerate(infos):
-                if info.done and i not in finished:
-                    finished[i] = TrialResult(task, seeds[i], info.success, info.failure_reason,
-                                              info.t, info.collisions)
-                    if on_done:
-                        on_done(finished[i])
-        results += [finished[i] for i in range(len(seeds))]
+        experts = []
+
+        def act(env: VecEnv, _obs, experts=experts, seeds=seeds):
+            if not experts:  # built on the first step, from the reset poses
+                for i, s in enumerate(seeds):
+                    experts.append(make_expert(world, task, s))
+                    experts[-1].reset(tuple(env.poses[i]))
+            return [ex.act(tuple(env.poses[i])) for i, ex in enumerate(experts)]
+
+        results += run_trials(world, task, seeds, act, on_done=on_done)
     return results
 
 

@@ -8,9 +8,8 @@ from collections.abc import Callable
 import numpy as np
 import simplejpeg
 
-from sim.env import VecEnv
 from sim.tasks import TASK_INDEX, TASKS
-from sim.trials import TrialResult
+from sim.trials import TrialResult, run_trials
 from sim.world import World
 from storage.schema import JPEG_QUALITY
 from storage.training_view import decode_resize
@@ -24,21 +23,12 @@ def evaluate(runtime: PolicyRuntime, world: World, trials: int, seed: int = 0,
     training preprocessing before the policy sees it."""
     results = []
     for task in tasks:
-        seeds = [seed + k for k in range(trials)]
-        env = VecEnv(world, trials, *camera)
-        obs = env.reset(task, seeds)
         task_idx = np.full(trials, TASK_INDEX[task])
-        finished: dict[int, TrialResult] = {}
-        while len(finished) < trials:
+
+        def act(_env, obs, task_idx=task_idx):
             x = np.stack([decode_resize(simplejpeg.encode_jpeg(o, JPEG_QUALITY), runtime.width,
                                         runtime.height) for o in obs])
-            actions = runtime.act_batch(x, task_idx)
-            obs, infos = env.step([tuple(a) for a in actions])
-            for i, info in enumerate(infos):
-                if info.done and i not in finished:
-                    finished[i] = TrialResult(task, seeds[i], info.success, info.failure_reason,
-                                              info.t, info.collisions)
-                    if on_done:
-                        on_done(finished[i])
-        results += [finished[i] for i in range(trials)]
+            return [tuple(a) for a in runtime.act_batch(x, task_idx)]
+
+        results += run_trials(world, task, [seed + k for k in range(trials)], act, camera, on_done)
     return results
