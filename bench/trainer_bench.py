@@ -80,25 +80,31 @@ def bench_training() -> list[Result]:
 
 
 def bench_runtime() -> list[Result]:
+    """cpu-quick's compact net (a forward of well under a millisecond, so the JPEG decode
+    weighs) and the paper preset's ResNet-18 at 224x224."""
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         data = _data(Path(tmp), per_task=64)
-        cfg = make_config("smil", "cpu-quick", epochs=1)
-        view = training_view(data, Selection(), cfg.input_size, ENVIRONMENTS, 0.15, 0)
-        ckpt = train(view, cfg, Path(tmp) / "p.ckpt", progress=False, max_steps=2).checkpoint
         jpeg = sim_jpegs(1)[0]  # a 320x240 camera frame as recorded
-        files = {"torchscript": export_torchscript(ckpt, Path(tmp) / "p.pt"),
-                 "onnx": export_onnx(ckpt, Path(tmp) / "p.onnx")}
-        for backend in ("eager", "torchscript", "onnx"):
-            rt = PolicyRuntime.load(ckpt, backend, files.get(backend))
-            x = rt.preprocess(jpeg)[None]
-            t = np.array([2])
-            bare = rate(lambda rt=rt, x=x, t=t: rt.act_batch(x, t), min_time=1.0)
-            full = rate(lambda rt=rt: rt.act("to_classroom", jpeg=jpeg), min_time=1.0)
-            out.append(Result(f"trainer.runtime JPEG to action ({backend})", 1e3 / full,
-                              1e3 / bare, "ms", f"bare {backend} forward on a ready tensor",
-                              higher_is_better=False, target="<= 1.3 x",
-                              details={"threads": torch.get_num_threads()}))
+        for preset, extra in (("cpu-quick", {}), ("paper", {"pretrained": None, "batch_size": 8})):
+            cfg = make_config("smil", preset, epochs=1, **extra)
+            view = training_view(data, Selection(), cfg.input_size, ENVIRONMENTS, 0.15, 0)
+            ckpt = train(view, cfg, Path(tmp) / f"{preset}.ckpt", progress=False,
+                         max_steps=1).checkpoint
+            files = {"torchscript": export_torchscript(ckpt, Path(tmp) / f"{preset}.pt"),
+                     "onnx": export_onnx(ckpt, Path(tmp) / f"{preset}.onnx")}
+            for backend in ("eager", "torchscript", "onnx"):
+                rt = PolicyRuntime.load(ckpt, backend, files.get(backend))
+                x = rt.preprocess(jpeg)[None]
+                t = np.array([2])
+                bare = rate(lambda rt=rt, x=x, t=t: rt.act_batch(x, t), min_time=1.0)
+                full = rate(lambda rt=rt: rt.act("to_classroom", jpeg=jpeg), min_time=1.0)
+                out.append(Result(f"trainer.runtime JPEG to action ({preset}, {backend})",
+                                  1e3 / full, 1e3 / bare, "ms",
+                                  f"bare {backend} forward on a ready tensor",
+                                  higher_is_better=False, target="<= 1.3 x",
+                                  details={"threads": torch.get_num_threads(),
+                                           "input": list(cfg.input_size)}))
     return out
 
 

@@ -14,6 +14,8 @@ import torch.nn.functional as F
 from sim.tasks import TASK_INDEX
 from trainer.config import TrainConfig
 
+NOISE_BANK = 512  # unit Gaussian noise images drawn once; each sample picks one and a scale
+
 
 class Augmenter:
     def __init__(self, config: TrainConfig, device: torch.device, seed: int = 0):
@@ -24,6 +26,15 @@ class Augmenter:
         for t in config.flip_tasks:
             mask[TASK_INDEX[t]] = True
         self.flip_ok = mask.to(device)
+        # drawing fresh noise for every pixel of every batch costs a good part of a CPU
+        # training step; a bank of noise images, picked and scaled per sample, does not
+        self._noise: torch.Tensor | None = None
+
+    def _noise_bank(self, x: torch.Tensor) -> torch.Tensor:
+        if self._noise is None or self._noise.shape[1:] != x.shape[1:]:
+            self._noise = torch.randn((NOISE_BANK, *x.shape[1:]), generator=self.gen,
+                                      device=x.device)
+        return self._noise
 
     def _u(self, n: int, lo: float, hi: float, device) -> torch.Tensor:
         return lo + (hi - lo) * torch.rand(n, generator=self.gen, device=device)
@@ -33,33 +44,36 @@ class Augmenter:
         b, dev = x.shape[0], x.device
         flip = (torch.rand(b, generator=self.gen, device=dev) < 0.5) & self.flip_ok[task]
         x, actions = flip_batch(x, actions, flip)
-        x = self._shift_crop(x)
+        x = self._shift_crop(x)  # a new tensor: the in-place steps below are safe
         mean = x.mean(dim=(1, 2, 3), keepdim=True)
-        x = (x - mean) * self._u(b, *self.c.contrast, dev).view(-1, 1, 1, 1) + mean
-        x = x + torch.randn(x.shape, generator=self.gen, device=dev) * \
-            self._u(b, 0.0, self.c.noise_std, dev).view(-1, 1, 1, 1)
-        keep = torch.rand((b, 1, *x.shape[2:]), generator=self.gen, device=dev) >= self.c.pixel_dropout
-        return (x * keep).clamp_(0.0, 1.0), actions
+        x.sub_(mean).mul_(self._u(b, *self.c.contrast, dev).view(-1, 1, 1, 1)).add_(mean)
+        pick = torch.randint(0, NOISE_BANK, (b,), generator=self.gen, device=dev)
+        x.addcmul_(self._noise_bank(x)[pick], self._u(b, 0.0, self.c.noise_std, dev).view(-1, 1, 1, 1))
+        drop = torch.rand((b, 1, *x.shape[2:]), generator=self.gen, device=dev) < self.c.pixel_dropout
+        return x.masked_fill_(drop, 0.0).clamp_(0.0, 1.0), actions
 
     def _shift_crop(self, x: torch.Tensor) -> torch.Tensor:
-        """A crop shifted by up to crop_shift of the size, resampled to the same size."""
-        b = x.shape[0]
-        s = self.c.crop_shift
-        theta = torch.zeros((b, 2, 3), device=x.device, dtype=x.dtype)
-        scale = 1.0 - s
-        theta[:, 0, 0] = scale
-        theta[:, 1, 1] = scale
-        theta[:, 0, 2] = self._u(b, -s, s, x.device)
-        theta[:, 1, 2] = self._u(b, -s, s, x.device)
-        grid = F.affine_grid(theta, list(x.shape), align_corners=False)
-        return F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
+        """A crop of the same size shifted by up to crop_shift of the size (whole pixels;
+        the border repeats), by two gathers rather than a resampling grid."""
+        b, c, h, w = x.shape
+        py, px = int(round(self.c.crop_shift * h)), int(round(self.c.crop_shift * w))
+        if py == 0 and px == 0:
+            return x
+        padded = F.pad(x, (px, px, py, py), mode="replicate")
+        dy = torch.randint(0, 2 * py + 1, (b,), generator=self.gen, device=x.device)
+        dx = torch.randint(0, 2 * px + 1, (b,), generator=self.gen, device=x.device)
+        rows = (torch.arange(h, device=x.device).view(1, 1, h, 1) + dy.view(b, 1, 1, 1))
+        padded = padded.gather(2, rows.expand(b, c, h, w + 2 * px))
+        cols = (torch.arange(w, device=x.device).view(1, 1, 1, w) + dx.view(b, 1, 1, 1))
+        return padded.gather(3, cols.expand(b, c, h, w))
 
 
 def flip_batch(x: torch.Tensor, actions: torch.Tensor, flip: torch.Tensor):
     """Mirror the flagged images left-right and negate their steering; throttle stays."""
     if not bool(flip.any()):
         return x, actions
-    x = torch.where(flip.view(-1, 1, 1, 1), x.flip(-1), x)
+    idx = flip.nonzero().squeeze(1)
+    x = x.index_copy(0, idx, x.index_select(0, idx).flip(-1))
     sign = torch.ones_like(actions)
     sign[:, 0] = torch.where(flip, -1.0, 1.0)
     return x, actions * sign
