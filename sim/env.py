@@ -15,7 +15,7 @@ from sim.actions import Action
 from sim.dynamics import step_poses, wrap_angle
 from sim.mapfile import MapSpec, Region, load_map
 from sim.render import Renderer
-from sim.rules import TASK_RULES, StepContext, TaskMonitor
+from sim.rules import StepContext, TaskMonitor
 from sim.tasks import task_index
 from sim.world import World
 
@@ -253,7 +253,3 @@ def _as_action_array(actions, n: int) -> np.ndarray:
     if not np.isfinite(arr).all():
         raise ValueError("actions must be finite numbers")
     return np.clip(arr, -1.0, 1.0)
-
-
-def time_limit(task: str) -> float:
-    return TASK_RULES[task].time_limit

@@ -91,14 +91,6 @@ class Renderer:
                 self._hits_s, self._hits_u, self._hits_p, self._hits_n)
         return out
 
-    def render_batch(self, poses: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
-        if out is None:
-            out = np.empty((len(poses), self.height, self.width, 3), dtype=np.uint8)
-        for i, p in enumerate(poses):
-            self.render(p, out[i])
-        return out
-
 
 def _bake_floor(world: World, tex: np.ndarray, index: dict[str, int]):
     """Floor colours of every region sampled on a fine grid, so a floor pixel is one lookup."""

@@ -206,8 +206,4 @@ def edits_of(ep: Episode) -> Edits:
                  ep.deleted, ep.deleted_at.isoformat() if ep.deleted_at else None, ep.notes)
 
 
-def open_data_dir(root: Path | str) -> DataDir:
-    return DataDir(root)
-
-
-__all__ = ["DataDir", "EditError", "EpisodeView", "NotFound", "open_data_dir"]
+__all__ = ["DataDir", "EditError", "EpisodeView", "NotFound"]

@@ -7,7 +7,6 @@ one frame reads one chunk, not the file.
 
 from __future__ import annotations
 
-import bisect
 import io
 import math
 from collections.abc import Iterator
@@ -137,10 +136,6 @@ class EpisodeReader:
     def __len__(self) -> int:
         return len(self._times)
 
-    @property
-    def frame_times_ns(self) -> list[int]:
-        return list(self._times)
-
     def close(self) -> None:
         self._f.close()
 
@@ -164,9 +159,6 @@ class EpisodeReader:
             raise IndexError(f"frame {i} out of range: the episode has {len(self._times)}")
         t = self._times[i]
         return next(self._assemble(self._reader.iter_messages(starting_at=t, ending_before=t + 1), i))
-
-    def index_of_time(self, time_ns: int) -> int:
-        return bisect.bisect_left(self._times, time_ns)
 
     def _assemble(self, messages, first_index: int) -> Iterator[Frame]:
         t0 = self._times[0]
