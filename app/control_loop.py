@@ -16,6 +16,7 @@ import simplejpeg
 
 from app.camera_hub import CameraHub, EncodedFrame
 from app.cycle_timer import CycleTimer
+from app.dart_noise import DartNoiser
 from app.robots.base import Robot
 from app.teleop import Teleop
 from sim.actions import Action
@@ -80,7 +81,10 @@ class ControlLoop:
         self._running = False
         self._thread: threading.Thread | None = None
         self.last_action = Action(0.0, 0.0)
+        self.last_label = Action(0.0, 0.0)
         self.cycles = 0
+        self.dart = DartNoiser()
+        self._dart_written = -1  # the noise version last written to the recording
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -152,10 +156,12 @@ class ControlLoop:
             raise ModeError(f"already recording {self._recorder.meta.id}")
         meta = EpisodeMeta(id=self.data.new_episode_id(self.task), task=self.task,
                            task_index=TASK_INDEX[self.task], mode=self.mode, robot=self.robot.kind,
-                           map=self.robot.map_name, start_time_ns=time.time_ns())
+                           map=self.robot.map_name, start_time_ns=time.time_ns(),
+                           dart_iteration=self.dart.settings.iteration)
         rec = self.data.start_recording(meta, period_s=self.period)
         with self._lock:
             self._recorder = rec
+            self._dart_written = -1
             self._recording_started = time.monotonic()
         return meta.id
 
@@ -202,14 +208,21 @@ class ControlLoop:
         with self._lock:
             source, mode, task, rec = self._source, self.mode, self.task, self._recorder
         with t.section("decide"):
-            action = source.decide(pose)
+            label = source.decide(pose)
+            # DART: a supervisor's command is perturbed; a policy's is executed as it is
+            action = self.dart.perturb(label) if mode != "autonomous" else label
         with t.section("act"):
             self.robot.send_command(action, self.period)
         with t.section("record"):
             if rec is not None:
-                cmd = Command(action.steering, action.throttle, SOURCE_OF_MODE[mode])
-                rec.put(FrameRecord(frame.capture_ns, jpeg, cmd, cmd, task, TASK_INDEX[task],
-                                    env, pose))
-        self.last_action = action
+                src = SOURCE_OF_MODE[mode]
+                noise = None
+                if self.dart.version != self._dart_written:
+                    noise, self._dart_written = self.dart.settings.noise_record(), self.dart.version
+                rec.put(FrameRecord(frame.capture_ns, jpeg,
+                                    Command(label.steering, label.throttle, src),
+                                    Command(action.steering, action.throttle, src), task,
+                                    TASK_INDEX[task], env, pose, noise))
+        self.last_action, self.last_label = action, label
         self.cycles += 1
         t.cycle_done()

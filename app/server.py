@@ -19,6 +19,7 @@ from pydantic import BaseModel, Field
 from app.auth import Guard
 from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop, ModeError
+from app.dart_noise import DartSettings
 from app.robots.base import Robot
 from app.teleop import CommandError, Teleop, parse_command
 from sim.tasks import TASK_INDEX, TASKS
@@ -63,6 +64,14 @@ class ResetBody(BaseModel):
 
 class TeleopSettings(BaseModel):
     max_throttle: float = Field(ge=0.0, le=1.0)
+
+
+class DartBody(BaseModel):
+    enabled: bool | None = None
+    alpha: float | None = Field(default=None, ge=0.0)
+    iteration: int | None = Field(default=None, ge=0)
+    sigma: list[list[float]] | None = None
+    seed: int | None = None
 
 
 class EpisodePatch(BaseModel):
@@ -172,6 +181,25 @@ def create_app(state: AppState) -> FastAPI:
     def put_teleop(body: TeleopSettings):
         state.teleop.max_throttle = body.max_throttle
         return {"max_throttle": body.max_throttle}
+
+    # -- DART ----------------------------------------------------------------------------------
+    @app.get("/api/dart", dependencies=[auth])
+    def get_dart():
+        return dart_json(state)
+
+    @app.put("/api/dart", dependencies=[auth])
+    def put_dart(body: DartBody):
+        cur = state.loop.dart.settings
+        sigma = cur.sigma if body.sigma is None else tuple(tuple(r) for r in body.sigma)
+        new = DartSettings(enabled=cur.enabled if body.enabled is None else body.enabled,
+                           alpha=cur.alpha if body.alpha is None else body.alpha,
+                           iteration=cur.iteration if body.iteration is None else body.iteration,
+                           sigma=sigma)
+        try:
+            state.loop.dart.configure(new, body.seed)
+        except ValueError as e:
+            raise HTTPException(422, str(e)) from None
+        return dart_json(state)
 
     # -- episodes ------------------------------------------------------------------------------
     @app.get("/api/episodes", dependencies=[auth])
@@ -304,6 +332,16 @@ def _check_task(task: str) -> None:
         raise HTTPException(422, f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
 
 
+def dart_json(state: AppState) -> dict:
+    s = state.loop.dart.settings
+    history = [{"iteration": it.iteration, "alpha": it.alpha, "horizon": it.horizon,
+                "sigma_hat": it.sigma_hat, "sigma_alpha": it.sigma_alpha,
+                "checkpoint_id": it.checkpoint_id, "samples": it.samples,
+                "episodes": len(it.episodes)} for it in state.data.catalog.dart_iterations()]
+    return {"enabled": s.enabled, "alpha": s.alpha, "iteration": s.iteration,
+            "sigma": [list(r) for r in s.sigma], "history": history}
+
+
 def episode_json(ep) -> dict:
     d = ep.model_dump(mode="json")
     d["used_frames"] = list(ep.used_range)
@@ -332,6 +370,8 @@ def status_of(state: AppState) -> dict:
         "teleop": {"max_throttle": state.teleop.max_throttle, "refused": state.teleop.refused,
                    "accepted": state.teleop.accepted},
         "command": {"steering": loop.last_action.steering, "throttle": loop.last_action.throttle},
+        "label": {"steering": loop.last_label.steering, "throttle": loop.last_label.throttle},
+        "dart": {"enabled": loop.dart.settings.enabled, "iteration": loop.dart.settings.iteration},
         "camera": {"viewers": state.hub.viewers, "published": state.hub.published},
         "viser_url": state.viser_url,
     }
