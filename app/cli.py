@@ -6,10 +6,18 @@ from __future__ import annotations
 import argparse
 import sys
 
-from app.commands import bench_cmd, collect_cmd, episodes_cmd, serve_cmd, sim_cmd, train_cmd
+from app.commands import (
+    bench_cmd,
+    collect_cmd,
+    dart_cmd,
+    episodes_cmd,
+    serve_cmd,
+    sim_cmd,
+    train_cmd,
+)
 from sim.mapfile import MapError
 
-COMMANDS = (serve_cmd, sim_cmd, collect_cmd, episodes_cmd, train_cmd, bench_cmd)
+COMMANDS = (serve_cmd, sim_cmd, collect_cmd, episodes_cmd, train_cmd, dart_cmd, bench_cmd)
 
 
 class UserError(Exception):

@@ -3,6 +3,7 @@ label stays the supervisor's clean command."""
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from dataclasses import dataclass
 
@@ -48,8 +49,9 @@ class DartNoiser:
         # a factor L with L Lᵀ = Σ that also works for singular Σ
         vals, vecs = np.linalg.eigh(sigma)
         chol = vecs @ np.diag(np.sqrt(np.clip(vals, 0, None)))
+        plain = tuple(tuple(float(v) for v in row) for row in sigma)  # JSON-ready floats
         with self._lock:
-            self._settings = settings
+            self._settings = dataclasses.replace(settings, sigma=plain)
             self._chol = chol
             if seed is not None:
                 self._rng = np.random.default_rng(seed)

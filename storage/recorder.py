@@ -80,7 +80,12 @@ class Recorder:
 
     def finish(self, outcome: str | None = None) -> RecordingResult:
         """Write what is queued, close the file and rename it; returns what was recorded."""
-        self._queue.put(None)
+        while self._thread.is_alive():  # a dead writer leaves a full queue: never wait on it
+            try:
+                self._queue.put(None, timeout=0.1)
+                break
+            except queue.Full:
+                continue
         self._thread.join()
         if self._error is not None:
             self._stream.close()

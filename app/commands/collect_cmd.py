@@ -6,11 +6,11 @@ import argparse
 import sys
 import time
 
-import numpy as np
 import simplejpeg
 from tqdm import tqdm
 
 from app.commands.common import add_data_arg, image_size, positive_int
+from app.dart_noise import DartNoiser, DartSettings
 from sim.env import SimEnv, as_world
 from sim.expert import make_expert
 from sim.mapfile import load_map
@@ -64,7 +64,12 @@ def run(args) -> int:
         for task in args.tasks:
             for k in range(args.episodes):
                 seed = args.seed + 1000 * TASK_INDEX[task] + k
-                ep = record_expert_episode(data, env, task, seed, world.spec.name, args.noise)
+                noiser = DartNoiser()
+                if any(args.noise):
+                    sx, sy = args.noise
+                    noiser.configure(DartSettings(enabled=True, sigma=((sx * sx, 0.0), (0.0, sy * sy))),
+                                     seed=seed)
+                ep = record_expert_episode(data, env, task, seed, world.spec.name, noiser)
                 outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
                 bar.set_postfix_str(f"{task} {ep.outcome} {ep.frames} frames")
                 bar.update()
@@ -73,9 +78,11 @@ def run(args) -> int:
 
 
 def record_expert_episode(data: DataDir, env: SimEnv, task: str, seed: int, map_name: str,
-                          noise: tuple[float, float] = (0.0, 0.0)):
-    """One expert episode on the simulated robot, recorded and catalogued. With noise, the
-    robot executes clip(label + n) and the clean label is recorded beside it."""
+                          noiser: DartNoiser | None = None):
+    """One expert episode on the simulated robot, recorded and catalogued. With DART noise
+    the robot executes clip(label + n) and the clean label is recorded beside it."""
+    noiser = noiser or DartNoiser()
+    settings = noiser.settings
     obs = env.reset(task, seed)
     expert = make_expert(env.world, task, seed)
     expert.reset(env.pose)
@@ -83,20 +90,18 @@ def record_expert_episode(data: DataDir, env: SimEnv, task: str, seed: int, map_
     period_ns = int(round(env.dt * 1e9))
     meta = EpisodeMeta(id=data.new_episode_id(task), task=task, task_index=TASK_INDEX[task],
                        mode="expert", robot="sim", map=map_name, start_time_ns=start_ns,
-                       extra={"seed": str(seed), "noise": f"{noise[0]},{noise[1]}"})
+                       dart_iteration=settings.iteration, extra={"seed": str(seed)})
     rec = data.start_recording(meta, period_s=env.dt)
-    rng = np.random.default_rng(seed)
     k = 0
     while True:
         action = expert.act(env.pose)
-        label = Command(action.steering, action.throttle, "expert")
-        n = rng.normal(0.0, 1.0, 2) * noise if any(noise) else (0.0, 0.0)
-        executed = Command(float(np.clip(action.steering + n[0], -1, 1)),
-                           float(np.clip(action.throttle + n[1], -1, 1)), "expert")
+        executed = noiser.perturb(action)
         rec.put(FrameRecord(start_ns + k * period_ns, simplejpeg.encode_jpeg(obs, JPEG_QUALITY),
-                            label, executed, task, TASK_INDEX[task], env.environment or "hallway",
-                            env.pose))
-        obs, info = env.step((executed.steering, executed.throttle))
+                            Command(action.steering, action.throttle, "expert"),
+                            Command(executed.steering, executed.throttle, "expert"), task,
+                            TASK_INDEX[task], env.environment or "hallway", env.pose,
+                            settings.noise_record() if k == 0 else None))
+        obs, info = env.step(executed)
         k += 1
         if info.done:
             break

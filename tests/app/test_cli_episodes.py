@@ -75,3 +75,19 @@ def test_bad_trim_exits_2_naming_the_range(collected):
     eid = json.loads(smil("episodes", "list", "--data", d, "--json").stdout)[0]["id"]
     p = smil("episodes", "trim", eid, "--start", "50", "--end", "10", "--data", d, check=False)
     assert p.returncode == 2 and "trim 50..10 does not fit" in p.stderr
+
+
+def test_dart_loop_records_each_iteration(tmp_path):
+    data = tmp_path / "data"
+    p = smil("dart", "--map", "floor3", "--iterations", "1", "--episodes-per-iteration", "2",
+             "--epochs", "1", "--data", str(data), "--json")
+    (it,) = json.loads(p.stdout)["iterations"]
+    assert it["trace_alpha"] == pytest.approx(2.0 / it["horizon"], rel=1e-3)
+    from storage.catalog import Catalog
+
+    rows = Catalog(f"sqlite:///{data / 'smil.db'}").dart_iterations()
+    assert [r.iteration for r in rows] == [0, 1]
+    assert rows[0].sigma_alpha == [[0.0, 0.0], [0.0, 0.0]]
+    assert rows[1].checkpoint_id.endswith("dart-0.ckpt") and rows[1].samples > 0 and rows[1].episodes
+    eps = json.loads(smil("episodes", "list", "--data", str(data), "--json").stdout)
+    assert {e["dart_iteration"] for e in eps} == {0} and len(eps) == 8

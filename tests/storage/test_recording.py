@@ -4,6 +4,7 @@ the caller never waits, drops are counted."""
 import json
 import threading
 
+import pytest
 from mcap.reader import make_reader
 
 from storage.reader import EpisodeReader
@@ -83,3 +84,17 @@ def test_frame_i_reads_directly(data):
         all_frames = list(r.frames())
         for i in (0, 1, 137, 299):
             assert r.frame(i) == all_frames[i]
+
+
+def test_a_writer_that_fails_does_not_hang_finish(data):
+    rec = data.start_recording(meta(data), queue_frames=4)
+
+    def broken(_frame):
+        raise OSError("disk on fire")
+
+    rec._file.write = broken
+    for i in range(20):  # the writer dies on the first; the queue fills; nothing blocks
+        rec.put(frame(i))
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        rec.finish()
+    assert rec.part_path.exists()  # left for recovery
