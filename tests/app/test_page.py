@@ -88,3 +88,16 @@ def test_recording_from_the_page_lands_in_the_catalog(page, live):
         new = [e for e in c.get("/api/episodes").json() if e["id"] not in known]
     assert len(new) == 1
     assert new[0]["task_index"] == 1 and new[0]["frames"] >= 15
+
+
+def test_dart_panel_shows_the_sigma_in_use_and_turns_noise_on(page, live):
+    with live.client() as c:
+        c.put("/api/dart", json={"enabled": False, "sigma": [[0.01, 0.0], [0.0, 0.004]]})
+    page.wait_for_function("document.getElementById('dart-trace').textContent === '0.01400'",
+                           timeout=15000)
+    assert page.locator("#dart-sigma").inner_text() == "[[0.01,0],[0,0.004]]"
+    page.locator("#dart-enabled").check()
+    page.wait_for_timeout(500)
+    assert live.status()["dart"]["enabled"] is True
+    with live.client() as c:
+        c.put("/api/dart", json={"enabled": False, "sigma": [[0, 0], [0, 0]]})
