@@ -42,7 +42,7 @@ class Guard:
         self.token = token
         self.allowed_origins = allowed_origins
 
-    def _ok(self, presented: str | None) -> bool:
+    def valid(self, presented: str | None) -> bool:
         return presented is not None and secrets.compare_digest(presented, self.token)
 
     def presented(self, headers, query) -> str | None:
@@ -53,7 +53,7 @@ class Guard:
 
     def require(self, request: Request) -> None:
         """FastAPI dependency for every /api route but health."""
-        if not self._ok(self.presented(request.headers, request.query_params)):
+        if not self.valid(self.presented(request.headers, request.query_params)):
             raise HTTPException(401, "missing or wrong access token: use the URL printed by "
                                      "`smil serve`, or send 'Authorization: Bearer <token>'")
 
@@ -62,7 +62,7 @@ class Guard:
         origin = ws.headers.get("origin")
         if origin is not None and origin not in self.allowed_origins:
             return f"origin {origin} is not allowed"
-        if not self._ok(self.presented(ws.headers, ws.query_params)):
+        if not self.valid(self.presented(ws.headers, ws.query_params)):
             return "missing or wrong access token"
         return None
 

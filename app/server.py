@@ -115,7 +115,7 @@ def create_app(state: AppState) -> FastAPI:
     # -- the page ----------------------------------------------------------------------------
     @app.get("/", response_class=HTMLResponse)
     def index(request: Request):
-        if state.guard.presented(request.headers, request.query_params) != state.guard.token:
+        if not state.guard.valid(state.guard.presented(request.headers, request.query_params)):
             return HTMLResponse("<h1>SMIL Studio</h1><p>Open the URL that <code>smil serve</code> "
                                 "printed: it carries the access token.</p>", status_code=401)
         return FileResponse(FRONTEND / "index.html")
