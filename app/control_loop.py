@@ -104,26 +104,25 @@ class ControlLoop:
     def set_mode(self, mode: str) -> None:
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+        self._switch(mode, self.task)
+
+    def _switch(self, mode: str, task: str) -> None:
+        """Build the new source first (an expert plans its field: tens of ms), then swap
+        it in under the lock, so the loop never waits on the planning."""
+        source = self._make_source(mode, task)
         with self._lock:
-            self._source = self._make_source(mode, self.task)
-            self.mode = mode
+            self._source, self.mode, self.task = source, mode, task
 
     def set_task(self, task: str) -> Episode | None:
         """Switch the task. A recording in progress ends and the next one starts under the
         new task, so every episode holds one task (relabel in review to change that)."""
         if task not in TASK_INDEX:
             raise ValueError(f"unknown task {task!r}")
-        finished = None
-        if self._recorder is not None and task != self.task:
-            finished = self.stop_recording("task_switched")
-            with self._lock:
-                self.task = task
-                self._source = self._make_source(self.mode, task)
+        switching = self._recorder is not None and task != self.task
+        finished = self.stop_recording("task_switched") if switching else None
+        self._switch(self.mode, task)
+        if switching:
             self.start_recording()
-            return finished
-        with self._lock:
-            self.task = task
-            self._source = self._make_source(self.mode, task)
         return finished
 
     def reset_robot(self, task: str | None = None, seed: int | None = None):
@@ -133,8 +132,7 @@ class ControlLoop:
         if task is not None:
             self.set_task(task)
         pose = self.robot.reset_to(self.task, seed)
-        with self._lock:
-            self._source = self._make_source(self.mode, self.task)
+        self._switch(self.mode, self.task)  # an expert replans from the new pose
         return pose
 
     def _make_source(self, mode: str, task: str):

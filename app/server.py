@@ -205,12 +205,12 @@ def create_app(state: AppState) -> FastAPI:
     @app.get("/api/episodes", dependencies=[auth])
     def episodes(task: str | None = None, mode: str | None = None,
                  dart_iteration: int | None = None, deleted: bool = False):
-        return [episode_json(e) for e in state.data.catalog.episodes(
+        return [e.to_json() for e in state.data.catalog.episodes(
             task=task, mode=mode, dart_iteration=dart_iteration, deleted=deleted)]
 
     @app.get("/api/episodes/{episode_id}", dependencies=[auth])
     def episode(episode_id: str):
-        return episode_json(state.data.catalog.episode(episode_id))
+        return state.data.catalog.episode(episode_id).to_json()
 
     @app.patch("/api/episodes/{episode_id}", dependencies=[auth])
     def patch_episode(episode_id: str, body: EpisodePatch):
@@ -225,7 +225,7 @@ def create_app(state: AppState) -> FastAPI:
             ep = state.data.set_deleted(episode_id, body.deleted)
         if body.notes is not None:
             ep = state.data.set_notes(episode_id, body.notes)
-        return episode_json(ep)
+        return ep.to_json()
 
     @app.get("/api/episodes/{episode_id}/frames/{index}.jpg", dependencies=[auth])
     def frame_jpeg(episode_id: str, index: int):
@@ -340,12 +340,6 @@ def dart_json(state: AppState) -> dict:
                 "episodes": len(it.episodes)} for it in state.data.catalog.dart_iterations()]
     return {"enabled": s.enabled, "alpha": s.alpha, "iteration": s.iteration,
             "sigma": [list(r) for r in s.sigma], "history": history}
-
-
-def episode_json(ep) -> dict:
-    d = ep.model_dump(mode="json")
-    d["used_frames"] = list(ep.used_range)
-    return d
 
 
 def status_of(state: AppState) -> dict:

@@ -44,6 +44,10 @@ class Episode(SQLModel, table=True):
         end = self.frames if self.trim_end is None else min(self.trim_end, self.frames)
         return max(0, self.trim_start), max(end, 0)
 
+    def to_json(self) -> dict:
+        """The episode as the API and `smil episodes --json` show it."""
+        return self.model_dump(mode="json") | {"used_frames": list(self.used_range)}
+
 
 class DartIteration(SQLModel, table=True):
     id: int | None = Field(default=None, primary_key=True)

@@ -9,7 +9,7 @@ import time
 import simplejpeg
 from tqdm import tqdm
 
-from app.commands.common import add_data_arg, image_size, positive_int
+from app.commands.common import add_data_arg, image_size, positive_int, task_list
 from app.dart_noise import DartNoiser, DartSettings
 from sim.env import SimEnv, as_world
 from sim.expert import make_expert
@@ -23,7 +23,7 @@ def register(sub) -> None:
     p = sub.add_parser("collect", help="record expert demonstrations in the simulator")
     p.add_argument("--map", required=True, help="built-in map NAME or a smil-map/1 PATH")
     p.add_argument("--episodes", type=positive_int, required=True, help="episodes per task")
-    p.add_argument("--tasks", type=_tasks, default=TASKS, help="all, or names separated by commas")
+    p.add_argument("--tasks", type=task_list, default=TASKS, help="all, or names separated by commas")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
     p.add_argument("--noise", type=_noise, default=(0.0, 0.0), metavar="STEER[,THROTTLE]",
@@ -31,17 +31,6 @@ def register(sub) -> None:
                         "executes (DART-style); the recorded label stays the expert's")
     add_data_arg(p)
     p.set_defaults(run=run)
-
-
-def _tasks(text: str) -> tuple[str, ...]:
-    if text == "all":
-        return TASKS
-    names = tuple(t.strip() for t in text.split(",") if t.strip())
-    bad = [t for t in names if t not in TASK_INDEX]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown task {', '.join(bad) or text!r}; expected "
-                                         f"'all' or some of {', '.join(TASKS)}")
-    return names
 
 
 def _noise(text: str) -> tuple[float, float]:

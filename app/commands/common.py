@@ -26,6 +26,20 @@ def positive_int(text: str) -> int:
     return v
 
 
+def task_list(text: str) -> tuple[str, ...]:
+    """`all`, or task names separated by commas (an argparse type)."""
+    from sim.tasks import TASK_INDEX, TASKS
+
+    if text == "all":
+        return TASKS
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    bad = [t for t in names if t not in TASK_INDEX]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown task {', '.join(bad) or text!r}; expected "
+                                         f"'all' or some of {', '.join(TASKS)}")
+    return names
+
+
 def image_size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))

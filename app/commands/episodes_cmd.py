@@ -69,7 +69,7 @@ def _guard(fn):
 
 def _print(result, as_json: bool) -> None:
     if isinstance(result, Episode):
-        result = episode_dict(result)
+        result = result.to_json()
     if as_json:
         print(json.dumps(result))
     elif isinstance(result, list):
@@ -85,16 +85,10 @@ def _print(result, as_json: bool) -> None:
         print(result)
 
 
-def episode_dict(ep: Episode) -> dict:
-    d = ep.model_dump(mode="json")
-    d["used_frames"] = list(ep.used_range)
-    return d
-
-
 def list_(data: DataDir, a) -> list[dict]:
     eps = data.catalog.episodes(task=a.task, mode=a.mode, dart_iteration=a.dart_iteration,
                                 deleted=a.deleted)
-    return [episode_dict(e) for e in eps]
+    return [e.to_json() for e in eps]
 
 
 def show(data: DataDir, a) -> Episode:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from app.commands.common import add_data_arg, positive_int
+from app.commands.common import add_data_arg, positive_int, task_list
 from sim.tasks import ENVIRONMENTS, TASKS
 
 
@@ -21,7 +21,7 @@ def register(sub) -> None:
     p.add_argument("--preset", choices=list(PRESETS), default="cpu-quick")
     p.add_argument("--epochs", type=positive_int)
     p.add_argument("--batch-size", type=positive_int)
-    p.add_argument("--tasks", help="only episodes of these tasks (comma separated)")
+    p.add_argument("--tasks", type=task_list, help="only episodes of these tasks (comma separated)")
     p.add_argument("--dart-iterations", help="only episodes of these DART iterations (e.g. 0,1,2)")
     p.add_argument("--maps", help="only episodes recorded on these maps")
     p.add_argument("--pretrained", help="'imagenet' or a ResNet-18 weights file (resnet18 only)")
@@ -37,7 +37,7 @@ def register(sub) -> None:
     e.add_argument("--map", required=True)
     e.add_argument("--trials", type=positive_int, required=True, help="per task")
     e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--tasks", default="all")
+    e.add_argument("--tasks", type=task_list, default=TASKS)
     e.add_argument("--backend", choices=("eager", "torchscript", "onnx"), default="eager")
     e.add_argument("--export", type=Path, help="the exported file for torchscript or onnx")
     e.add_argument("--json", action="store_true", help="print one JSON document on stdout")
@@ -50,13 +50,13 @@ def register(sub) -> None:
     x.set_defaults(run=export)
 
 
-def _names(text: str | None, allowed, what: str):
+def _names(text: str | None, what: str):
+    """A comma-separated list, or None when not given."""
     if text is None:
         return None
     names = tuple(n.strip() for n in text.split(",") if n.strip())
-    bad = [n for n in names if allowed is not None and n not in allowed]
-    if bad or not names:
-        raise ValueError(f"unknown {what} {', '.join(bad) or text!r}")
+    if not names:
+        raise ValueError(f"no {what} in {text!r}")
     return names
 
 
@@ -68,10 +68,10 @@ def train(args) -> int:
 
     cfg = make_config(args.variant, args.preset, epochs=args.epochs, batch_size=args.batch_size,
                       pretrained=args.pretrained, backbone=args.backbone, seed=args.seed)
-    iterations = _names(args.dart_iterations, None, "DART iterations")
-    selection = Selection(tasks=_names(args.tasks, TASKS, "task"),
+    iterations = _names(args.dart_iterations, "DART iterations")
+    selection = Selection(tasks=args.tasks,
                           dart_iterations=tuple(int(i) for i in iterations) if iterations else None,
-                          maps=_names(args.maps, None, "map"))
+                          maps=_names(args.maps, "maps"))
     data = DataDir(args.data)
     bar = tqdm(desc="training view", unit="frame", file=sys.stderr, disable=None)
 
@@ -101,7 +101,7 @@ def evaluate(args) -> int:
     from trainer.evaluate import evaluate as run_eval
     from trainer.runtime import PolicyRuntime
 
-    tasks = TASKS if args.tasks == "all" else _names(args.tasks, TASKS, "task")
+    tasks = args.tasks
     world = as_world(load_map(args.map))
     rt = PolicyRuntime.load(args.checkpoint, args.backend, args.export)
     with tqdm(total=args.trials * len(tasks), desc="eval", unit="trial", file=sys.stderr,
