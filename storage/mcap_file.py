@@ -9,9 +9,9 @@ from typing import BinaryIO
 import orjson
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
-from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
+from storage.mcap_writer import ChunkedWriter
 from storage.schema import (
     JSON_SCHEMAS,
     METADATA_END,
@@ -29,20 +29,39 @@ from storage.schema import (
 )
 
 PROFILE = "smil"
+_DATA_FIELD = 2  # CompressedImage.data's field number (checked at import below)
+assert CompressedImage.DESCRIPTOR.fields_by_name["data"].number == _DATA_FIELD
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while n > 0x7F:
+        out.append(n & 0x7F | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+def image_prefix(img: CompressedImage, jpeg_size: int) -> bytes:
+    """The image message without its data, then the data field's tag and length: protobuf
+    messages are concatenations of fields, so prefix + jpeg is the full message and the
+    JPEG is never copied to serialise it."""
+    return img.SerializeToString() + bytes([_DATA_FIELD << 3 | 2]) + _varint(jpeg_size)
 
 
 class EpisodeFile:
     """An open MCAP episode: `write(frame)`, `flush()` (closes the chunk so it is on disk,
     as far as the OS is concerned), `finish(end)`. JPEG does not compress, so chunks are
-    stored uncompressed."""
+    stored uncompressed (see `storage.mcap_writer`)."""
 
-    def __init__(self, stream: BinaryIO, meta: EpisodeMeta):
+    def __init__(self, stream: BinaryIO, meta: EpisodeMeta, writeback: bool = False):
         self.stream = stream
         self.meta = meta
         self.frames = 0
         self.first_ns: int | None = None
         self.last_ns: int | None = None
-        w = self._w = Writer(stream, chunk_size=4 * 1024 * 1024, compression=CompressionType.NONE)
+        # writeback: a recorder's file starts going to disk chunk by chunk, not at the fsync
+        w = self._w = ChunkedWriter(stream, writeback=writeback)
         w.start(profile=PROFILE, library="smil-studio")
         self._ch: dict[str, int] = {}
         for topic, cls in ((TOPIC_IMAGE, CompressedImage), (TOPIC_POSE, PoseInFrame)):
@@ -62,19 +81,18 @@ class EpisodeFile:
         t = f.time_ns
         add = self._w.add_message
         self._img.timestamp.FromNanoseconds(t)
-        self._img.data = f.jpeg
-        add(self._ch[TOPIC_IMAGE], t, self._img.SerializeToString(), t)
+        add(self._ch[TOPIC_IMAGE], t, image_prefix(self._img, len(f.jpeg)), f.jpeg)
         p = self._pose
         p.timestamp.FromNanoseconds(t)
         p.pose.position.x, p.pose.position.y = f.pose[0], f.pose[1]
         p.pose.orientation.z, p.pose.orientation.w = math.sin(f.pose[2] / 2), math.cos(f.pose[2] / 2)
-        add(self._ch[TOPIC_POSE], t, p.SerializeToString(), t)
-        add(self._ch[TOPIC_LABEL], t, orjson.dumps(f.label), t)
-        add(self._ch[TOPIC_EXECUTED], t, orjson.dumps(f.executed), t)
-        add(self._ch[TOPIC_TASK], t, b'{"task":"%s","index":%d}' % (f.task.encode(), f.task_index), t)
-        add(self._ch[TOPIC_ENVIRONMENT], t, b'{"label":"%s"}' % f.environment.encode(), t)
+        add(self._ch[TOPIC_POSE], t, p.SerializeToString())
+        add(self._ch[TOPIC_LABEL], t, orjson.dumps(f.label))
+        add(self._ch[TOPIC_EXECUTED], t, orjson.dumps(f.executed))
+        add(self._ch[TOPIC_TASK], t, b'{"task":"%s","index":%d}' % (f.task.encode(), f.task_index))
+        add(self._ch[TOPIC_ENVIRONMENT], t, b'{"label":"%s"}' % f.environment.encode())
         if f.dart is not None:
-            add(self._ch[TOPIC_DART], t, orjson.dumps(f.dart), t)
+            add(self._ch[TOPIC_DART], t, orjson.dumps(f.dart))
         self.frames += 1
         if self.first_ns is None:
             self.first_ns = t

@@ -46,7 +46,7 @@ class Recorder:
         self.accepted = 0
         self._error: BaseException | None = None
         self._stream = open(self.part_path, "xb")  # noqa: SIM115 - closed by the thread
-        self._file = EpisodeFile(self._stream, meta)
+        self._file = EpisodeFile(self._stream, meta, writeback=True)
         self._file.flush()  # header, schemas, channels and metadata are on disk at once
         self._thread = threading.Thread(target=self._run, name=f"recorder-{meta.id}", daemon=True)
         self._thread.start()
