@@ -17,6 +17,7 @@ import simplejpeg
 from app.camera_hub import CameraHub, EncodedFrame
 from app.cycle_timer import CycleTimer
 from app.dart_noise import DartNoiser
+from app.policy import Observation, PolicySlot, PolicySource
 from app.robots.base import Robot
 from app.teleop import Teleop
 from sim.actions import Action
@@ -49,7 +50,7 @@ class ManualSource:
     def __init__(self, teleop: Teleop):
         self.teleop = teleop
 
-    def decide(self, pose) -> Action:
+    def decide(self, obs: Observation) -> Action:
         return self.teleop.current()[0]
 
 
@@ -59,8 +60,8 @@ class ExpertSource:
     def __init__(self, expert: Expert):
         self.expert = expert
 
-    def decide(self, pose) -> Action:
-        return self.expert.act(pose)
+    def decide(self, obs: Observation) -> Action:
+        return self.expert.act(obs.pose)
 
 
 class ControlLoop:
@@ -85,6 +86,7 @@ class ControlLoop:
         self.cycles = 0
         self.dart = DartNoiser()
         self._dart_written = -1  # the noise version last written to the recording
+        self.policy = PolicySlot()
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -145,7 +147,20 @@ class ControlLoop:
             expert = make_expert(world, task)
             expert.reset(self.robot.pose())
             return ExpertSource(expert)
-        raise ModeError("no policy is deployed: train one and deploy it first")
+        if self.policy.current is None:
+            raise ModeError("no policy is deployed: train one and deploy it first")
+        return self.policy.current
+
+    def deploy(self, source: PolicySource) -> None:
+        """Put a loaded policy in the slot and drive with it (mode autonomous)."""
+        self.policy.put(source)
+        self._switch("autonomous", self.task)
+
+    def rollback(self) -> PolicySource:
+        source = self.policy.rollback()
+        if self.mode == "autonomous":
+            self._switch("autonomous", self.task)
+        return source
 
     def start_recording(self, task: str | None = None) -> str:
         if task is not None and task != self.task:
@@ -206,7 +221,7 @@ class ControlLoop:
         with self._lock:
             source, mode, task, rec = self._source, self.mode, self.task, self._recorder
         with t.section("decide"):
-            label = source.decide(pose)
+            label = source.decide(Observation(pose, jpeg, task))
             # DART: a supervisor's command is perturbed; a policy's is executed as it is
             action = self.dart.perturb(label) if mode != "autonomous" else label
         with t.section("act"):

@@ -8,6 +8,7 @@ from pathlib import Path
 from app.auth import Guard, origins_for, resolve_token
 from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop
+from app.jobs import JobRunner
 from app.robots import ROBOTS
 from app.server import AppState, create_app
 from app.teleop import Teleop
@@ -40,8 +41,16 @@ def build(config: ServeConfig, token: str | None = None):
     teleop = Teleop(max_throttle=config.max_throttle)
     hub = CameraHub()
     loop = ControlLoop(robot, teleop, hub, data, rate_hz=config.rate_hz)
+
+    def after_job(job) -> None:  # "train and deploy": the checkpoint drives when it is good
+        if job.kind == "train" and job.params.get("deploy") and job.checkpoint_id:
+            from app.routes.policy import deploy_checkpoint
+
+            deploy_checkpoint(jobs, loop, job.checkpoint_id)
+
+    jobs = JobRunner(data, on_done=after_job)
     state = AppState(robot=robot, data=data, loop=loop, teleop=teleop, hub=hub,
-                     guard=Guard(token, origins_for(config.host, config.port)))
+                     guard=Guard(token, origins_for(config.host, config.port)), jobs=jobs)
     if config.viser and hasattr(robot, "world"):
         from app.scene import LiveScene
 

@@ -12,20 +12,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fastapi import Depends, FastAPI, HTTPException, Query, Request, WebSocket, WebSocketDisconnect
-from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, Field
 
 from app.auth import Guard
 from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop, ModeError
-from app.dart_noise import DartSettings
+from app.jobs import JobError, JobRunner
 from app.robots.base import Robot
+from app.routes import dart, episodes, jobs, policy
+from app.routes.common import check_task
 from app.teleop import CommandError, Teleop, parse_command
-from sim.tasks import TASK_INDEX, TASKS
+from sim.tasks import TASK_INDEX
 from storage.catalog import NotFound
 from storage.datadir import DataDir, EditError
-from storage.reader import EpisodeFileError
 
 log = logging.getLogger(__name__)
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
@@ -40,6 +41,7 @@ class AppState:
     teleop: Teleop
     hub: CameraHub
     guard: Guard
+    jobs: JobRunner
     viser_url: str | None = None
     scene: object | None = None  # app.scene.LiveScene when viser runs
     started: float = field(default_factory=time.monotonic)
@@ -66,23 +68,6 @@ class TeleopSettings(BaseModel):
     max_throttle: float = Field(ge=0.0, le=1.0)
 
 
-class DartBody(BaseModel):
-    enabled: bool | None = None
-    alpha: float | None = Field(default=None, ge=0.0)
-    iteration: int | None = Field(default=None, ge=0)
-    sigma: list[list[float]] | None = None
-    seed: int | None = None
-
-
-class EpisodePatch(BaseModel):
-    trim_start: int | None = None
-    trim_end: int | None = None
-    task: str | None = None
-    relabel_from: int = 0
-    deleted: bool | None = None
-    notes: str | None = None
-
-
 def create_app(state: AppState) -> FastAPI:
     @asynccontextmanager
     async def lifespan(_app: FastAPI):
@@ -94,6 +79,7 @@ def create_app(state: AppState) -> FastAPI:
         finally:
             if state.scene is not None:
                 state.scene.stop()
+            state.jobs.shutdown()
             state.loop.stop()
 
     app = FastAPI(title="SMIL Studio", lifespan=lifespan)
@@ -107,6 +93,10 @@ def create_app(state: AppState) -> FastAPI:
     @app.exception_handler(NotFound)
     async def _not_found(_r, e: NotFound):
         return JSONResponse({"detail": str(e)}, status_code=404)
+
+    @app.exception_handler(JobError)
+    async def _job_error(_r, e: JobError):
+        return JSONResponse({"detail": str(e)}, status_code=409)
 
     @app.exception_handler(EditError)
     async def _edit_error(_r, e: EditError):
@@ -133,7 +123,7 @@ def create_app(state: AppState) -> FastAPI:
 
     @app.post("/api/task", dependencies=[auth])
     def set_task(body: TaskBody):
-        _check_task(body.task)
+        check_task(body.task)
         finished = state.loop.set_task(body.task)
         out = {"task": body.task, "index": TASK_INDEX[body.task]}
         if finished is not None:
@@ -155,7 +145,7 @@ def create_app(state: AppState) -> FastAPI:
     @app.post("/api/robot/reset", dependencies=[auth])
     def reset_robot(body: ResetBody):
         if body.task is not None:
-            _check_task(body.task)
+            check_task(body.task)
         pose = state.loop.reset_robot(body.task, body.seed)
         return {"pose": list(pose), "task": state.loop.task}
 
@@ -163,7 +153,7 @@ def create_app(state: AppState) -> FastAPI:
     def start_recording(body: RecordingBody | None = None):
         task = body.task if body else None
         if task is not None:
-            _check_task(task)
+            check_task(task)
         return {"episode_id": state.loop.start_recording(task)}
 
     @app.post("/api/recording/stop", dependencies=[auth])
@@ -182,68 +172,10 @@ def create_app(state: AppState) -> FastAPI:
         state.teleop.max_throttle = body.max_throttle
         return {"max_throttle": body.max_throttle}
 
-    # -- DART ----------------------------------------------------------------------------------
-    @app.get("/api/dart", dependencies=[auth])
-    def get_dart():
-        return dart_json(state)
-
-    @app.put("/api/dart", dependencies=[auth])
-    def put_dart(body: DartBody):
-        cur = state.loop.dart.settings
-        sigma = cur.sigma if body.sigma is None else tuple(tuple(r) for r in body.sigma)
-        new = DartSettings(enabled=cur.enabled if body.enabled is None else body.enabled,
-                           alpha=cur.alpha if body.alpha is None else body.alpha,
-                           iteration=cur.iteration if body.iteration is None else body.iteration,
-                           sigma=sigma)
-        try:
-            state.loop.dart.configure(new, body.seed)
-        except ValueError as e:
-            raise HTTPException(422, str(e)) from None
-        return dart_json(state)
-
-    # -- episodes ------------------------------------------------------------------------------
-    @app.get("/api/episodes", dependencies=[auth])
-    def episodes(task: str | None = None, mode: str | None = None,
-                 dart_iteration: int | None = None, deleted: bool = False):
-        return [e.to_json() for e in state.data.catalog.episodes(
-            task=task, mode=mode, dart_iteration=dart_iteration, deleted=deleted)]
-
-    @app.get("/api/episodes/{episode_id}", dependencies=[auth])
-    def episode(episode_id: str):
-        return state.data.catalog.episode(episode_id).to_json()
-
-    @app.patch("/api/episodes/{episode_id}", dependencies=[auth])
-    def patch_episode(episode_id: str, body: EpisodePatch):
-        ep = state.data.catalog.episode(episode_id)
-        if body.trim_start is not None or body.trim_end is not None:
-            start = ep.trim_start if body.trim_start is None else body.trim_start
-            ep = state.data.trim(episode_id, start, body.trim_end)
-        if body.task is not None:
-            _check_task(body.task)
-            ep = state.data.relabel(episode_id, body.task, TASK_INDEX[body.task], body.relabel_from)
-        if body.deleted is not None:
-            ep = state.data.set_deleted(episode_id, body.deleted)
-        if body.notes is not None:
-            ep = state.data.set_notes(episode_id, body.notes)
-        return ep.to_json()
-
-    @app.get("/api/episodes/{episode_id}/frames/{index}.jpg", dependencies=[auth])
-    def frame_jpeg(episode_id: str, index: int):
-        try:
-            with state.data.open_episode(episode_id) as view:
-                frame = view.reader.frame(index)
-        except IndexError as e:
-            raise HTTPException(404, str(e)) from None
-        except EpisodeFileError as e:
-            raise HTTPException(422, str(e)) from None
-        return Response(frame.jpeg, media_type="image/jpeg",
-                        headers={"Cache-Control": "private, max-age=3600"})
-
-    @app.get("/api/episodes/{episode_id}/file", dependencies=[auth])
-    def episode_file(episode_id: str):
-        ep = state.data.catalog.episode(episode_id)
-        return FileResponse(state.data.path_of(ep), media_type="application/octet-stream",
-                            filename=f"{ep.id}.mcap")
+    app.include_router(episodes.router(state.data, auth))
+    app.include_router(jobs.router(state.jobs, auth))
+    app.include_router(policy.router(state.jobs, state.loop, auth))
+    app.include_router(dart.router(state.loop, state.jobs, auth))
 
     # -- WebSockets ----------------------------------------------------------------------------
     @app.websocket("/ws/camera")
@@ -327,21 +259,6 @@ async def _send_status(ws: WebSocket, state: AppState, client: str) -> None:
         pass
 
 
-def _check_task(task: str) -> None:
-    if task not in TASK_INDEX:
-        raise HTTPException(422, f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
-
-
-def dart_json(state: AppState) -> dict:
-    s = state.loop.dart.settings
-    history = [{"iteration": it.iteration, "alpha": it.alpha, "horizon": it.horizon,
-                "sigma_hat": it.sigma_hat, "sigma_alpha": it.sigma_alpha,
-                "checkpoint_id": it.checkpoint_id, "samples": it.samples,
-                "episodes": len(it.episodes)} for it in state.data.catalog.dart_iterations()]
-    return {"enabled": s.enabled, "alpha": s.alpha, "iteration": s.iteration,
-            "sigma": [list(r) for r in s.sigma], "history": history}
-
-
 def status_of(state: AppState) -> dict:
     loop, robot = state.loop, state.robot
     rec = loop.recording()
@@ -366,6 +283,8 @@ def status_of(state: AppState) -> dict:
         "command": {"steering": loop.last_action.steering, "throttle": loop.last_action.throttle},
         "label": {"steering": loop.last_label.steering, "throttle": loop.last_label.throttle},
         "dart": {"enabled": loop.dart.settings.enabled, "iteration": loop.dart.settings.iteration},
+        "policy": loop.policy.describe(),
+        "jobs": state.jobs.running(),
         "camera": {"viewers": state.hub.viewers, "published": state.hub.published},
         "viser_url": state.viser_url,
     }

@@ -114,9 +114,22 @@ class Catalog:
         with self.session() as s:
             return list(s.exec(select(TrainingJob).order_by(TrainingJob.created_at)))
 
+    def job(self, job_id: str) -> TrainingJob:
+        return self._get(TrainingJob, job_id, "job")
+
     def checkpoints(self) -> list[Checkpoint]:
         with self.session() as s:
             return list(s.exec(select(Checkpoint).order_by(Checkpoint.created_at)))
+
+    def checkpoint(self, checkpoint_id: str) -> Checkpoint:
+        return self._get(Checkpoint, checkpoint_id, "checkpoint")
+
+    def _get(self, table: type[SQLModel], key: str, what: str):
+        with self.session() as s:
+            row = s.get(table, key)
+            if row is None:
+                raise NotFound(f"no {what} {key!r}")
+            return row
 
 
 def _sqlite_pragmas(dbapi_conn, _record) -> None:

@@ -38,6 +38,17 @@ class Edits:
             changes["environment"] = self.env_change[key]
         return dataclasses.replace(frame, **changes) if changes else frame
 
+    def task_counts(self, recorded_task: str, start: int, end: int) -> dict[str, int]:
+        """Frames per task in [start, end), relabels applied as `apply` does."""
+        cuts = [(0, recorded_task)] + [(f, task) for f, task, _ in sorted(self.relabels)]
+        counts: dict[str, int] = {}
+        for i, (f, task) in enumerate(cuts):
+            nxt = cuts[i + 1][0] if i + 1 < len(cuts) else end
+            n = min(nxt, end) - max(f, start)
+            if n > 0:
+                counts[task] = counts.get(task, 0) + n
+        return counts
+
     def task_from_start(self) -> tuple[str, int] | None:
         """The relabelled task of frame 0, if the whole episode was relabelled."""
         first = [r for r in self.relabels if r[0] == 0]

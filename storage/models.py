@@ -63,13 +63,17 @@ class DartIteration(SQLModel, table=True):
 
 
 class TrainingJob(SQLModel, table=True):
+    """A job run as its own process (train, eval, dart_estimate); see app.jobs."""
+
     id: str = Field(primary_key=True)
-    kind: str  # train, eval, dart
-    status: str = "queued"  # queued, running, done, failed, cancelled
+    kind: str  # train, eval, dart_estimate
+    status: str = "queued"  # queued, running, done, failed, cancelled, interrupted
     params: dict = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
     checkpoint_id: str | None = None
     error: str | None = None
     log_path: str | None = None
+    result: dict | None = Field(default=None, sa_column=Column(JSON, nullable=True))
+    pid: int | None = None
     created_at: datetime = Field(default_factory=utcnow)
     started_at: datetime | None = None
     finished_at: datetime | None = None

@@ -80,8 +80,7 @@ def training_view(data: DataDir, selection: Selection, size: tuple[int, int],
                   environments: Sequence[str], val_fraction: float = 0.2, seed: int = 0,
                   progress: Callable[[int, int], None] | None = None) -> TrainingView:
     """The cached view for the selection at `size` (width, height), building it if needed."""
-    episodes = sorted((e for e in data.catalog.episodes(deleted=False) if selection.matches(e)),
-                      key=lambda e: e.id)
+    episodes = selected_episodes(data, selection)
     if not episodes:
         raise ValueError(f"no episodes match {selection}")
     key = _key(episodes, selection, size, list(environments), val_fraction, seed)
@@ -90,6 +89,26 @@ def training_view(data: DataDir, selection: Selection, size: tuple[int, int],
         return _load(path, built=False)
     _build(data, episodes, path, size, list(environments), val_fraction, seed, progress)
     return _load(path, built=True)
+
+
+def selected_episodes(data: DataDir, selection: Selection) -> list[Episode]:
+    return sorted((e for e in data.catalog.episodes(deleted=False) if selection.matches(e)),
+                  key=lambda e: e.id)
+
+
+def selection_summary(data: DataDir, selection: Selection) -> dict:
+    """What a training set of this selection holds, without building it: episodes and
+    used frames (trims applied), in all and per task (the task after relabels)."""
+    by_task: dict[str, int] = {}
+    frames = 0
+    episodes = selected_episodes(data, selection)
+    for ep in episodes:
+        edits = edits_of(ep)
+        start, end = edits.used_range(ep.frames)
+        frames += max(0, end - start)
+        for task, n in edits.task_counts(ep.task, start, end).items():
+            by_task[task] = by_task.get(task, 0) + n
+    return {"episodes": len(episodes), "frames": frames, "frames_by_task": by_task}
 
 
 def _key(episodes, selection, size, environments, val_fraction, seed) -> str:

@@ -153,6 +153,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
             events.flush()
 
     total_steps = c.epochs * len(batches) if max_steps is None else min(max_steps, c.epochs * len(batches))
+    every = max(1, min(EVENT_EVERY, total_steps // 50))  # a short job still draws a curve
     bar = tqdm(total=total_steps, desc=f"train {c.variant}", unit="step", file=sys.stderr,
                disable=not progress or None)
     emit({"type": "start", "variant": c.variant, "preset": c.preset, "device": str(dev),
@@ -182,7 +183,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
-                if dev.type == "cuda" and step % EVENT_EVERY == 0:
+                if dev.type == "cuda" and step % every == 0:
                     torch.cuda.synchronize()
                 train_time += time.perf_counter() - t
                 seen += len(idx)
@@ -190,7 +191,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                 count += 1
                 step += 1
                 bar.update()
-                if step % EVENT_EVERY == 0:
+                if step % every == 0:
                     ips = seen / train_time
                     bar.set_postfix(loss=f"{running / count:.4f}", img_s=f"{ips:.0f}")
                     emit({"type": "step", "epoch": epoch, "step": step,

@@ -33,6 +33,16 @@ def register(sub) -> None:
     add_data_arg(p)
     p.set_defaults(run=run)
 
+    e = sub.add_parser("dart-estimate", help="estimate Σ for the next DART iteration from a "
+                       "checkpoint and held-out episodes (prints it; applying is separate)")
+    e.add_argument("--checkpoint", type=Path, required=True)
+    e.add_argument("--alpha", type=float, default=2.0)
+    e.add_argument("--dart-iterations", help="episodes of these iterations (default: all)")
+    e.add_argument("--per-task", action="store_true")
+    e.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    add_data_arg(e)
+    e.set_defaults(run=estimate_next)
+
 
 def run(args) -> int:
     from sim.env import SimEnv, as_world
@@ -90,4 +100,39 @@ def run(args) -> int:
             print(f"{r['iteration']:>2} {r['val_loss']:>9.5f} {r['horizon']:>7.1f} "
                   f"{r['trace_hat']:>9.5f} {r['trace_alpha']:>9.5f}  "
                   f"{np.round(r['sigma_hat'], 5).tolist()} | {np.round(r['sigma_alpha'], 6).tolist()}")
+    return 0
+
+
+def estimate_next(args) -> int:
+    """Σ̂ and Σ_α for the next iteration. The held-out episodes are the validation split of
+    the checkpoint's own config (fraction and seed) over the selected episodes: the ones a
+    checkpoint trained on the same selection never saw."""
+    from sim.tasks import ENVIRONMENTS
+    from storage.datadir import DataDir
+    from storage.training_view import Selection, training_view
+    from trainer.dart import estimate
+    from trainer.runtime import PolicyRuntime
+
+    if args.alpha < 0:
+        raise ValueError(f"--alpha must be non-negative, got {args.alpha}")
+    data = DataDir(args.data)
+    runtime = PolicyRuntime.load(args.checkpoint)
+    cfg = runtime.ckpt.config
+    its = None
+    if args.dart_iterations:
+        its = tuple(int(i) for i in args.dart_iterations.split(",") if i.strip())
+    view = training_view(data, Selection(dart_iterations=its), cfg.input_size, ENVIRONMENTS,
+                         cfg.val_fraction, cfg.seed)
+    est = estimate(runtime, view, args.alpha, per_task=args.per_task)
+    held_out = sorted({view.episode_ids[i] for i in set(view.episode_index[view.val_indices])})
+    done = [it.iteration for it in data.catalog.dart_iterations()]
+    out = {"next_iteration": max(done, default=0) + 1, "checkpoint": str(args.checkpoint),
+           "episodes": held_out, **est.to_dict()}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"next iteration {out['next_iteration']}: T {est.horizon:.1f}, tr Σ̂ "
+              f"{out['trace_hat']:.5f}, tr Σ_α {out['trace_alpha']:.6f} from {est.samples} "
+              f"samples of {est.trajectories} held-out episodes")
+        print(f"Σ̂  = {np.round(est.sigma_hat, 6).tolist()}\nΣ_α = {np.round(est.sigma_alpha, 6).tolist()}")
     return 0

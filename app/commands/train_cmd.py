@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from tqdm import tqdm
@@ -28,6 +30,7 @@ def register(sub) -> None:
     p.add_argument("--backbone", choices=("compact", "resnet18"))
     p.add_argument("--device", help="cpu, cuda, cuda:1 (default: cuda if there is one)")
     p.add_argument("--seed", type=int)
+    p.add_argument("--max-steps", type=positive_int, help="stop after this many steps (smoke runs)")
     p.add_argument("--events", type=Path, help="also append the JSON events to this file")
     p.add_argument("--out", type=Path, required=True, help="checkpoint file to write")
     p.set_defaults(run=train)
@@ -64,6 +67,7 @@ def train(args) -> int:
     from storage.datadir import DataDir
     from storage.training_view import Selection, training_view
     from trainer.config import make_config
+    from trainer.train import Cancelled
     from trainer.train import train as run_training
 
     cfg = make_config(args.variant, args.preset, epochs=args.epochs, batch_size=args.batch_size,
@@ -86,7 +90,14 @@ def train(args) -> int:
     print(f"training view {view.key}: {len(view)} frames ({len(view.train_indices)} train, "
           f"{len(view.val_indices)} validation) from {len(view.episode_ids)} episodes"
           f"{'' if view.built else ' (cached)'}", file=sys.stderr)
-    result = run_training(view, cfg, args.out, device=args.device, events_path=args.events)
+    stop = threading.Event()  # SIGTERM (a cancelled job) stops at the next step
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        result = run_training(view, cfg, args.out, device=args.device, events_path=args.events,
+                              stop=stop, max_steps=args.max_steps)
+    except Cancelled:
+        print("training cancelled: no checkpoint written", file=sys.stderr)
+        return 143
     m = result.metrics
     print(f"wrote {result.checkpoint}: val_loss {m.get('val_loss')}, baseline "
           f"{m.get('baseline_val_loss')}, env_accuracy {m.get('env_accuracy')}, "

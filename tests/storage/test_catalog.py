@@ -33,8 +33,30 @@ def test_rebuilt_catalog_equals_the_original(data):
 def test_schema_is_versioned_by_alembic(data):
     with data.catalog.engine.connect() as c:
         version = c.execute(sqlalchemy.text("select version_num from alembic_version")).scalar()
-    assert version == "0001"
+    assert version == "0002"
     Catalog(data.catalog.url)  # opening again migrates nothing and keeps the data
+
+
+def test_an_older_catalog_is_upgraded_in_place_keeping_its_rows(tmp_path):
+    from alembic import command
+    from alembic.config import Config
+
+    from storage.catalog import MIGRATIONS
+
+    url = f"sqlite:///{tmp_path / 'old.db'}"
+    cfg = Config()
+    cfg.set_main_option("script_location", str(MIGRATIONS))
+    cfg.set_main_option("sqlalchemy.url", url)
+    engine = sqlalchemy.create_engine(url)
+    with engine.begin() as conn:
+        cfg.attributes["connection"] = conn
+        command.upgrade(cfg, "0001")  # the schema of the first release
+        conn.execute(sqlalchemy.text(
+            "insert into trainingjob (id, kind, status, params, created_at) "
+            "values ('j1', 'train', 'done', '{}', '2026-12-01 10:00:00')"))
+    catalog = Catalog(url)
+    job = catalog.job("j1")
+    assert (job.kind, job.status, job.result, job.pid) == ("train", "done", None, None)
 
 
 def test_smil_database_url_selects_another_database(tmp_path, monkeypatch):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from storage.training_view import Selection, split_by_episode, training_view
+from storage.training_view import Selection, selection_summary, split_by_episode, training_view
 from tests.storage.helpers import frame, record
 
 ENVS = ("hallway", "classroom")
@@ -75,3 +75,18 @@ def test_split_keeps_training_episodes_of_every_task():
         for t in set(tasks):
             members = {i for i, g in zip(ids, tasks) if g == t}
             assert members - val and members & val
+
+
+def test_the_summary_counts_what_the_view_will_hold(data):
+    a = record(data, n=40, task="traverse_hallway")
+    b = record(data, n=30, task="to_hallway")
+    c = record(data, n=10, task="to_hallway")
+    data.trim(a.id, 5, 35)
+    data.relabel(b.id, "to_classroom", 2, from_frame=10)
+    data.set_deleted(c.id, True)
+    summary = selection_summary(data, Selection())
+    v = training_view(data, Selection(), (32, 24), ENVS)
+    assert summary["episodes"] == len(v.episode_ids) == 2
+    assert summary["frames"] == len(v) == 30 + 30
+    assert summary["frames_by_task"] == {"traverse_hallway": 30, "to_hallway": 10, "to_classroom": 20}
+    assert np.bincount(v.task_index, minlength=4).tolist() == [30, 0, 20, 10]

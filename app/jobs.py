@@ -1,0 +1,367 @@
+"""Long jobs (training, evaluation, DART estimation) as their own processes.
+
+A job is a `smil` command line run with a lower CPU priority: the server's control loop and
+page keep their timing while it trains, and a crash of the job cannot take the server down.
+Each job has a folder `data/jobs/<id>/` with `log.txt` (its stderr), `stdout.json` (its
+`--json` output) and `events.jsonl` (the trainer's events, tailed for the live curves).
+One job runs at a time (a 2-core laptop cannot train twice at once); later ones queue.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import threading
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from sim.tasks import TASK_INDEX, TASKS
+from storage.catalog import NotFound
+from storage.datadir import DataDir
+from storage.models import Checkpoint, TrainingJob
+
+log = logging.getLogger(__name__)
+FINAL = ("done", "failed", "cancelled", "interrupted")
+NICENESS = 10
+CANCEL_GRACE_S = 10.0
+
+
+class JobError(ValueError):
+    """A job that cannot be started or changed as asked (HTTP 409/422)."""
+
+
+@dataclass(frozen=True)
+class JobPaths:
+    dir: Path
+
+    @property
+    def log(self) -> Path:
+        return self.dir / "log.txt"
+
+    @property
+    def stdout(self) -> Path:
+        return self.dir / "stdout.json"
+
+    @property
+    def events(self) -> Path:
+        return self.dir / "events.jsonl"
+
+
+# -- what each kind of job takes and does ------------------------------------------------------
+class TrainParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    variant: str = "smil"
+    preset: str = "cpu-quick"
+    epochs: int | None = Field(default=None, ge=1, le=1000)
+    max_steps: int | None = Field(default=None, ge=1)
+    tasks: list[str] | None = None
+    dart_iterations: list[int] | None = None
+    seed: int | None = None
+    deploy: bool = False  # "train and deploy": deploy the checkpoint when the job ends well
+
+    @field_validator("variant")
+    @classmethod
+    def _variant(cls, v: str) -> str:
+        from trainer.config import VARIANTS
+
+        if v not in VARIANTS:
+            raise ValueError(f"unknown variant {v!r}; expected one of {', '.join(VARIANTS)}")
+        return v
+
+    @field_validator("preset")
+    @classmethod
+    def _preset(cls, v: str) -> str:
+        from trainer.config import PRESETS
+
+        if v not in PRESETS:
+            raise ValueError(f"unknown preset {v!r}; expected one of {', '.join(PRESETS)}")
+        return v
+
+    @field_validator("tasks")
+    @classmethod
+    def _tasks(cls, v: list[str] | None) -> list[str] | None:
+        bad = [t for t in v or [] if t not in TASK_INDEX]
+        if bad or v == []:
+            raise ValueError(f"unknown task {', '.join(bad) or '(none)'}; expected some of "
+                             f"{', '.join(TASKS)}")
+        return v
+
+
+class EvalParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    checkpoint_id: str
+    map: str = "floor1"  # the test floor: never trained on
+    trials: int = Field(default=10, ge=1, le=500)
+    seed: int = 0
+
+
+class DartEstimateParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    checkpoint_id: str
+    alpha: float = Field(default=2.0, ge=0.0)
+    dart_iterations: list[int] | None = None
+
+
+class TrainJob:
+    Params = TrainParams
+
+    def argv(self, p: TrainParams, paths: JobPaths, runner: JobRunner) -> list[str]:
+        out = runner.checkpoint_path(paths.dir.name)
+        argv = ["train", "--data", str(runner.data.root), "--variant", p.variant, "--preset",
+                p.preset, "--events", str(paths.events), "--out", str(out)]
+        for flag, value in (("--epochs", p.epochs), ("--max-steps", p.max_steps),
+                            ("--seed", p.seed)):
+            if value is not None:
+                argv += [flag, str(value)]
+        if p.tasks:
+            argv += ["--tasks", ",".join(p.tasks)]
+        if p.dart_iterations:
+            argv += ["--dart-iterations", ",".join(map(str, p.dart_iterations))]
+        return argv
+
+    def finish(self, job: TrainingJob, p: TrainParams, paths: JobPaths, runner: JobRunner) -> dict:
+        ckpt = runner.register_checkpoint(runner.checkpoint_path(job.id), source="trained",
+                                          checkpoint_id=job.id)
+        job.checkpoint_id = ckpt.id
+        return {"checkpoint_id": ckpt.id, "metrics": ckpt.metrics}
+
+
+class EvalJob:
+    Params = EvalParams
+
+    def argv(self, p: EvalParams, paths: JobPaths, runner: JobRunner) -> list[str]:
+        ckpt = runner.data.catalog.checkpoint(p.checkpoint_id)
+        return ["eval", "--checkpoint", str(runner.data.root / ckpt.path), "--map", p.map,
+                "--trials", str(p.trials), "--seed", str(p.seed), "--json"]
+
+    def finish(self, job: TrainingJob, p: EvalParams, paths: JobPaths, runner: JobRunner) -> dict:
+        job.checkpoint_id = p.checkpoint_id
+        return json.loads(paths.stdout.read_text())
+
+
+class DartEstimateJob:
+    Params = DartEstimateParams
+
+    def argv(self, p: DartEstimateParams, paths: JobPaths, runner: JobRunner) -> list[str]:
+        ckpt = runner.data.catalog.checkpoint(p.checkpoint_id)
+        argv = ["dart-estimate", "--data", str(runner.data.root), "--checkpoint",
+                str(runner.data.root / ckpt.path), "--alpha", str(p.alpha), "--json"]
+        if p.dart_iterations:
+            argv += ["--dart-iterations", ",".join(map(str, p.dart_iterations))]
+        return argv
+
+    def finish(self, job: TrainingJob, p: DartEstimateParams, paths: JobPaths,
+               runner: JobRunner) -> dict:
+        job.checkpoint_id = p.checkpoint_id
+        return json.loads(paths.stdout.read_text())
+
+
+JOB_KINDS = {"train": TrainJob(), "eval": EvalJob(), "dart_estimate": DartEstimateJob()}
+
+
+# -- running them -----------------------------------------------------------------------------
+class JobRunner:
+    def __init__(self, data: DataDir, on_done: Callable[[TrainingJob], None] | None = None,
+                 command: list[str] | None = None):
+        self.data = data
+        self.on_done = on_done  # called from the watcher thread when a job ends well
+        self.command = command or [sys.executable, "-m", "app.cli"]
+        self.jobs_dir = data.root / "jobs"
+        self.checkpoints_dir = data.root / "checkpoints"
+        self.jobs_dir.mkdir(parents=True, exist_ok=True)
+        self.checkpoints_dir.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.Lock()
+        self._running: dict[str, subprocess.Popen] = {}
+        self._cancelling: set[str] = set()
+        self._queue: list[str] = []
+        self._interrupt_leftovers()
+
+    def paths(self, job_id: str) -> JobPaths:
+        return JobPaths(self.jobs_dir / job_id)
+
+    def checkpoint_path(self, checkpoint_id: str) -> Path:
+        return self.checkpoints_dir / f"{checkpoint_id}.safetensors"
+
+    def _interrupt_leftovers(self) -> None:
+        """Jobs a previous server left running or queued are not watched by anyone now."""
+        for job in self.data.catalog.jobs():
+            if job.status not in FINAL:
+                if job.pid and job.status == "running":
+                    _terminate_group(job.pid, signal.SIGTERM)
+                job.status, job.error = "interrupted", "the server stopped while it ran"
+                job.finished_at = _now()
+                self.data.catalog.put(job)
+
+    # -- submit, cancel ---------------------------------------------------------------------
+    def submit(self, kind: str, params: dict) -> TrainingJob:
+        if kind not in JOB_KINDS:
+            raise JobError(f"unknown job kind {kind!r}; expected one of {', '.join(JOB_KINDS)}")
+        spec = JOB_KINDS[kind]
+        p = spec.Params(**params)  # pydantic's ValidationError: a 422 with the field
+        job_id = f"{kind}-{datetime.now(UTC):%Y%m%d-%H%M%S}-{uuid.uuid4().hex[:6]}"
+        paths = self.paths(job_id)
+        argv = spec.argv(p, paths, self)  # raises NotFound for an unknown checkpoint
+        paths.dir.mkdir(parents=True)
+        (paths.dir / "argv.json").write_text(json.dumps(argv))
+        job = TrainingJob(id=job_id, kind=kind, params=p.model_dump(), status="queued",
+                          log_path=str(paths.log.relative_to(self.data.root)))
+        self.data.catalog.put(job)
+        with self._lock:
+            self._queue.append(job_id)
+        self._start_next()
+        return self.data.catalog.job(job_id)
+
+    def cancel(self, job_id: str) -> TrainingJob:
+        job = self.data.catalog.job(job_id)
+        if job.status in FINAL:
+            raise JobError(f"job {job_id} has already ended ({job.status})")
+        with self._lock:
+            if job_id in self._queue:
+                self._queue.remove(job_id)
+                job.status, job.finished_at = "cancelled", _now()
+                self.data.catalog.put(job)
+                return job
+            proc = self._running.get(job_id)
+            self._cancelling.add(job_id)
+        if proc is not None:
+            _terminate_group(proc.pid, signal.SIGTERM)  # the trainer stops at the next step
+            threading.Timer(CANCEL_GRACE_S, lambda: proc.poll() is None and
+                            _terminate_group(proc.pid, signal.SIGKILL)).start()
+        return self.data.catalog.job(job_id)
+
+    def shutdown(self) -> None:
+        """The server stops: stop its jobs too (nobody would watch them)."""
+        with self._lock:
+            self._queue.clear()
+            running = list(self._running.items())
+        for job_id, proc in running:
+            self._cancelling.add(job_id)
+            _terminate_group(proc.pid, signal.SIGTERM)
+        for _, proc in running:
+            try:
+                proc.wait(timeout=CANCEL_GRACE_S)
+            except subprocess.TimeoutExpired:
+                _terminate_group(proc.pid, signal.SIGKILL)
+
+    def running(self) -> list[str]:
+        with self._lock:
+            return list(self._running)
+
+    # -- the process ------------------------------------------------------------------------
+    def _start_next(self) -> None:
+        with self._lock:
+            if self._running or not self._queue:
+                return
+            job_id = self._queue.pop(0)
+            paths = self.paths(job_id)
+            argv = json.loads((paths.dir / "argv.json").read_text())
+            with open(paths.log, "ab") as err, open(paths.stdout, "wb") as out:
+                proc = subprocess.Popen(self.command + argv, stdout=out, stderr=err,
+                                        stdin=subprocess.DEVNULL, start_new_session=True,
+                                        env=os.environ | {"PYTHONUNBUFFERED": "1"})
+            try:
+                os.setpriority(os.PRIO_PROCESS, proc.pid, NICENESS)
+            except (OSError, AttributeError):  # not on this platform: it still runs
+                pass
+            self._running[job_id] = proc
+        job = self.data.catalog.job(job_id)
+        job.status, job.started_at, job.pid = "running", _now(), proc.pid
+        self.data.catalog.put(job)
+        threading.Thread(target=self._watch, args=(job_id, proc), name=f"job-{job_id}",
+                         daemon=True).start()
+
+    def _watch(self, job_id: str, proc: subprocess.Popen) -> None:
+        code = proc.wait()
+        job = self.data.catalog.job(job_id)
+        with self._lock:
+            self._running.pop(job_id, None)
+            cancelled = job_id in self._cancelling
+            self._cancelling.discard(job_id)
+        if cancelled:
+            job.status = "cancelled"
+        elif code != 0:
+            job.status, job.error = "failed", _last_line(self.paths(job_id).log) or f"exit {code}"
+        else:
+            spec = JOB_KINDS[job.kind]
+            try:
+                job.result = spec.finish(job, spec.Params(**job.params), self.paths(job_id), self)
+                job.status = "done"
+            except Exception as e:  # a finished process whose output is unusable
+                log.exception("job %s finished but its result could not be read", job_id)
+                job.status, job.error = "failed", f"could not read the result: {e}"
+        job.finished_at = _now()
+        self.data.catalog.put(job)
+        if job.status == "done" and self.on_done is not None:
+            try:
+                self.on_done(job)
+            except Exception:
+                log.exception("after job %s", job_id)
+        self._start_next()
+
+    # -- checkpoints --------------------------------------------------------------------------
+    def register_checkpoint(self, path: Path, source: str, checkpoint_id: str) -> Checkpoint:
+        """Check a checkpoint file (format, metadata, weights that fit: no code runs) and
+        list it. Raises trainer.checkpoint.CheckpointError for anything else."""
+        from trainer.checkpoint import load_checkpoint
+
+        ckpt = load_checkpoint(path)
+        row = Checkpoint(id=checkpoint_id, path=str(Path(path).relative_to(self.data.root)),
+                         variant=ckpt.config.variant, preset=ckpt.config.preset,
+                         metrics=ckpt.metrics, dataset_hash=ckpt.dataset_hash,
+                         size=Path(path).stat().st_size, source=source)
+        return self.data.catalog.put(row)
+
+    def events(self, job_id: str, offset: int = 0) -> tuple[list[dict], int]:
+        """The job's events from byte `offset` on (whole lines only) and the next offset."""
+        p = self.paths(job_id).events
+        if not p.exists():
+            return [], offset
+        with open(p, "rb") as f:
+            f.seek(offset)
+            chunk = f.read()
+        end = chunk.rfind(b"\n") + 1
+        lines = chunk[:end].splitlines()
+        return [json.loads(x) for x in lines if x.strip()], offset + end
+
+    def log_tail(self, job_id: str, max_bytes: int = 20_000) -> str:
+        p = self.paths(job_id).log
+        if not p.exists():
+            return ""
+        with open(p, "rb") as f:
+            f.seek(max(0, p.stat().st_size - max_bytes))
+            return f.read().decode(errors="replace")
+
+
+def _terminate_group(pid: int, sig: int) -> None:
+    try:
+        os.killpg(pid, sig)
+    except (ProcessLookupError, PermissionError, OSError):
+        pass
+
+
+def _last_line(path: Path) -> str:
+    try:
+        lines = [x for x in path.read_text(errors="replace").splitlines() if x.strip()]
+    except OSError:
+        return ""
+    return lines[-1][-500:] if lines else ""
+
+
+def _now() -> datetime:
+    return datetime.now(UTC)
+
+
+def job_json(job: TrainingJob) -> dict:
+    return job.model_dump(mode="json")
+
+
+__all__ = ["FINAL", "JOB_KINDS", "JobError", "JobRunner", "NotFound", "job_json"]

@@ -1,0 +1,104 @@
+"""DART from the page: the settings and Σ in use, the history of iterations, estimating Σ
+for the next iteration as a job, and applying an estimate once the user has seen it."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, HTTPException
+from pydantic import BaseModel, ConfigDict, Field
+
+from app.control_loop import ControlLoop
+from app.dart_noise import DartSettings
+from app.jobs import JobRunner
+from app.routes.jobs import submit
+from storage.models import DartIteration
+
+
+class DartBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    enabled: bool | None = None
+    alpha: float | None = Field(default=None, ge=0.0)
+    iteration: int | None = Field(default=None, ge=0)
+    sigma: list[list[float]] | None = None
+    seed: int | None = None
+
+
+class EstimateBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    checkpoint_id: str | None = None  # default: the deployed policy, else the latest checkpoint
+    alpha: float | None = Field(default=None, ge=0.0)  # default: the panel's α
+
+
+class ApplyBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    job_id: str
+
+
+def dart_json(loop: ControlLoop, runner: JobRunner) -> dict:
+    s = loop.dart.settings
+    history = [{"iteration": it.iteration, "alpha": it.alpha, "horizon": it.horizon,
+                "sigma_hat": it.sigma_hat, "sigma_alpha": it.sigma_alpha,
+                "checkpoint_id": it.checkpoint_id, "samples": it.samples,
+                "episodes": len(it.episodes)} for it in runner.data.catalog.dart_iterations()]
+    return {"enabled": s.enabled, "alpha": s.alpha, "iteration": s.iteration,
+            "sigma": [list(r) for r in s.sigma], "history": history}
+
+
+def router(loop: ControlLoop, runner: JobRunner, auth) -> APIRouter:
+    r = APIRouter(dependencies=[auth])
+    catalog = runner.data.catalog
+
+    @r.get("/api/dart")
+    def get_dart():
+        return dart_json(loop, runner)
+
+    @r.put("/api/dart")
+    def put_dart(body: DartBody):
+        cur = loop.dart.settings
+        sigma = cur.sigma if body.sigma is None else tuple(tuple(r) for r in body.sigma)
+        new = DartSettings(enabled=cur.enabled if body.enabled is None else body.enabled,
+                           alpha=cur.alpha if body.alpha is None else body.alpha,
+                           iteration=cur.iteration if body.iteration is None else body.iteration,
+                           sigma=sigma)
+        try:
+            loop.dart.configure(new, body.seed)
+        except ValueError as e:
+            raise HTTPException(422, str(e)) from None
+        return dart_json(loop, runner)
+
+    @r.post("/api/dart/estimate")
+    def estimate(body: EstimateBody | None = None):
+        body = body or EstimateBody()
+        ckpt_id = body.checkpoint_id
+        if ckpt_id is None and loop.policy.current is not None:
+            ckpt_id = loop.policy.current.checkpoint_id
+        if ckpt_id is None:
+            listed = catalog.checkpoints()
+            if not listed:
+                raise HTTPException(409, "no checkpoint to estimate with: train one first")
+            ckpt_id = listed[-1].id
+        alpha = loop.dart.settings.alpha if body.alpha is None else body.alpha
+        return submit(runner, "dart_estimate", {"checkpoint_id": ckpt_id, "alpha": alpha})
+
+    @r.post("/api/dart/apply")
+    def apply(body: ApplyBody):
+        """Record the estimate as the next iteration and collect with its Σ_α from now on."""
+        job = catalog.job(body.job_id)
+        if job.kind != "dart_estimate" or job.status != "done" or not job.result:
+            raise HTTPException(409, f"job {body.job_id} is not a finished DART estimate")
+        res = job.result
+        it = res["next_iteration"]
+        if any(d.iteration == it for d in catalog.dart_iterations()):
+            raise HTTPException(409, f"iteration {it} exists already; estimate again")
+        if not catalog.dart_iterations():  # iteration 0, the noise-free one, is on record
+            catalog.put(DartIteration(iteration=0, alpha=res["alpha"], horizon=0.0,
+                                      sigma_hat=[[0.0, 0.0], [0.0, 0.0]],
+                                      sigma_alpha=[[0.0, 0.0], [0.0, 0.0]]))
+        catalog.put(DartIteration(iteration=it, alpha=res["alpha"], horizon=res["horizon"],
+                                  sigma_hat=res["sigma_hat"], sigma_alpha=res["sigma_alpha"],
+                                  checkpoint_id=job.checkpoint_id, samples=res["samples"],
+                                  episodes=res["episodes"]))
+        loop.dart.configure(DartSettings(enabled=True, alpha=res["alpha"], iteration=it,
+                                         sigma=tuple(tuple(row) for row in res["sigma_alpha"])))
+        return dart_json(loop, runner)
+
+    return r

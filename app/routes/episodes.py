@@ -1,0 +1,160 @@
+"""Episodes: list, show, edit (trim, relabel, environment mark, delete), frames, the
+per-frame series for the review chart, the file; and what a training selection holds."""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+
+from fastapi import APIRouter, HTTPException
+from fastapi.responses import FileResponse, Response
+from pydantic import BaseModel, ConfigDict
+
+from app.routes.common import check_task
+from sim.tasks import ENVIRONMENTS, TASK_INDEX
+from storage.datadir import DataDir, edits_of
+from storage.reader import EpisodeFileError, EpisodeReader
+from storage.training_view import Selection, selection_summary
+
+OPEN_READERS = 8  # episodes kept open for frame requests (review scrubs one at a time)
+
+
+class EpisodePatch(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    trim_start: int | None = None
+    trim_end: int | None = None
+    task: str | None = None
+    relabel_from: int = 0
+    environment_frame: int | None = None  # where hallway turns to classroom
+    clear_environment: bool = False
+    deleted: bool | None = None
+    notes: str | None = None
+
+
+class ReaderCache:
+    """Open readers by episode, least recently used closed first. A reader seeks a shared
+    file, so each has a lock; a changed file (new size) is reopened."""
+
+    def __init__(self, data: DataDir, size: int = OPEN_READERS):
+        self.data, self.size = data, size
+        self._lock = threading.Lock()
+        self._open: OrderedDict[str, tuple[int, EpisodeReader, threading.Lock]] = OrderedDict()
+
+    def frame_jpeg(self, episode_id: str, index: int) -> bytes:
+        reader, lock = self._reader(episode_id)
+        with lock:
+            return reader.frame(index).jpeg
+
+    def series(self, episode_id: str) -> list:
+        reader, lock = self._reader(episode_id)
+        with lock:
+            return list(reader.frames())
+
+    def _reader(self, episode_id: str) -> tuple[EpisodeReader, threading.Lock]:
+        ep = self.data.catalog.episode(episode_id)
+        with self._lock:
+            hit = self._open.get(episode_id)
+            if hit is not None and hit[0] == ep.file_size:
+                self._open.move_to_end(episode_id)
+                return hit[1], hit[2]
+            reader = EpisodeReader(self.data.path_of(ep))
+            if hit is not None:
+                hit[1].close()
+            self._open[episode_id] = (ep.file_size, reader, threading.Lock())
+            while len(self._open) > self.size:
+                _, (_, old, old_lock) = self._open.popitem(last=False)
+                with old_lock:
+                    old.close()
+            return reader, self._open[episode_id][2]
+
+
+def _int_list(text: str | None, what: str) -> tuple[int, ...] | None:
+    if not text:
+        return None
+    try:
+        return tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise HTTPException(422, f"{what}: expected numbers separated by commas, got {text!r}") from None
+
+
+def router(data: DataDir, auth) -> APIRouter:
+    r = APIRouter(dependencies=[auth])
+    readers = ReaderCache(data)
+
+    @r.get("/api/episodes")
+    def episodes(task: str | None = None, mode: str | None = None,
+                 dart_iteration: int | None = None, deleted: bool = False,
+                 include_deleted: bool = False):
+        """deleted=true lists only deleted episodes; include_deleted=true lists all."""
+        return [e.to_json() for e in data.catalog.episodes(
+            task=task, mode=mode, dart_iteration=dart_iteration,
+            deleted=None if include_deleted else deleted)]
+
+    @r.get("/api/episodes/{episode_id}")
+    def episode(episode_id: str):
+        return data.catalog.episode(episode_id).to_json()
+
+    @r.patch("/api/episodes/{episode_id}")
+    def patch_episode(episode_id: str, body: EpisodePatch):
+        ep = data.catalog.episode(episode_id)
+        if body.task is not None:
+            check_task(body.task)
+        if body.trim_start is not None or body.trim_end is not None:
+            start = ep.trim_start if body.trim_start is None else body.trim_start
+            end = ep.trim_end if body.trim_end is None else body.trim_end
+            ep = data.trim(episode_id, start, end)
+        if body.task is not None:
+            ep = data.relabel(episode_id, body.task, TASK_INDEX[body.task], body.relabel_from)
+        if body.environment_frame is not None or body.clear_environment:
+            ep = data.mark_environment(episode_id, None if body.clear_environment
+                                       else body.environment_frame, *ENVIRONMENTS)
+        if body.deleted is not None:
+            ep = data.set_deleted(episode_id, body.deleted)
+        if body.notes is not None:
+            ep = data.set_notes(episode_id, body.notes)
+        return ep.to_json()
+
+    @r.get("/api/episodes/{episode_id}/frames/{index}.jpg")
+    def frame_jpeg(episode_id: str, index: int):
+        try:
+            jpeg = readers.frame_jpeg(episode_id, index)
+        except IndexError as e:
+            raise HTTPException(404, str(e)) from None
+        except EpisodeFileError as e:
+            raise HTTPException(422, str(e)) from None
+        return Response(jpeg, media_type="image/jpeg",
+                        headers={"Cache-Control": "private, max-age=3600"})
+
+    @r.get("/api/episodes/{episode_id}/series")
+    def series(episode_id: str):
+        """Per recorded frame: time, label and executed commands, and the environment and
+        task as training sees them (relabels and the environment mark applied)."""
+        edits = edits_of(data.catalog.episode(episode_id))
+        try:
+            frames = [edits.apply(f) for f in readers.series(episode_id)]
+        except EpisodeFileError as e:
+            raise HTTPException(422, str(e)) from None
+        return {"t": [round(f.t, 4) for f in frames],
+                "label_steering": [f.label.steering for f in frames],
+                "label_throttle": [f.label.throttle for f in frames],
+                "executed_steering": [f.executed.steering for f in frames],
+                "executed_throttle": [f.executed.throttle for f in frames],
+                "environment": [ENVIRONMENTS.index(f.environment) for f in frames],
+                "task_index": [f.task_index for f in frames]}
+
+    @r.get("/api/episodes/{episode_id}/file")
+    def episode_file(episode_id: str):
+        ep = data.catalog.episode(episode_id)
+        return FileResponse(data.path_of(ep), media_type="application/octet-stream",
+                            filename=f"{ep.id}.mcap")
+
+    @r.get("/api/training/selection")
+    def training_selection(tasks: str | None = None, dart_iterations: str | None = None):
+        """What training on this selection would use: episodes and frames, trims applied."""
+        names = tuple(t for t in (tasks or "").split(",") if t) or None
+        for t in names or ():
+            check_task(t)
+        sel = Selection(tasks=names, dart_iterations=_int_list(dart_iterations, "dart_iterations"))
+        return selection_summary(data, sel)
+
+    return r

@@ -1,0 +1,79 @@
+"""Jobs: start (train, eval, dart_estimate), list, show, follow (server-sent events),
+read the log, cancel. The jobs run as processes (app.jobs); these routes only talk to
+the runner and read the job's files."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+
+from fastapi import APIRouter, HTTPException
+from fastapi.responses import PlainTextResponse, StreamingResponse
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from app.jobs import FINAL, JOB_KINDS, JobRunner, job_json
+from app.routes.common import validation_detail
+
+POLL_S = 0.25
+
+
+class JobBody(BaseModel):
+    model_config = ConfigDict(extra="allow")  # the kind's own parameters, checked by its model
+    kind: str
+
+
+def router(runner: JobRunner, auth) -> APIRouter:
+    r = APIRouter(dependencies=[auth])
+
+    @r.post("/api/jobs")
+    def start_job(body: JobBody):
+        return submit(runner, body.kind, body.model_extra or {})
+
+    @r.get("/api/jobs")
+    def jobs():
+        return [job_json(j) for j in reversed(runner.data.catalog.jobs())]
+
+    @r.get("/api/jobs/{job_id}")
+    def job(job_id: str):
+        return job_json(runner.data.catalog.job(job_id))
+
+    @r.get("/api/jobs/{job_id}/log", response_class=PlainTextResponse)
+    def job_log(job_id: str):
+        runner.data.catalog.job(job_id)
+        return runner.log_tail(job_id)
+
+    @r.delete("/api/jobs/{job_id}")
+    def cancel_job(job_id: str):
+        return job_json(runner.cancel(job_id))
+
+    @r.get("/api/jobs/{job_id}/events")
+    async def job_events(job_id: str):
+        """Every event so far, then new ones as the job writes them; a final `end` event
+        carries the job as it ended."""
+        runner.data.catalog.job(job_id)
+
+        async def stream():
+            offset = 0
+            while True:
+                events, offset = await asyncio.to_thread(runner.events, job_id, offset)
+                for ev in events:
+                    yield f"data: {json.dumps(ev)}\n\n"
+                job = await asyncio.to_thread(runner.data.catalog.job, job_id)
+                if job.status in FINAL and not events:
+                    yield f"event: end\ndata: {json.dumps(job_json(job))}\n\n"
+                    return
+                await asyncio.sleep(POLL_S)
+
+        return StreamingResponse(stream(), media_type="text/event-stream",
+                                 headers={"Cache-Control": "no-cache"})
+
+    return r
+
+
+def submit(runner: JobRunner, kind: str, params: dict) -> dict:
+    if kind not in JOB_KINDS:
+        raise HTTPException(422, f"unknown job kind {kind!r}; expected one of {', '.join(JOB_KINDS)}")
+    try:
+        return job_json(runner.submit(kind, params))
+    except ValidationError as e:
+        raise HTTPException(422, validation_detail(e)) from None

@@ -1,0 +1,219 @@
+"""Jobs as their own processes (train, eval, DART estimate), checkpoint uploads and their
+checks, deployment and rollback: through a real server on loopback."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import time
+
+import pytest
+
+from tests.app.conftest import start_server
+from tests.storage.helpers import TASKS, record
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    live, srv, thread = start_server(tmp_path_factory.mktemp("jobs"))
+    for task in TASKS:
+        for _ in range(2):
+            record(live.state.data, n=30, task=task)
+    yield live
+    srv.should_exit = True
+    thread.join(timeout=20)
+
+
+def follow(live, job_id, timeout=240):
+    """Read the job's event stream to its end: (events, the job as it ended)."""
+    events, end = [], None
+    with live.client() as c, c.stream("GET", f"/api/jobs/{job_id}/events",
+                                      timeout=timeout) as r:
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/event-stream")
+        kind = "message"
+        for line in r.iter_lines():
+            if line.startswith("event: "):
+                kind = line[7:]
+            elif line.startswith("data: "):
+                payload = json.loads(line[6:])
+                if kind == "end":
+                    end = payload
+                    break
+                events.append(payload)
+                kind = "message"
+    return events, end
+
+
+def wait_status(live, job_id, statuses, timeout=60):
+    deadline = time.monotonic() + timeout
+    with live.client() as c:
+        while time.monotonic() < deadline:
+            job = c.get(f"/api/jobs/{job_id}").json()
+            if job["status"] in statuses:
+                return job
+            time.sleep(0.2)
+    raise AssertionError(f"job {job_id} still {job['status']}")
+
+
+@pytest.fixture(scope="module")
+def trained(server):
+    """One finished cpu-quick training job and its checkpoint id."""
+    with server.client() as c:
+        r = c.post("/api/jobs", json={"kind": "train", "variant": "smil", "preset": "cpu-quick",
+                                      "epochs": 2, "max_steps": 12, "seed": 1})
+        assert r.status_code == 200, r.text
+        job = r.json()
+    assert job["status"] in ("queued", "running")
+    events, end = follow(server, job["id"])
+    return events, end
+
+
+def test_a_training_job_streams_its_curves_and_lists_its_checkpoint(server, trained):
+    events, end = trained
+    assert end["status"] == "done", end
+    kinds = [e["type"] for e in events]
+    assert kinds[0] == "start" and kinds[-1] == "done"
+    assert [e["epoch"] for e in events if e["type"] == "epoch"] == [1, 2]
+    assert kinds.count("step") >= 2 and all(e["train_loss"] > 0 for e in events if e["type"] == "step")
+    assert "val_loss" in events[-1] and "env_accuracy" in events[-1]
+    with server.client() as c:
+        ckpts = c.get("/api/checkpoints").json()
+        assert end["checkpoint_id"] in [k["id"] for k in ckpts]
+        listed = next(k for k in ckpts if k["id"] == end["checkpoint_id"])
+        assert listed["variant"] == "smil" and listed["source"] == "trained"
+        assert listed["metrics"]["steps"] == events[-1]["steps"] == kinds.count("step")
+        log = c.get(f"/api/jobs/{end['id']}/log").text
+        assert "training view" in log and "wrote" in log
+
+
+def test_the_training_process_is_not_the_server_and_runs_niced(server):
+    with server.client() as c:
+        job = c.post("/api/jobs", json={"kind": "train", "epochs": 50}).json()
+        job = wait_status(server, job["id"], ("running",))
+        assert job["pid"] and job["pid"] != os.getpid()
+        assert os.getpriority(os.PRIO_PROCESS, job["pid"]) >= 10
+        assert server.status()["jobs"] == [job["id"]]
+        cancelled = c.delete(f"/api/jobs/{job['id']}").json()
+        assert cancelled["id"] == job["id"]
+        done = wait_status(server, job["id"], ("cancelled", "failed", "done"))
+        assert done["status"] == "cancelled"
+        assert done["id"] not in [k["id"] for k in c.get("/api/checkpoints").json()]
+        again = c.delete(f"/api/jobs/{job['id']}")
+        assert again.status_code == 409 and "already ended" in again.json()["detail"]
+
+
+@pytest.mark.parametrize("body,code,words", [
+    ({"kind": "paint"}, 422, "unknown job kind"),
+    ({"kind": "train", "variant": "bigger"}, 422, "unknown variant"),
+    ({"kind": "train", "epochs": 0}, 422, "epochs"),
+    ({"kind": "train", "tasks": ["fly"]}, 422, "unknown task"),
+    ({"kind": "train", "learning_rate": 3}, 422, "learning_rate"),
+    ({"kind": "eval", "checkpoint_id": "nope"}, 404, "no checkpoint 'nope'"),
+])
+def test_bad_job_requests_get_clear_errors(server, body, code, words):
+    with server.client() as c:
+        r = c.post("/api/jobs", json=body)
+    assert r.status_code == code and words in r.json()["detail"], r.text
+
+
+def test_deploy_drives_autonomously_and_rolls_back(server, trained):
+    _, end = trained
+    first = end["checkpoint_id"]
+    with server.client() as c:
+        c.post("/api/robot/reset", json={"task": "traverse_hallway"})
+        r = c.post("/api/deploy/rollback")
+        assert r.status_code == 409 and "no previous policy" in r.json()["detail"]
+        r = c.post("/api/deploy", json={"checkpoint_id": first})
+        assert r.status_code == 200, r.text
+        assert r.json()["mode"] == "autonomous" and r.json()["policy"]["checkpoint_id"] == first
+        before = server.status()["robot"]["pose"]
+        time.sleep(1.5)
+        status = server.status()
+        assert status["mode"] == "autonomous" and status["policy"]["checkpoint_id"] == first
+        after = status["robot"]["pose"]
+        assert abs(after[0] - before[0]) + abs(after[1] - before[1]) + abs(after[2] - before[2]) > 1e-3
+        assert status["policy"]["inference_ms"] > 0
+        c.post("/api/task", json={"task": "to_classroom"})  # task buttons pick the sub-policy
+        assert server.status()["mode"] == "autonomous"
+        # an uploaded copy deployed on top, then one click back to the first
+        blob = (server.state.data.root / c.get("/api/checkpoints").json()[0]["path"]).read_bytes()
+        up = c.post("/api/checkpoints?name=copy", content=blob).json()
+        c.post("/api/deploy", json={"checkpoint_id": up["id"]})
+        assert server.status()["policy"] == server.status()["policy"] | {
+            "checkpoint_id": up["id"], "previous_id": first}
+        back = c.post("/api/deploy/rollback").json()
+        assert back["policy"]["checkpoint_id"] == first and back["policy"]["previous_id"] == up["id"]
+        deployed = [k["id"] for k in c.get("/api/checkpoints").json() if k["deployed"]]
+        assert deployed == [first]
+        c.post("/api/mode", json={"mode": "manual"})
+
+
+class _Evil:
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def test_uploads_are_checked_before_they_are_listed(server, tmp_path, monkeypatch):
+    import torch
+
+    import trainer.checkpoint
+
+    marker = tmp_path / "code-ran"
+    torch_file = tmp_path / "torch.pt"
+    torch.save({"w": torch.zeros(3)}, torch_file)
+    cases = {
+        "pickle": (pickle.dumps(_Evil(marker)), 422, "not a SMIL checkpoint"),
+        "torch-save": (torch_file.read_bytes(), 422, "not a SMIL checkpoint"),
+        "text": (b"hello, I am a checkpoint", 422, "not a SMIL checkpoint"),
+        "empty": (b"", 422, "empty upload"),
+    }
+    with server.client() as c:
+        listed = len(c.get("/api/checkpoints").json())
+        for name, (blob, code, words) in cases.items():
+            r = c.post(f"/api/checkpoints?name={name}", content=blob)
+            assert r.status_code == code and words in r.json()["detail"], (name, r.text)
+        monkeypatch.setattr(trainer.checkpoint, "MAX_BYTES", 1000)
+        r = c.post("/api/checkpoints?name=big", content=b"x" * 5000)
+        assert r.status_code == 413 and "larger than" in r.json()["detail"]
+        assert len(c.get("/api/checkpoints").json()) == listed
+    assert not marker.exists()  # the pickle's code never ran
+    leftovers = [p.name for p in (server.state.data.root / "checkpoints").iterdir()
+                 if p.suffix in (".upload",) or "pickle" in p.name or "text" in p.name]
+    assert leftovers == []
+
+
+def test_an_eval_job_reports_the_success_table(server, trained):
+    _, end = trained
+    with server.client() as c:
+        job = c.post("/api/jobs", json={"kind": "eval", "checkpoint_id": end["checkpoint_id"],
+                                        "map": "floor1", "trials": 1}).json()
+    _, done = follow(server, job["id"])
+    assert done["status"] == "done", done
+    table = done["result"]["tasks"]
+    assert set(table) == set(TASKS)
+    assert all(row["trials"] == 1 and 0 <= row["success_rate"] <= 1 for row in table.values())
+    assert done["result"]["map"] == "floor1"
+
+
+def test_dart_estimate_is_a_job_shown_before_it_is_applied(server, trained):
+    _, end = trained
+    with server.client() as c:
+        before = c.get("/api/dart").json()
+        job = c.post("/api/dart/estimate", json={"checkpoint_id": end["checkpoint_id"]}).json()
+        _, done = follow(server, job["id"])
+        assert done["status"] == "done", done
+        est = done["result"]
+        assert est["next_iteration"] == 1 and est["alpha"] == before["alpha"]
+        assert est["trace_alpha"] == pytest.approx(est["alpha"] / est["horizon"], rel=1e-3)
+        assert c.get("/api/dart").json()["history"] == before["history"]  # not applied yet
+        applied = c.post("/api/dart/apply", json={"job_id": job["id"]}).json()
+        assert applied["iteration"] == 1 and applied["enabled"] is True
+        assert applied["sigma"] == est["sigma_alpha"]
+        assert [h["iteration"] for h in applied["history"]] == [0, 1]
+        again = c.post("/api/dart/apply", json={"job_id": job["id"]})
+        assert again.status_code == 409
+        c.put("/api/dart", json={"enabled": False})
