@@ -1,30 +1,10 @@
 """The drive page in real headless Chromium (Debian's, driven by Playwright)."""
 
-import os
-import shutil
 import time
 
 import pytest
 
-from tests.app.conftest import TOKEN
-
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-
-if not shutil.which(CHROMIUM) and not os.environ.get("CI"):
-    pytest.skip("Debian's chromium is not installed (apt-get install chromium); "
-                "CI installs it and runs these tests", allow_module_level=True)
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
+from tests.app.conftest import open_page
 
 
 @pytest.fixture
@@ -32,11 +12,7 @@ def page(browser, live):
     with live.client() as c:
         c.post("/api/mode", json={"mode": "manual"})
         c.post("/api/robot/reset", json={"task": "traverse_hallway"})
-    context = browser.new_context(viewport={"width": 1280, "height": 800})
-    pg = context.new_page()
-    pg.goto(f"{live.url}/?token={TOKEN}")
-    yield pg
-    context.close()
+    yield from open_page(browser, live)
 
 
 def test_page_shows_the_camera(page):

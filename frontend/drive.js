@@ -1,35 +1,9 @@
-// SMIL Studio: the drive page. Camera stream, teleop (gamepad, on-screen stick, keyboard),
-// task buttons, recording, HUD. Talks to the server with the token from the page's URL.
+// SMIL Studio: the drive view. Camera stream, teleop (gamepad, on-screen stick, keyboard),
+// task buttons, recording, HUD. Shared helpers (api, say, $) are in common.js.
 "use strict";
 
-const token = new URLSearchParams(location.search).get("token") || "";
-const $ = (id) => document.getElementById(id);
 const SEND_HZ = 30;
 const HEADER_BYTES = 24;
-
-async function api(method, path, body) {
-  const res = await fetch(path, {
-    method,
-    headers: { "Authorization": `Bearer ${token}`, "Content-Type": "application/json" },
-    body: body === undefined ? undefined : JSON.stringify(body),
-  });
-  const data = await res.json().catch(() => ({}));
-  if (!res.ok) {
-    say(data.detail || `${method} ${path}: ${res.status}`);
-    throw new Error(data.detail);
-  }
-  return data;
-}
-
-function say(text) {
-  $("message").textContent = text;
-  if (text) setTimeout(() => { if ($("message").textContent === text) $("message").textContent = ""; }, 5000);
-}
-
-function wsUrl(path, extra = "") {
-  const proto = location.protocol === "https:" ? "wss" : "ws";
-  return `${proto}://${location.host}${path}?token=${encodeURIComponent(token)}${extra}`;
-}
 
 // ---- camera -------------------------------------------------------------------------
 const camera = { frames: 0, lastSeq: 0, fps: 0, latencyMs: null, windowStart: performance.now() };
@@ -186,7 +160,6 @@ function showStatus(s) {
 }
 
 // ---- buttons and keys ---------------------------------------------------------------------
-const TASKS = ["traverse_hallway", "traverse_classroom", "to_classroom", "to_hallway"];
 const setTask = (task) => api("POST", "/api/task", { task }).catch(() => {});
 const toggleRecord = () => {
   const recording = lastStatus && lastStatus.recording;
@@ -204,7 +177,7 @@ $("reset").onclick = () => api("POST", "/api/robot/reset", {}).catch(() => {});
 
 const DRIVE_KEYS = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "w", "a", "s", "d"]);
 window.addEventListener("keydown", (e) => {
-  if (e.target.tagName === "INPUT") return;
+  if (currentView() !== "drive" || ["INPUT", "SELECT", "TEXTAREA"].includes(e.target.tagName)) return;
   const k = e.key.length === 1 ? e.key.toLowerCase() : e.key;
   if (DRIVE_KEYS.has(k)) { keys.add(k); e.preventDefault(); return; }
   if (e.repeat) return;
@@ -213,54 +186,6 @@ window.addEventListener("keydown", (e) => {
 });
 window.addEventListener("keyup", (e) => keys.delete(e.key.length === 1 ? e.key.toLowerCase() : e.key));
 window.addEventListener("blur", () => keys.clear());
-
-// ---- DART panel -----------------------------------------------------------------------
-// Ellipses of Σ in the (steering, throttle) plane: 1σ and 2σ of the noise in use (orange)
-// and each past iteration's Σ_α (blue, fading with age). Axes span ±SCALE.
-const DART_SCALE = 0.5;
-
-function ellipse(ctx, sigma, k, color) {
-  const [a, b, c] = [sigma[0][0], sigma[0][1], sigma[1][1]];
-  const tr = a + c, det = a * c - b * b;
-  const disc = Math.sqrt(Math.max(0, tr * tr / 4 - det));
-  const l1 = tr / 2 + disc, l2 = Math.max(0, tr / 2 - disc);
-  const angle = Math.abs(b) < 1e-12 ? (a >= c ? 0 : Math.PI / 2) : Math.atan2(l1 - a, b);
-  const px = ctx.canvas.width / (2 * DART_SCALE);
-  ctx.strokeStyle = color;
-  ctx.beginPath();
-  ctx.ellipse(ctx.canvas.width / 2, ctx.canvas.height / 2, k * Math.sqrt(l1) * px,
-              k * Math.sqrt(l2) * px, -angle, 0, 2 * Math.PI);
-  ctx.stroke();
-}
-
-function drawDart(d) {
-  $("dart-enabled").checked = d.enabled;
-  if (document.activeElement !== $("dart-alpha")) $("dart-alpha").value = d.alpha;
-  $("dart-iteration").textContent = d.iteration;
-  $("dart-sigma").textContent = JSON.stringify(d.sigma.map((r) => r.map((v) => +v.toFixed(5))));
-  $("dart-trace").textContent = (d.sigma[0][0] + d.sigma[1][1]).toFixed(5);
-  const ctx = $("dart-ellipses").getContext("2d");
-  const { width: w, height: h } = ctx.canvas;
-  ctx.clearRect(0, 0, w, h);
-  ctx.strokeStyle = "#555";
-  ctx.beginPath(); ctx.moveTo(0, h / 2); ctx.lineTo(w, h / 2); ctx.moveTo(w / 2, 0); ctx.lineTo(w / 2, h); ctx.stroke();
-  d.history.forEach((it, i) => {
-    const alpha = 0.3 + 0.7 * (i + 1) / d.history.length;
-    ellipse(ctx, it.sigma_alpha, 1, `rgba(79,163,255,${alpha})`);
-  });
-  ellipse(ctx, d.sigma, 1, "#ffb74d");
-  ellipse(ctx, d.sigma, 2, "rgba(255,183,77,0.5)");
-  $("dart-history").tBodies[0].innerHTML = d.history.map((it) => {
-    const trH = it.sigma_hat[0][0] + it.sigma_hat[1][1], trA = it.sigma_alpha[0][0] + it.sigma_alpha[1][1];
-    return `<tr><td>${it.iteration}</td><td>${it.horizon.toFixed(0)}</td><td>${trH.toFixed(5)}</td><td>${trA.toFixed(5)}</td></tr>`;
-  }).join("");
-}
-
-const refreshDart = () => api("GET", "/api/dart").then(drawDart).catch(() => {});
-$("dart-enabled").onchange = () => api("PUT", "/api/dart", { enabled: $("dart-enabled").checked }).then(drawDart).catch(() => {});
-$("dart-alpha").onchange = () => api("PUT", "/api/dart", { alpha: parseFloat($("dart-alpha").value) }).then(drawDart).catch(() => {});
-setInterval(refreshDart, 2000);
-refreshDart();
 
 setupJoystick();
 connectCamera();

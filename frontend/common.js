@@ -1,0 +1,102 @@
+// SMIL Studio: what every view shares. The token from the page's URL, the API helper,
+// messages, the event-stream reader, tabs and a uPlot helper.
+"use strict";
+
+const token = new URLSearchParams(location.search).get("token") || "";
+const $ = (id) => document.getElementById(id);
+const TASKS = ["traverse_hallway", "traverse_classroom", "to_classroom", "to_hallway"];
+const VIEW_CHANGED = "smil:view";
+
+async function api(method, path, body, { raw = false, quiet = false } = {}) {
+  const headers = { "Authorization": `Bearer ${token}` };
+  if (!raw) headers["Content-Type"] = "application/json";
+  else headers["Content-Type"] = "application/octet-stream";
+  const res = await fetch(path, {
+    method, headers,
+    body: body === undefined ? undefined : (raw ? body : JSON.stringify(body)),
+  });
+  const type = res.headers.get("content-type") || "";
+  const data = type.includes("json") ? await res.json().catch(() => ({})) : await res.text();
+  if (!res.ok) {
+    const detail = (data && data.detail) || `${method} ${path}: ${res.status}`;
+    if (!quiet) say(detail);
+    throw new Error(detail);
+  }
+  return data;
+}
+
+function say(text) {
+  for (const el of document.querySelectorAll(".message")) el.textContent = text;
+  if (text) setTimeout(() => {
+    for (const el of document.querySelectorAll(".message")) if (el.textContent === text) el.textContent = "";
+  }, 6000);
+}
+
+function wsUrl(path, extra = "") {
+  const proto = location.protocol === "https:" ? "wss" : "ws";
+  return `${proto}://${location.host}${path}?token=${encodeURIComponent(token)}${extra}`;
+}
+
+// Server-sent events read with fetch, so the token travels in a header (EventSource cannot
+// set one). onEvent(kind, data) per event; resolves when the stream ends.
+async function followEvents(path, onEvent, signal) {
+  const res = await fetch(path, { headers: { "Authorization": `Bearer ${token}` }, signal });
+  if (!res.ok) throw new Error(`${path}: ${res.status}`);
+  const reader = res.body.getReader();
+  const decoder = new TextDecoder();
+  let buffer = "";
+  for (;;) {
+    const { value, done } = await reader.read();
+    if (done) return;
+    buffer += decoder.decode(value, { stream: true });
+    let cut;
+    while ((cut = buffer.indexOf("\n\n")) >= 0) {
+      const block = buffer.slice(0, cut);
+      buffer = buffer.slice(cut + 2);
+      let kind = "message", data = "";
+      for (const line of block.split("\n")) {
+        if (line.startsWith("event: ")) kind = line.slice(7);
+        else if (line.startsWith("data: ")) data += line.slice(6);
+      }
+      if (data) onEvent(kind, JSON.parse(data));
+    }
+  }
+}
+
+// ---- tabs ------------------------------------------------------------------------------
+function currentView() { return document.body.dataset.view || "drive"; }
+
+function showView(name) {
+  document.body.dataset.view = name;
+  for (const s of document.querySelectorAll(".view")) s.hidden = s.dataset.view !== name;
+  for (const b of document.querySelectorAll("#tabs button")) b.classList.toggle("active", b.dataset.view === name);
+  if (location.hash !== `#${name}`) history.replaceState(null, "", `${location.search}#${name}`);
+  window.dispatchEvent(new CustomEvent(VIEW_CHANGED, { detail: name }));
+}
+
+for (const b of document.querySelectorAll("#tabs button")) b.onclick = () => showView(b.dataset.view);
+window.addEventListener("DOMContentLoaded", () => showView((location.hash || "#drive").slice(1)));
+
+// ---- charts ----------------------------------------------------------------------------
+const COLORS = ["#4fa3ff", "#ffb74d", "#81c784", "#e57373", "#ba68c8", "#cccccc"];
+
+// A uPlot chart filling `el`'s width. series: [{label, scale?, dash?}], data: [x, ...ys].
+function makeChart(el, series, data, { height = 220, xLabel = "", scales = {}, axes = null } = {}) {
+  const opts = {
+    width: Math.max(300, el.clientWidth || 600), height,
+    scales: { x: { time: false }, ...scales },
+    series: [{ label: xLabel }, ...series.map((s, i) => ({
+      label: s.label, stroke: s.color || COLORS[i % COLORS.length], width: 1.5,
+      scale: s.scale || "y", dash: s.dash, points: { show: s.points || false },
+      spanGaps: true,
+    }))],
+    axes: axes || [{ stroke: "#aaa", grid: { stroke: "#333" } }, { stroke: "#aaa", grid: { stroke: "#333" } }],
+    legend: { live: true },
+  };
+  const chart = new uPlot(opts, data, el);
+  new ResizeObserver(() => chart.setSize({ width: Math.max(300, el.clientWidth), height })).observe(el);
+  return chart;
+}
+
+const fmt = (v, d = 3) => (v === null || v === undefined || Number.isNaN(v)) ? "–" : Number(v).toFixed(d);
+const esc = (s) => String(s ?? "").replace(/[&<>"]/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" }[c]));

@@ -1,0 +1,246 @@
+// SMIL Studio: the episodes view. A filterable, sortable list; one episode with its frames
+// (fetched one by one, so a long episode opens at once), a scrubber, playback at recorded
+// speed, a uPlot chart of label and executed commands tied to the frame shown, and the
+// non-destructive edits: trim handles, relabel, environment mark, delete / restore.
+"use strict";
+
+const review = { list: [], sortKey: "id", sortDir: -1, ep: null, series: null, idx: 0,
+                 playing: false, chart: null, trimIn: 0, trimOut: 0, frameUrl: null,
+                 loading: false, wanted: null };
+
+for (const t of TASKS) {
+  $("f-task").add(new Option(t, t));
+  $("ep-task").add(new Option(t, t));
+}
+
+// ---- the list -----------------------------------------------------------------------------
+async function loadEpisodes() {
+  const q = new URLSearchParams();
+  if ($("f-task").value) q.set("task", $("f-task").value);
+  if ($("f-mode").value) q.set("mode", $("f-mode").value);
+  if ($("f-iteration").value !== "") q.set("dart_iteration", $("f-iteration").value);
+  if ($("f-deleted").checked) q.set("include_deleted", "true");
+  review.list = await api("GET", `/api/episodes?${q}`, undefined, { quiet: true }).catch(() => []);
+  drawEpisodes();
+}
+
+const flagsOf = (e) => [e.recovered ? "recovered" : "", e.deleted ? "deleted" : "",
+                        e.trim_start || e.trim_end !== null ? "trimmed" : ""].filter(Boolean).join(" ");
+
+function drawEpisodes() {
+  const outcome = $("f-outcome").value.trim().toLowerCase();
+  const rows = review.list.filter((e) => !outcome || String(e.outcome || "").toLowerCase().includes(outcome));
+  const key = review.sortKey;
+  const val = (e) => key === "flags" ? flagsOf(e) : e[key];
+  rows.sort((a, b) => (val(a) > val(b) ? 1 : val(a) < val(b) ? -1 : 0) * review.sortDir);
+  $("episode-count").textContent = `${rows.length} episodes`;
+  $("episodes-table").tBodies[0].innerHTML = rows.map((e) => {
+    const [s, t] = e.used_frames;
+    const frames = t - s === e.frames ? `${e.frames}` : `${t - s} of ${e.frames}`;
+    return `<tr data-id="${esc(e.id)}" class="${e.deleted ? "deleted" : ""}"><td>${esc(e.id)}</td><td>${esc(e.task)}</td>` +
+      `<td>${esc(e.mode)}</td><td>${e.dart_iteration}</td><td>${e.duration_s.toFixed(1)} s</td>` +
+      `<td>${frames}</td><td>${esc(e.outcome || "")}</td><td>${flagsOf(e)}</td></tr>`;
+  }).join("");
+  for (const tr of $("episodes-table").tBodies[0].rows) tr.onclick = () => openEpisode(tr.dataset.id);
+  for (const th of $("episodes-table").tHead.rows[0].cells) {
+    th.classList.toggle("sorted", th.dataset.key === key);
+    th.dataset.dir = th.dataset.key === key ? (review.sortDir > 0 ? "▲" : "▼") : "";
+  }
+}
+
+for (const th of $("episodes-table").tHead.rows[0].cells) {
+  th.onclick = () => {
+    review.sortDir = review.sortKey === th.dataset.key ? -review.sortDir : 1;
+    review.sortKey = th.dataset.key;
+    drawEpisodes();
+  };
+}
+for (const id of ["f-task", "f-mode", "f-iteration", "f-deleted"]) $(id).onchange = loadEpisodes;
+$("f-outcome").oninput = drawEpisodes;
+
+// ---- one episode ----------------------------------------------------------------------------
+async function openEpisode(id) {
+  stopPlaying();
+  const [ep, series] = await Promise.all([api("GET", `/api/episodes/${id}`),
+                                          api("GET", `/api/episodes/${id}/series`)]);
+  review.ep = ep; review.series = series; review.idx = ep.used_frames[0];
+  $("episode-list").hidden = true;
+  $("episode-view").hidden = false;
+  $("ep-scrub").max = Math.max(0, ep.frames - 1);
+  $("ep-frames").textContent = ep.frames;
+  drawChart();
+  showEpisode(ep);
+  seek(review.idx);
+}
+
+function showEpisode(ep) {
+  review.ep = ep;
+  [review.trimIn, review.trimOut] = ep.used_frames;
+  $("ep-title").textContent = ep.id;
+  $("ep-meta").textContent = `${ep.task} · ${ep.mode} · DART ${ep.dart_iteration} · ${ep.robot} on ${ep.map}` +
+    ` · ${ep.outcome || "no outcome"}${ep.recovered ? " · recovered" : ""}${ep.deleted ? " · DELETED" : ""}`;
+  $("ep-task").value = ep.task;
+  $("ep-delete").textContent = ep.deleted ? "Restore" : "Delete";
+  $("ep-env").textContent = ep.env_change ? `classroom from frame ${ep.env_change.frame}` : "as recorded";
+  if (document.activeElement !== $("ep-notes")) $("ep-notes").value = ep.notes || "";
+  drawTimeline();
+}
+
+function drawChart() {
+  const s = review.series;
+  const data = [s.t, s.label_steering, s.executed_steering, s.label_throttle, s.executed_throttle, s.environment];
+  if (review.chart) review.chart.destroy();
+  review.chart = makeChart($("ep-chart"), [
+    { label: "label steering", color: "#4fa3ff" },
+    { label: "executed steering", color: "#4fa3ff", dash: [4, 3] },
+    { label: "label throttle", color: "#ffb74d" },
+    { label: "executed throttle", color: "#ffb74d", dash: [4, 3] },
+    { label: "classroom", color: "#81c784" }], data,
+  { height: 240, xLabel: "t (s)", scales: { y: { range: [-1.05, 1.05] } } });
+  review.chart.over.addEventListener("click", () => {
+    if (review.chart.cursor.idx !== null && review.chart.cursor.idx !== undefined) seek(review.chart.cursor.idx);
+  });
+}
+
+function seek(i) {
+  const n = review.ep.frames;
+  review.idx = Math.max(0, Math.min(n - 1, i));
+  $("ep-scrub").value = review.idx;
+  $("ep-index").textContent = review.idx;
+  $("ep-t").textContent = review.series.t[review.idx].toFixed(2);
+  $("ep-playhead").style.left = `${(100 * review.idx) / n}%`;
+  const c = review.chart;
+  if (c) c.setCursor({ left: c.valToPos(review.series.t[review.idx], "x"), top: c.valToPos(0, "y") });
+  loadFrame(review.idx);
+}
+
+// Frames are fetched one at a time, newest request wins (playback never queues up).
+async function loadFrame(i) {
+  review.wanted = i;
+  if (review.loading) return;
+  review.loading = true;
+  try {
+    while (review.wanted !== null) {
+      const want = review.wanted;
+      review.wanted = null;
+      const res = await fetch(`/api/episodes/${review.ep.id}/frames/${want}.jpg`,
+                              { headers: { "Authorization": `Bearer ${token}` } });
+      if (!res.ok) continue;
+      const url = URL.createObjectURL(await res.blob());
+      if (review.frameUrl) URL.revokeObjectURL(review.frameUrl);
+      review.frameUrl = url;
+      $("ep-frame").src = url;
+      $("ep-frame").dataset.index = want;
+    }
+  } finally { review.loading = false; }
+}
+
+// ---- playback at the recorded speed -----------------------------------------------------------
+function play() {
+  if (review.idx >= review.ep.frames - 1) seek(review.trimIn);
+  review.playing = true;
+  $("ep-play").textContent = "Pause";
+  const t0 = performance.now() / 1000 - review.series.t[review.idx];
+  const tick = () => {
+    if (!review.playing) return;
+    const t = performance.now() / 1000 - t0;
+    let i = review.idx;
+    while (i < review.ep.frames - 1 && review.series.t[i + 1] <= t) i++;
+    if (i !== review.idx) seek(i);
+    if (i >= review.ep.frames - 1) { stopPlaying(); return; }
+    requestAnimationFrame(tick);
+  };
+  requestAnimationFrame(tick);
+}
+
+function stopPlaying() { review.playing = false; $("ep-play").textContent = "Play"; }
+$("ep-play").onclick = () => (review.playing ? stopPlaying() : play());
+$("ep-scrub").oninput = () => { stopPlaying(); seek(parseInt($("ep-scrub").value, 10)); };
+
+// ---- trim handles ---------------------------------------------------------------------------
+function drawTimeline() {
+  const n = review.ep.frames;
+  $("trim-in").style.left = `${(100 * review.trimIn) / n}%`;
+  $("trim-out").style.left = `${(100 * review.trimOut) / n}%`;
+  $("ep-used").style.left = `${(100 * review.trimIn) / n}%`;
+  $("ep-used").style.width = `${(100 * (review.trimOut - review.trimIn)) / n}%`;
+  $("ep-used-range").textContent = `${review.trimIn}–${review.trimOut} (${review.trimOut - review.trimIn} frames)`;
+}
+
+function frameAt(clientX) {
+  const r = $("ep-timeline").getBoundingClientRect();
+  return Math.round(((clientX - r.left) / r.width) * review.ep.frames);
+}
+
+function dragHandle(el, which) {
+  el.onpointerdown = (e) => {
+    e.preventDefault(); e.stopPropagation();
+    el.setPointerCapture(e.pointerId);
+    stopPlaying();
+    el.onpointermove = (m) => {
+      const f = frameAt(m.clientX);
+      if (which === "in") review.trimIn = Math.max(0, Math.min(f, review.trimOut - 1));
+      else review.trimOut = Math.min(review.ep.frames, Math.max(f, review.trimIn + 1));
+      drawTimeline();
+      seek(which === "in" ? review.trimIn : review.trimOut - 1);
+    };
+    el.onpointerup = () => { el.onpointermove = null; el.onpointerup = null; saveTrim(); };
+  };
+}
+
+dragHandle($("trim-in"), "in");
+dragHandle($("trim-out"), "out");
+$("ep-timeline").onpointerdown = (e) => { if (e.target === $("ep-timeline") || e.target === $("ep-used")) seek(frameAt(e.clientX)); };
+
+async function saveTrim() {
+  const body = { trim_start: review.trimIn, trim_end: review.trimOut };
+  const ep = await patchEpisode(body);
+  if (ep) say(`trim saved: frames ${ep.used_frames[0]}–${ep.used_frames[1]} of ${ep.frames} are used`);
+}
+
+async function patchEpisode(body) {
+  const ep = await api("PATCH", `/api/episodes/${review.ep.id}`, body).catch(() => null);
+  if (ep) { showEpisode(ep); loadEpisodes(); }
+  return ep;
+}
+
+// ---- the other edits ------------------------------------------------------------------------
+$("ep-relabel").onclick = () => patchEpisode({
+  task: $("ep-task").value, relabel_from: $("ep-relabel-from").checked ? review.idx : 0,
+}).then((ep) => ep && refreshSeries());
+$("ep-env-mark").onclick = () => patchEpisode({ environment_frame: review.idx }).then((ep) => ep && refreshSeries());
+$("ep-env-clear").onclick = () => patchEpisode({ clear_environment: true }).then((ep) => ep && refreshSeries());
+$("ep-delete").onclick = () => patchEpisode({ deleted: !review.ep.deleted })
+  .then((ep) => ep && say(ep.deleted ? `${ep.id} deleted (restore it any time)` : `${ep.id} restored`));
+$("ep-notes").onchange = () => patchEpisode({ notes: $("ep-notes").value });
+$("ep-back").onclick = () => { stopPlaying(); $("episode-view").hidden = true; $("episode-list").hidden = false; loadEpisodes(); };
+$("ep-download").onclick = async () => {
+  const res = await fetch(`/api/episodes/${review.ep.id}/file`, { headers: { "Authorization": `Bearer ${token}` } });
+  if (!res.ok) { say(`download failed: ${res.status}`); return; }
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(await res.blob());
+  a.download = `${review.ep.id}.mcap`;
+  a.click();
+  setTimeout(() => URL.revokeObjectURL(a.href), 10000);
+};
+
+async function refreshSeries() {
+  review.series = await api("GET", `/api/episodes/${review.ep.id}/series`);
+  drawChart();
+  seek(review.idx);
+}
+
+window.addEventListener("keydown", (e) => {
+  if (currentView() !== "episodes" || !review.ep || $("episode-view").hidden) return;
+  if (["INPUT", "SELECT", "TEXTAREA"].includes(e.target.tagName) && e.target.type !== "range") return;
+  const actions = {
+    ArrowLeft: () => { stopPlaying(); seek(review.idx - 1); },
+    ArrowRight: () => { stopPlaying(); seek(review.idx + 1); },
+    " ": () => (review.playing ? stopPlaying() : play()),
+    "[": () => { review.trimIn = Math.min(review.idx, review.trimOut - 1); drawTimeline(); saveTrim(); },
+    "]": () => { review.trimOut = Math.max(review.idx + 1, review.trimIn + 1); drawTimeline(); saveTrim(); },
+  };
+  if (actions[e.key]) { e.preventDefault(); actions[e.key](); }
+});
+
+window.addEventListener(VIEW_CHANGED, (e) => { if (e.detail === "episodes") loadEpisodes(); else stopPlaying(); });

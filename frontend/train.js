@@ -1,0 +1,172 @@
+// SMIL Studio: the train & deploy view. The training form (variant, preset, epochs, which
+// episodes) with what the selection holds; jobs with live curves from their events, log
+// and cancel; checkpoints with metrics, upload, deploy, evaluate, roll back.
+"use strict";
+
+const jobsView = { selected: null, abort: null, chart: null, points: 0, logTimer: null };
+
+for (const t of TASKS) {
+  const label = document.createElement("label");
+  label.innerHTML = `<input type="checkbox" value="${t}" checked> ${t} `;
+  $("t-tasks").append(label);
+}
+
+function selectionQuery() {
+  const tasks = [...$("t-tasks").querySelectorAll("input:checked")].map((i) => i.value);
+  const its = $("t-iterations").value.trim();
+  const iterations = its && its !== "all" ? its.split(",").map((v) => parseInt(v, 10)).filter((v) => !Number.isNaN(v)) : null;
+  return { tasks, iterations };
+}
+
+async function refreshSelection() {
+  const { tasks, iterations } = selectionQuery();
+  const q = new URLSearchParams({ tasks: tasks.join(",") });
+  if (iterations) q.set("dart_iterations", iterations.join(","));
+  const s = await api("GET", `/api/training/selection?${q}`, undefined, { quiet: true }).catch(() => null);
+  $("t-selection").textContent = s
+    ? `${s.episodes} episodes, ${s.frames} frames will be used (` +
+      Object.entries(s.frames_by_task).map(([t, n]) => `${t} ${n}`).join(", ") + ")"
+    : "—";
+  $("t-selection").dataset.frames = s ? s.frames : "";
+}
+
+$("train-form").onchange = refreshSelection;
+
+async function startTraining(deploy) {
+  const { tasks, iterations } = selectionQuery();
+  if (!tasks.length) { say("pick at least one task"); return; }
+  const body = { kind: "train", variant: $("t-variant").value, preset: $("t-preset").value, tasks, deploy };
+  if ($("t-epochs").value) body.epochs = parseInt($("t-epochs").value, 10);
+  if (iterations) body.dart_iterations = iterations;
+  const job = await api("POST", "/api/jobs", body).catch(() => null);
+  if (job) { say(`job ${job.id} ${job.status}${deploy ? "; it deploys when it ends well" : ""}`); refreshJobs(); showJob(job.id); }
+}
+
+$("t-train").onclick = () => startTraining(false);
+$("t-train-deploy").onclick = () => startTraining(true);
+
+// ---- jobs -----------------------------------------------------------------------------------
+function resultText(j) {
+  if (!j.result) return esc(j.error || "");
+  if (j.kind === "train") return `val ${fmt(j.result.metrics.val_loss, 4)} · env ${fmt(j.result.metrics.env_accuracy, 2)}`;
+  if (j.kind === "eval") return Object.entries(j.result.tasks).map(([t, r]) => `${t.split("_").map((w) => w[0]).join("")} ${(100 * r.success_rate).toFixed(0)}%`).join(" ");
+  if (j.kind === "dart_estimate") return `next ${j.result.next_iteration}: tr Σ_α ${fmt(j.result.trace_alpha, 5)}`;
+  return "";
+}
+
+async function refreshJobs() {
+  const jobs = await api("GET", "/api/jobs", undefined, { quiet: true }).catch(() => []);
+  $("jobs-table").tBodies[0].innerHTML = jobs.slice(0, 30).map((j) =>
+    `<tr data-id="${esc(j.id)}" class="${j.id === jobsView.selected ? "selected" : ""}"><td>${esc(j.id)}</td><td>${j.kind}</td>` +
+    `<td class="status-${j.status}">${j.status}</td><td>${resultText(j)}</td><td>${j.params.deploy ? "deploys" : ""}</td></tr>`).join("");
+  for (const tr of $("jobs-table").tBodies[0].rows) tr.onclick = () => showJob(tr.dataset.id);
+}
+
+async function showJob(id) {
+  if (jobsView.abort) jobsView.abort.abort();
+  jobsView.abort = new AbortController();
+  jobsView.selected = id;
+  $("job-view").hidden = false;
+  $("job-id").textContent = id;
+  const job = await api("GET", `/api/jobs/${id}`);
+  showJobStatus(job);
+  const series = { step: [], train: [], val: [], env: [] };
+  const chartData = () => [series.step, series.train, series.val, series.env];
+  if (jobsView.chart) jobsView.chart.destroy();
+  jobsView.chart = makeChart($("job-chart"), [
+    { label: "train loss", color: "#4fa3ff" },
+    { label: "val loss", color: "#ffb74d", points: true },
+    { label: "env accuracy", color: "#81c784", scale: "acc", points: true }], chartData(), {
+    height: 220, xLabel: "step", scales: { acc: { range: [0, 1] } },
+    axes: [{ stroke: "#aaa", grid: { stroke: "#333" } }, { stroke: "#aaa", grid: { stroke: "#333" } },
+           { scale: "acc", side: 1, stroke: "#81c784", grid: { show: false } }],
+  });
+  jobsView.points = 0;
+  $("job-chart").dataset.points = 0;
+  refreshLog(id);
+  clearInterval(jobsView.logTimer);
+  jobsView.logTimer = setInterval(() => refreshLog(id), 2000);
+  const add = (step, train, val, env) => {
+    series.step.push(step); series.train.push(train); series.val.push(val); series.env.push(env);
+    jobsView.chart.setData(chartData());
+    jobsView.points += 1;
+    $("job-chart").dataset.points = jobsView.points;
+  };
+  followEvents(`/api/jobs/${id}/events`, (kind, ev) => {
+    if (kind === "end") { showJobStatus(ev); clearInterval(jobsView.logTimer); refreshLog(id); refreshJobs(); refreshCheckpoints(); return; }
+    if (ev.type === "step") add(ev.step, ev.train_loss, null, null);
+    else if (ev.type === "epoch") add(ev.step, ev.train_loss, ev.val_loss ?? null, ev.env_accuracy ?? null);
+  }, jobsView.abort.signal).catch(() => {});
+}
+
+function showJobStatus(job) {
+  $("job-status").textContent = job.status + (job.error ? `: ${job.error}` : "");
+  $("job-status").className = `status-${job.status}`;
+  $("job-cancel").hidden = !["queued", "running"].includes(job.status);
+  $("job-eval").hidden = !(job.kind === "eval" && job.result);
+  if (job.kind === "eval" && job.result) {
+    $("job-eval").querySelector("tbody").innerHTML = Object.entries(job.result.tasks).map(([t, r]) =>
+      `<tr><td>${t}</td><td>${(100 * r.success_rate).toFixed(0)}%</td><td>${r.trials}</td>` +
+      `<td>${fmt(r.mean_duration_s, 1)} ± ${fmt(r.std_duration_s, 1)}</td><td>${esc(JSON.stringify(r.failures || {}))}</td></tr>`).join("");
+  }
+}
+
+async function refreshLog(id) {
+  const text = await api("GET", `/api/jobs/${id}/log`, undefined, { quiet: true }).catch(() => "");
+  $("job-log").textContent = text;
+  $("job-log").scrollTop = $("job-log").scrollHeight;
+}
+
+$("job-cancel").onclick = () => jobsView.selected &&
+  api("DELETE", `/api/jobs/${jobsView.selected}`).then(refreshJobs).catch(() => {});
+
+// ---- checkpoints ----------------------------------------------------------------------------
+async function refreshCheckpoints() {
+  const list = await api("GET", "/api/checkpoints", undefined, { quiet: true }).catch(() => []);
+  $("checkpoints-table").tBodies[0].innerHTML = list.map((c) => {
+    const m = c.metrics || {};
+    return `<tr data-id="${esc(c.id)}" class="${c.deployed ? "deployed" : ""}"><td>${esc(c.id)}</td><td>${c.variant}</td>` +
+      `<td>${c.preset}</td><td>${fmt(m.val_loss, 4)}</td><td>${fmt(m.baseline_val_loss, 4)}</td>` +
+      `<td>${fmt(m.env_accuracy, 2)}</td><td>${m.steps ?? ""}</td><td>${c.source}</td>` +
+      `<td><button class="deploy">${c.deployed ? "Driving" : "Deploy"}</button> <button class="evaluate">Evaluate</button></td></tr>`;
+  }).join("");
+  for (const tr of $("checkpoints-table").tBodies[0].rows) {
+    tr.querySelector(".deploy").onclick = () => api("POST", "/api/deploy", { checkpoint_id: tr.dataset.id })
+      .then((r) => { say(`${r.policy.checkpoint_id} drives (autonomous)`); refreshCheckpoints(); }).catch(() => {});
+    tr.querySelector(".evaluate").onclick = () => api("POST", "/api/jobs", {
+      kind: "eval", checkpoint_id: tr.dataset.id, map: $("c-eval-map").value || "floor1",
+      trials: parseInt($("c-eval-trials").value, 10) || 10,
+    }).then((j) => { refreshJobs(); showJob(j.id); }).catch(() => {});
+  }
+}
+
+$("c-rollback").onclick = () => api("POST", "/api/deploy/rollback", {})
+  .then((r) => { say(`rolled back: ${r.policy.checkpoint_id} drives`); refreshCheckpoints(); }).catch(() => {});
+
+$("c-upload").onchange = async () => {
+  const file = $("c-upload").files[0];
+  if (!file) return;
+  const row = await api("POST", `/api/checkpoints?name=${encodeURIComponent(file.name.replace(/\.[^.]*$/, ""))}`,
+                        file, { raw: true }).catch(() => null);
+  if (row) say(`uploaded ${row.id} (${row.variant}, ${row.preset})`);
+  $("c-upload").value = "";
+  refreshCheckpoints();
+};
+
+// the deployed policy, from the status the drive view receives ten times a second
+setInterval(() => {
+  const p = typeof lastStatus !== "undefined" && lastStatus ? lastStatus.policy : null;
+  const text = p ? `${p.checkpoint_id} (${p.variant}, ${p.inference_ms.toFixed(1)} ms)` : "none";
+  $("c-driving").textContent = text;
+  $("policy-badge").textContent = p ? `policy: ${p.checkpoint_id}` : "no policy deployed";
+  $("policy-badge").classList.toggle("ok", !!p && lastStatus.mode === "autonomous");
+  $("c-rollback").disabled = !(p && p.previous_id);
+}, 500);
+
+let trainTimer = null;
+window.addEventListener(VIEW_CHANGED, (e) => {
+  clearInterval(trainTimer);
+  if (e.detail !== "train") return;
+  refreshSelection(); refreshJobs(); refreshCheckpoints();
+  trainTimer = setInterval(refreshJobs, 3000);
+});

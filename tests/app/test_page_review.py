@@ -1,0 +1,121 @@
+"""The episodes view in real headless Chromium: trim with the handles, step frames, the
+chart follows, relabel, mark the environment, delete and restore."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.tasks import ENVIRONMENTS
+from storage.training_view import Selection, training_view
+from tests.app.conftest import open_page, start_server
+from tests.storage.helpers import record
+
+N = 40
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    live, srv, thread = start_server(tmp_path_factory.mktemp("review"))
+    live.episodes = [record(live.state.data, n=N, task="traverse_hallway"),
+                     record(live.state.data, n=N, task="to_classroom")]
+    yield live
+    srv.should_exit = True
+    thread.join(timeout=10)
+
+
+@pytest.fixture
+def page(browser, server):
+    yield from open_page(browser, server, "episodes")
+
+
+def open_episode(page, episode_id):
+    page.locator(f"#episodes-table tr[data-id='{episode_id}']").click()
+    page.wait_for_selector("#episode-view:not([hidden])")
+    page.wait_for_function("document.getElementById('ep-frame').dataset.index !== undefined")
+
+
+def drag(page, handle, timeline, fraction):
+    h = page.locator(handle).bounding_box()
+    t = page.locator(timeline).bounding_box()
+    page.mouse.move(h["x"] + h["width"] / 2, h["y"] + h["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(t["x"] + fraction * t["width"], t["y"] + t["height"] / 2, steps=8)
+    page.mouse.up()
+
+
+def test_trim_with_the_handles_and_training_leaves_the_trimmed_frames_out(page, server):
+    ep = server.episodes[0]
+    page.wait_for_selector(f"#episodes-table tr[data-id='{ep.id}']")
+    open_episode(page, ep.id)
+    message = "document.querySelector('.message').textContent"
+    drag(page, "#trim-in", "#ep-timeline", 0.25)
+    page.wait_for_function(f"{message}.startsWith('trim saved: frames 10')")
+    drag(page, "#trim-out", "#ep-timeline", 0.75)
+    page.wait_for_function(f"{message}.includes('10–30 of 40')")
+    assert server.state.data.catalog.episode(ep.id).used_range == (10, 30)
+    view = training_view(server.state.data, Selection(episode_ids=(ep.id,)), (32, 24), ENVIRONMENTS)
+    assert view.frame_index.tolist() == list(range(10, 30))
+    # the list shows it trimmed, and the training form counts what training will use
+    page.locator("#ep-back").click()
+    row = page.locator(f"#episodes-table tr[data-id='{ep.id}']")
+    assert "20 of 40" in row.inner_text() and "trimmed" in row.inner_text()
+    page.locator("#tabs button[data-view='train']").click()
+    page.wait_for_function("document.getElementById('t-selection').dataset.frames === '60'")
+
+
+def test_frames_step_by_key_and_the_chart_cursor_follows(page, server):
+    ep = server.episodes[1]
+    open_episode(page, ep.id)
+    start = int(page.locator("#ep-index").inner_text())
+    for _ in range(3):
+        page.keyboard.press("ArrowRight")
+    page.wait_for_function(f"document.getElementById('ep-frame').dataset.index === '{start + 3}'")
+    assert page.evaluate("() => review.chart.cursor.idx") == start + 3
+    page.locator("#ep-play").click()
+    page.wait_for_function(f"Number(document.getElementById('ep-index').textContent) === {N - 1}",
+                           timeout=10000)  # 40 frames at 20 fps: about 2 s of playback
+    pixels = page.evaluate("""() => { const i = document.getElementById('ep-frame');
+        return [i.naturalWidth, i.naturalHeight]; }""")
+    assert pixels == [64, 48]  # the recorded JPEG itself
+
+
+def test_relabel_mark_the_environment_delete_and_restore(page, server):
+    ep = server.episodes[1]
+    catalog = server.state.data.catalog
+    open_episode(page, ep.id)
+    page.locator("#ep-task").select_option("to_hallway")
+    page.locator("#ep-relabel").click()
+    page.wait_for_function("document.getElementById('ep-meta').textContent.startsWith('to_hallway')")
+    assert catalog.episode(ep.id).task == "to_hallway"
+    page.locator("#ep-scrub").fill("12")
+    page.locator("#ep-env-mark").click()
+    page.wait_for_function("document.getElementById('ep-env').textContent === 'classroom from frame 12'")
+    assert catalog.episode(ep.id).env_change["frame"] == 12
+    page.wait_for_function("review.series.environment[12] === 1")  # the chart shows the mark
+    env = page.evaluate("() => review.series.environment")
+    assert env[:12] == [0] * 12 and env[12:] == [1] * (N - 12)
+    page.locator("#ep-delete").click()
+    page.wait_for_function("document.getElementById('ep-delete').textContent === 'Restore'")
+    assert catalog.episode(ep.id).deleted
+    view = training_view(server.state.data, Selection(), (32, 24), ENVIRONMENTS)
+    assert ep.id not in view.episode_ids
+    page.locator("#ep-delete").click()
+    page.wait_for_function("document.getElementById('ep-delete').textContent === 'Delete'")
+    assert not catalog.episode(ep.id).deleted
+    view = training_view(server.state.data, Selection(episode_ids=(ep.id,)), (32, 24), ENVIRONMENTS)
+    assert np.bincount(view.environment_index).tolist() == [12, N - 12]
+    assert set(view.task_index.tolist()) == {3}
+
+
+def test_the_list_filters_and_sorts(page, server):
+    page.wait_for_selector("#episodes-table tbody tr")
+    assert page.locator("#episodes-table tbody tr").count() == 2
+    page.locator("#f-task").select_option("traverse_hallway")
+    page.wait_for_function("document.querySelectorAll('#episodes-table tbody tr').length === 1")
+    page.locator("#f-task").select_option("")
+    page.wait_for_function("document.querySelectorAll('#episodes-table tbody tr').length === 2")
+    page.locator("#episodes-table th[data-key='task']").click()
+    first = page.locator("#episodes-table tbody tr").first.get_attribute("data-id")
+    page.locator("#episodes-table th[data-key='task']").click()
+    assert page.locator("#episodes-table tbody tr").first.get_attribute("data-id") != first

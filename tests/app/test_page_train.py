@@ -1,0 +1,85 @@
+"""The train & deploy view in real headless Chromium: start a cpu-quick job on a small
+recorded set, watch its curve grow, deploy its checkpoint and see the robot drive itself."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from tests.app.conftest import open_page, start_server
+from tests.storage.helpers import TASKS, record
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    live, srv, thread = start_server(tmp_path_factory.mktemp("train"))
+    for task in TASKS:
+        for _ in range(3):
+            record(live.state.data, n=40, task=task)
+    yield live
+    srv.should_exit = True
+    thread.join(timeout=20)
+
+
+@pytest.fixture
+def page(browser, server):
+    yield from open_page(browser, server, "train")
+
+
+def test_train_watch_the_curve_deploy_and_drive(page, server):
+    page.wait_for_function("document.getElementById('t-selection').dataset.frames === '480'")
+    page.locator("#t-epochs").fill("4")
+    page.locator("#t-train").click()
+    page.wait_for_selector("#job-view:not([hidden])")
+    page.wait_for_function("Number(document.getElementById('job-chart').dataset.points) >= 2",
+                           timeout=120_000)
+    page.wait_for_function("document.getElementById('job-status').textContent === 'done'",
+                           timeout=240_000)
+    points = int(page.locator("#job-chart").get_attribute("data-points"))
+    assert points >= 4  # a step or epoch point per event: the curve grew while it ran
+    assert "wrote" in page.locator("#job-log").inner_text()
+    row = page.locator("#checkpoints-table tbody tr").first
+    row.wait_for()
+    with server.client() as c:
+        c.post("/api/robot/reset", json={"task": "traverse_hallway"})
+    before = server.status()["robot"]["pose"]
+    row.locator("button.deploy").click()
+    page.wait_for_function("document.getElementById('policy-badge').textContent.startsWith('policy: ')")
+    status = server.status()
+    assert status["mode"] == "autonomous"
+    assert status["policy"]["checkpoint_id"] == row.get_attribute("data-id")
+    time.sleep(1.5)
+    after = server.status()["robot"]["pose"]
+    assert sum(abs(a - b) for a, b in zip(after, before)) > 1e-3  # it drives itself
+    page.locator("#tabs button[data-view='drive']").click()
+    page.wait_for_function("document.querySelector('#modes .active')?.dataset.mode === 'autonomous'")
+    page.locator("#tasks button[data-task='to_classroom']").click()  # the sub-policy follows
+    page.wait_for_function("document.querySelector('#tasks .active')?.dataset.task === 'to_classroom'")
+    assert server.status()["mode"] == "autonomous"
+
+
+def test_train_and_deploy_in_one_click(page, server):
+    with server.client() as c:
+        if server.status()["policy"] is None:  # run alone: a first policy to roll back to
+            job = c.post("/api/jobs", json={"kind": "train", "epochs": 1, "deploy": True}).json()
+            deadline = time.monotonic() + 240
+            while server.status()["policy"] is None and time.monotonic() < deadline:
+                time.sleep(0.5)
+            assert server.status()["policy"]["checkpoint_id"] == job["id"]
+        c.post("/api/mode", json={"mode": "manual"})
+    page.locator("#t-epochs").fill("1")
+    page.locator("#t-train-deploy").click()
+    page.wait_for_function("document.getElementById('job-status').textContent === 'done'",
+                           timeout=240_000)
+    job_id = page.locator("#job-id").inner_text()
+    deadline = time.monotonic() + 30
+    while server.status()["mode"] != "autonomous" and time.monotonic() < deadline:
+        time.sleep(0.2)
+    status = server.status()
+    assert status["mode"] == "autonomous" and status["policy"]["checkpoint_id"] == job_id
+    page.wait_for_function(f"document.getElementById('c-driving').textContent.startsWith('{job_id}')")
+    page.locator("#c-rollback").click()  # one click back to the policy of the first test
+    page.wait_for_function(f"!document.getElementById('c-driving').textContent.startsWith('{job_id}')")
+    with server.client() as c:
+        c.post("/api/mode", json={"mode": "manual"})
