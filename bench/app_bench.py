@@ -152,4 +152,57 @@ def bench_server() -> list[Result]:
     return results
 
 
-BENCHMARKS = [Benchmark("app.server", bench_server)]
+LOOP_WINDOW_S = 20.0
+
+
+def _loop_window(state, seconds: float) -> np.ndarray:
+    """The control loop's periods (ms) over a fresh window of `seconds`."""
+    state.loop.timer = type(state.loop.timer)()
+    time.sleep(seconds)
+    return state.loop.timer.periods_s() * 1e3
+
+
+def bench_loop_beside_training() -> list[Result]:
+    """The control loop's period p99 while a training job runs beside the server, against
+    the same window without it, in one run. The robot drives with the expert throughout."""
+    from app.commands.collect_cmd import record_expert_episode
+    from sim.env import SimEnv
+    from sim.tasks import TASKS
+
+    with tempfile.TemporaryDirectory() as tmp:
+        url, state, server, thread = _start(Path(tmp))
+        try:
+            env = SimEnv(state.robot.world)
+            for i, task in enumerate(TASKS):
+                for e in range(2):
+                    record_expert_episode(state.data, env, task, 1000 * i + e, "floor3", None)
+            state.loop.reset_robot("traverse_hallway", 0)
+            state.loop.set_mode("expert")
+            time.sleep(1.0)
+            alone = _loop_window(state, LOOP_WINDOW_S)
+            job = state.jobs.submit("train", {"epochs": 1000})
+            deadline = time.monotonic() + 120
+            while not state.jobs.events(job.id)[0] and time.monotonic() < deadline:
+                time.sleep(0.2)  # wait until it trains (torch imported, view built)
+            state.loop.reset_robot("traverse_hallway", 0)
+            beside = _loop_window(state, LOOP_WINDOW_S)
+            events, _ = state.jobs.events(job.id)
+            state.jobs.cancel(job.id)
+            state.jobs.shutdown()
+            ips = [e["images_per_s"] for e in events if e.get("type") == "step"]
+        finally:
+            server.should_exit = True
+            thread.join(timeout=10)
+    p99 = lambda a: float(np.percentile(a, 99))  # noqa: E731
+    details = {"window_s": LOOP_WINDOW_S, "cycles_alone": len(alone), "cycles_beside": len(beside),
+               "p50_alone_ms": round(float(np.median(alone)), 2),
+               "p50_beside_ms": round(float(np.median(beside)), 2),
+               "max_alone_ms": round(float(alone.max()), 1), "max_beside_ms": round(float(beside.max()), 1),
+               "job_images_per_s": round(float(np.median(ips)), 0) if ips else None}
+    return [Result("app.loop period p99 beside a training job", p99(beside), p99(alone), "ms",
+                   "the same loop without the job", higher_is_better=False, target=">= 0.9",
+                   details=details)]
+
+
+BENCHMARKS = [Benchmark("app.server", bench_server),
+              Benchmark("app.loop_beside_training", bench_loop_beside_training)]
