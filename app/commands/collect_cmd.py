@@ -29,6 +29,9 @@ def register(sub) -> None:
     p.add_argument("--noise", type=_noise, default=(0.0, 0.0), metavar="STEER[,THROTTLE]",
                    help="standard deviations of Gaussian noise added to what the robot "
                         "executes (DART-style); the recorded label stays the expert's")
+    p.add_argument("--dart-iteration", type=int, metavar="K",
+                   help="collect DART iteration K: with the Σ_α the catalog holds for it "
+                        "(K = 0: no noise); every episode records K")
     add_data_arg(p)
     p.set_defaults(run=run)
 
@@ -47,6 +50,7 @@ def run(args) -> int:
     world = as_world(load_map(args.map))
     data = DataDir(args.data)
     env = SimEnv(world, *args.size)
+    settings = _settings(args, data)
     total = args.episodes * len(args.tasks)
     outcomes: dict[str, int] = {}
     with tqdm(total=total, desc="collect", unit="episode", file=sys.stderr, disable=None) as bar:
@@ -54,16 +58,35 @@ def run(args) -> int:
             for k in range(args.episodes):
                 seed = args.seed + 1000 * TASK_INDEX[task] + k
                 noiser = DartNoiser()
-                if any(args.noise):
-                    sx, sy = args.noise
-                    noiser.configure(DartSettings(enabled=True, sigma=((sx * sx, 0.0), (0.0, sy * sy))),
-                                     seed=seed)
+                noiser.configure(settings, seed=seed)
                 ep = record_expert_episode(data, env, task, seed, world.spec.name, noiser)
                 outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
                 bar.set_postfix_str(f"{task} {ep.outcome} {ep.frames} frames")
                 bar.update()
     print(f"recorded {total} episodes in {args.data}: {outcomes}", file=sys.stderr)
     return 0
+
+
+def _settings(args, data: DataDir) -> DartSettings:
+    """The noise to collect with: --noise's standard deviations, or DART iteration K's Σ_α."""
+    if args.dart_iteration is None:
+        sx, sy = args.noise
+        return DartSettings(enabled=any(args.noise), sigma=((sx * sx, 0.0), (0.0, sy * sy)))
+    k = args.dart_iteration
+    if any(args.noise):
+        raise ValueError("--noise and --dart-iteration both set the noise: give one of them")
+    if k < 0:
+        raise ValueError(f"--dart-iteration must be 0 or more, got {k}")
+    iterations = {it.iteration: it for it in data.catalog.dart_iterations()}
+    if k == 0:
+        return DartSettings(enabled=False, iteration=0)
+    if k not in iterations:
+        have = ", ".join(map(str, sorted(iterations))) or "none"
+        raise ValueError(f"no DART iteration {k} in the catalog of {args.data} (have: {have}); "
+                         "estimate it first (smil dart-estimate, or the page's DART panel)")
+    it = iterations[k]
+    return DartSettings(enabled=True, alpha=it.alpha, iteration=k,
+                        sigma=tuple(tuple(row) for row in it.sigma_alpha))
 
 
 def record_expert_episode(data: DataDir, env: SimEnv, task: str, seed: int, map_name: str,

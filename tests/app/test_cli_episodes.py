@@ -91,3 +91,25 @@ def test_dart_loop_records_each_iteration(tmp_path):
     assert rows[1].checkpoint_id.endswith("dart-0.ckpt") and rows[1].samples > 0 and rows[1].episodes
     eps = json.loads(smil("episodes", "list", "--data", str(data), "--json").stdout)
     assert {e["dart_iteration"] for e in eps} == {0} and len(eps) == 8
+
+
+def test_collect_a_dart_iteration_with_its_sigma_from_the_catalog(tmp_path):
+    from storage.datadir import DataDir
+    from storage.models import DartIteration
+
+    data = tmp_path / "data"
+    sigma = [[0.02, 0.0], [0.0, 0.01]]
+    DataDir(data).catalog.put(DartIteration(iteration=1, alpha=2.0, horizon=100.0,
+                                            sigma_hat=sigma, sigma_alpha=sigma))
+    smil("collect", "--map", "floor3", "--episodes", "1", "--tasks", "traverse_hallway",
+         "--size", "64x48", "--dart-iteration", "1", "--data", str(data))
+    (ep,) = json.loads(smil("episodes", "list", "--data", str(data), "--json").stdout)
+    assert ep["dart_iteration"] == 1
+    with DataDir(data).open_episode(ep["id"]) as view:
+        frames = list(view.frames())
+    assert frames[0].dart is not None and [list(r) for r in frames[0].dart.sigma] == sigma
+    noise = [f.executed.steering - f.label.steering for f in frames]
+    assert sum(abs(n) > 1e-6 for n in noise) > len(frames) / 2  # the robot executed noise
+    p = smil("collect", "--map", "floor3", "--episodes", "1", "--dart-iteration", "2",
+             "--data", str(data), check=False)
+    assert p.returncode == 2 and "no DART iteration 2" in p.stderr and "have: 1" in p.stderr
