@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,6 +15,8 @@ from app.robots import ROBOTS
 from app.server import AppState, create_app
 from app.teleop import Teleop
 from storage.datadir import DataDir
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -44,6 +48,10 @@ def build(config: ServeConfig, token: str | None = None):
 
     def after_job(job) -> None:  # "train and deploy": the checkpoint drives when it is good
         if job.kind == "train" and job.params.get("deploy") and job.checkpoint_id:
+            val = (job.result or {}).get("metrics", {}).get("val_loss")
+            if val is not None and not math.isfinite(val):
+                log.warning("job %s diverged (val_loss %s): not deployed", job.id, val)
+                return
             from app.routes.policy import deploy_checkpoint
 
             deploy_checkpoint(jobs, loop, job.checkpoint_id)

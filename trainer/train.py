@@ -22,6 +22,7 @@ from trainer.augment import Augmenter
 from trainer.checkpoint import save_checkpoint
 from trainer.config import TrainConfig
 from trainer.models import SmilNet, build_model
+from trainer.prefetch import prefetched
 from trainer.sampler import BalancedBatches, ShuffledBatches
 
 log = logging.getLogger(__name__)
@@ -159,25 +160,28 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     emit({"type": "start", "variant": c.variant, "preset": c.preset, "device": str(dev),
           "train_frames": int(len(train_idx)), "val_frames": int(len(val_idx)),
           "steps": total_steps, "baseline_val_loss": baseline})
+    def prepare(idx: np.ndarray):
+        """One batch on the device, augmented (runs in the prefetch thread)."""
+        x = images.batch(idx)
+        task = torch.from_numpy(view.task_index[idx]).to(dev, non_blocking=True)
+        env = torch.from_numpy(view.environment_index[idx]).to(dev, non_blocking=True)
+        act = actions_all[torch.from_numpy(idx)].to(dev, non_blocking=True)
+        if aug is not None:
+            x, act = aug(x, act, task)
+        if c.channels_last and dev.type == "cuda":
+            x = x.contiguous(memory_format=torch.channels_last)
+        return idx, x, task, env, act
+
     step, seen, train_time = 0, 0, 0.0
     metrics: dict = {}
     net.train()
     try:
         for epoch in range(c.epochs):
             t_epoch, running, count = time.perf_counter(), 0.0, 0
-            for idx in batches:
+            t = time.perf_counter()
+            for idx, x, task, env, act in prefetched(prepare, batches):
                 if stop is not None and stop.is_set():
                     raise Cancelled()
-                t = time.perf_counter()
-                x = images.batch(idx)
-                tidx = torch.from_numpy(idx)
-                task = torch.from_numpy(view.task_index[idx]).to(dev, non_blocking=True)
-                env = torch.from_numpy(view.environment_index[idx]).to(dev, non_blocking=True)
-                act = actions_all[tidx].to(dev, non_blocking=True)
-                if aug is not None:
-                    x, act = aug(x, act, task)
-                if c.channels_last and dev.type == "cuda":
-                    x = x.contiguous(memory_format=torch.channels_last)
                 with _autocast(c, dev):
                     loss, action_loss, _, _ = losses(net, c, x, task, act, env)
                 opt.zero_grad(set_to_none=True)
@@ -185,7 +189,9 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                 opt.step()
                 if dev.type == "cuda" and step % every == 0:
                     torch.cuda.synchronize()
-                train_time += time.perf_counter() - t
+                now = time.perf_counter()
+                train_time += now - t  # the step and any wait for its batch
+                t = now
                 seen += len(idx)
                 running += float(action_loss.detach())
                 count += 1

@@ -59,6 +59,35 @@ def test_train_watch_the_curve_deploy_and_drive(page, server):
     assert server.status()["mode"] == "autonomous"
 
 
+def test_evaluate_a_checkpoint_on_the_test_floor(page, server):
+    row = page.locator("#checkpoints-table tbody tr").first
+    row.wait_for()
+    page.locator("#c-eval-trials").fill("1")
+    row.locator("button.evaluate").click()
+    page.wait_for_selector("#job-eval:not([hidden])", timeout=240_000)
+    cells = page.locator("#job-eval tbody tr").all_inner_texts()
+    assert [c.split("\t")[0] for c in cells] == list(TASKS)
+    assert all("%" in c for c in cells)
+
+
+def test_estimate_sigma_for_the_next_iteration_and_apply_it(page, server):
+    page.locator("#tabs button[data-view='drive']").click()
+    page.locator("#dart-estimate").click()
+    page.wait_for_selector("#dart-proposal:not([hidden])", timeout=120_000)
+    assert page.locator("#dart-next").inner_text() == "1"
+    proposed = page.locator("#dart-prop-alpha").inner_text()
+    page.locator("#dart-apply").click()
+    page.wait_for_function("document.getElementById('dart-iteration').textContent === '1'")
+    assert page.locator("#dart-enabled").is_checked()
+    rows = page.locator("#dart-history tbody tr").all_inner_texts()
+    assert [r.split("\t")[0] for r in rows] == ["0", "1"]
+    dart = server.state.loop.dart.settings
+    assert dart.iteration == 1 and dart.enabled
+    assert [[round(v, 6) for v in r] for r in dart.sigma] == __import__("json").loads(proposed)
+    with server.client() as c:
+        c.put("/api/dart", json={"enabled": False})
+
+
 def test_train_and_deploy_in_one_click(page, server):
     with server.client() as c:
         if server.status()["policy"] is None:  # run alone: a first policy to roll back to
