@@ -32,6 +32,7 @@ from storage.models import Checkpoint, TrainingJob
 log = logging.getLogger(__name__)
 FINAL = ("done", "failed", "cancelled", "interrupted")
 NICENESS = 10
+JOB_ENV = "SMIL_JOB_ID"  # set in every job's environment: how a restarted server knows its own
 CANCEL_GRACE_S = 10.0
 
 
@@ -195,8 +196,8 @@ class JobRunner:
         """Jobs a previous server left running or queued are not watched by anyone now."""
         for job in self.data.catalog.jobs():
             if job.status not in FINAL:
-                if job.pid and job.status == "running":
-                    _terminate_group(job.pid, signal.SIGTERM)
+                if job.pid and job.status == "running" and _is_job_process(job.pid, job.id):
+                    _terminate_group(job.pid, signal.SIGTERM)  # orphaned by a crashed server
                 job.status, job.error = "interrupted", "the server stopped while it ran"
                 job.finished_at = _now()
                 self.data.catalog.put(job)
@@ -264,10 +265,17 @@ class JobRunner:
             job_id = self._queue.pop(0)
             paths = self.paths(job_id)
             argv = json.loads((paths.dir / "argv.json").read_text())
-            with open(paths.log, "ab") as err, open(paths.stdout, "wb") as out:
-                proc = subprocess.Popen(self.command + argv, stdout=out, stderr=err,
-                                        stdin=subprocess.DEVNULL, start_new_session=True,
-                                        env=os.environ | {"PYTHONUNBUFFERED": "1"})
+            try:
+                with open(paths.log, "ab") as err, open(paths.stdout, "wb") as out:
+                    proc = subprocess.Popen(self.command + argv, stdout=out, stderr=err,
+                                            stdin=subprocess.DEVNULL, start_new_session=True,
+                                            env=os.environ | {"PYTHONUNBUFFERED": "1",
+                                                              JOB_ENV: job_id})
+            except OSError as e:
+                failed = self.data.catalog.job(job_id)
+                failed.status, failed.error, failed.finished_at = "failed", f"cannot start: {e}", _now()
+                self.data.catalog.put(failed)
+                return
             try:
                 os.setpriority(os.PRIO_PROCESS, proc.pid, NICENESS)
             except (OSError, AttributeError):  # not on this platform: it still runs
@@ -346,6 +354,15 @@ def _terminate_group(pid: int, sig: int) -> None:
         os.killpg(pid, sig)
     except (ProcessLookupError, PermissionError, OSError):
         pass
+
+
+def _is_job_process(pid: int, job_id: str) -> bool:
+    """Whether `pid` is still that job's process (a pid is reused after it exits)."""
+    try:
+        env = Path(f"/proc/{pid}/environ").read_bytes()
+    except OSError:
+        return False
+    return f"{JOB_ENV}={job_id}".encode() in env.split(b"\0")
 
 
 def _last_line(path: Path) -> str:

@@ -217,3 +217,30 @@ def test_dart_estimate_is_a_job_shown_before_it_is_applied(server, trained):
         again = c.post("/api/dart/apply", json={"job_id": job["id"]})
         assert again.status_code == 409
         c.put("/api/dart", json={"enabled": False})
+
+
+def test_a_restarted_server_marks_orphaned_jobs_interrupted_and_stops_them(tmp_path):
+    import subprocess
+    import sys
+
+    from app.jobs import JOB_ENV, JobRunner
+    from storage.datadir import DataDir
+    from storage.models import TrainingJob
+
+    data = DataDir(tmp_path / "data")
+    orphan = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
+                              start_new_session=True, env=os.environ | {JOB_ENV: "train-x"})
+    stranger = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
+                                start_new_session=True)
+    try:
+        data.catalog.put(TrainingJob(id="train-x", kind="train", status="running", pid=orphan.pid))
+        data.catalog.put(TrainingJob(id="train-y", kind="train", status="running", pid=stranger.pid))
+        data.catalog.put(TrainingJob(id="eval-z", kind="eval", status="queued"))
+        JobRunner(data)  # what a server does when it starts
+        assert orphan.wait(timeout=10) != 0  # its own orphan is stopped
+        assert stranger.poll() is None  # a process that merely reuses a pid is left alone
+        assert {j.id: j.status for j in data.catalog.jobs()} == {
+            "train-x": "interrupted", "train-y": "interrupted", "eval-z": "interrupted"}
+    finally:
+        orphan.kill()
+        stranger.kill()
