@@ -51,8 +51,8 @@ function drawDart(d) {
                 d.history.map((it) => trace(it.sigma_alpha))];
   if (!dartChart) {
     dartChart = makeChart($("dart-trace-chart"), [
-      { label: "tr Σ̂", color: "#81c784", points: true },
-      { label: "tr Σ_α", color: "#4fa3ff", points: true }], data, { height: 160, xLabel: "iteration" });
+      { label: "tr Σ̂ (estimated)", color: "#81c784", points: true },
+      { label: "tr Σ_α (collected with)", color: "#4fa3ff", points: true }], data, { height: 160, xLabel: "iteration" });
   } else dartChart.setData(data);
 }
 
