@@ -61,21 +61,43 @@ def _synthetic_rate(cfg, steps: int = STEPS) -> float:
     return steps * cfg.batch_size / (time.perf_counter() - t)
 
 
+WARMUP = 5  # steps left out of both rates (thread pools, first allocations)
+
+
+def _real_rate(view, cfg, out: Path) -> float:
+    """Images/s of the real pipeline over steps WARMUP..STEPS, from the trainer's events
+    (cumulative images and rate per step), so both sides skip the same warm-up."""
+    steps: dict[int, tuple[int, float]] = {}
+
+    def on_event(ev):
+        if ev["type"] == "step":
+            seen = ev["step"] * cfg.batch_size
+            steps[ev["step"]] = (seen, seen / ev["images_per_s"])
+
+    train(view, cfg, out, progress=False, max_steps=STEPS + WARMUP, on_event=on_event)
+    (s0, t0), (s1, t1) = steps[WARMUP], steps[max(steps)]
+    return (s1 - s0) / (t1 - t0)
+
+
 def bench_training() -> list[Result]:
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         data = _data(Path(tmp))
         for variant in ("smil", "no_aug"):
-            cfg = make_config(variant, "cpu-quick", epochs=1)
+            cfg = make_config(variant, "cpu-quick", epochs=10)  # enough epochs for STEPS
             view = training_view(data, Selection(), cfg.input_size, ENVIRONMENTS, 0.15, 0)
-            real = train(view, cfg, Path(tmp) / f"{variant}.ckpt", progress=False,
-                         max_steps=STEPS)
-            synthetic = _synthetic_rate(cfg)
-            out.append(Result(f"trainer.throughput cpu-quick ({variant})",
-                              real.metrics["images_per_s"], synthetic, "images/s",
+            # interleaved twice, best of each: this VM's speed drifts within a run
+            real, synthetic = [], []
+            for _ in range(2):
+                real.append(_real_rate(view, cfg, Path(tmp) / f"{variant}.ckpt"))
+                synthetic.append(_synthetic_rate(cfg))
+            out.append(Result(f"trainer.throughput cpu-quick ({variant})", max(real),
+                              max(synthetic), "images/s",
                               "the same model on synthetic tensors in memory", target=">= 0.9",
-                              details={"device": real.metrics["device"],
-                                       "batch": cfg.batch_size, "input": list(cfg.input_size)}))
+                              details={"device": "cpu", "batch": cfg.batch_size,
+                                       "input": list(cfg.input_size),
+                                       "real": [round(r) for r in real],
+                                       "synthetic": [round(r) for r in synthetic]}))
     return out
 
 

@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from sim.tasks import TASK_INDEX
 from trainer.config import TrainConfig
 
-NOISE_BANK = 512  # unit Gaussian noise images drawn once; each sample picks one and a scale
+NOISE_BANK = 512  # noise images and dropout masks drawn once; each sample picks one
 
 
 class Augmenter:
@@ -28,13 +28,22 @@ class Augmenter:
         self.flip_ok = mask.to(device)
         # drawing fresh noise for every pixel of every batch costs a good part of a CPU
         # training step; a bank of noise images, picked and scaled per sample, does not
+        # (the same for the dropout masks: drawing 0.6 M uniforms a batch was a third of
+        # the augmentation's time)
         self._noise: torch.Tensor | None = None
+        self._drop: torch.Tensor | None = None
 
     def _noise_bank(self, x: torch.Tensor) -> torch.Tensor:
         if self._noise is None or self._noise.shape[1:] != x.shape[1:]:
             self._noise = torch.randn((NOISE_BANK, *x.shape[1:]), generator=self.gen,
                                       device=x.device)
         return self._noise
+
+    def _drop_bank(self, x: torch.Tensor) -> torch.Tensor:
+        shape = (NOISE_BANK, 1, *x.shape[2:])
+        if self._drop is None or self._drop.shape != shape:
+            self._drop = torch.rand(shape, generator=self.gen, device=x.device) < self.c.pixel_dropout
+        return self._drop
 
     def _u(self, n: int, lo: float, hi: float, device) -> torch.Tensor:
         return lo + (hi - lo) * torch.rand(n, generator=self.gen, device=device)
@@ -49,23 +58,25 @@ class Augmenter:
         x.sub_(mean).mul_(self._u(b, *self.c.contrast, dev).view(-1, 1, 1, 1)).add_(mean)
         pick = torch.randint(0, NOISE_BANK, (b,), generator=self.gen, device=dev)
         x.addcmul_(self._noise_bank(x)[pick], self._u(b, 0.0, self.c.noise_std, dev).view(-1, 1, 1, 1))
-        drop = torch.rand((b, 1, *x.shape[2:]), generator=self.gen, device=dev) < self.c.pixel_dropout
+        drop = self._drop_bank(x)[torch.randint(0, NOISE_BANK, (b,), generator=self.gen, device=dev)]
         return x.masked_fill_(drop, 0.0).clamp_(0.0, 1.0), actions
 
     def _shift_crop(self, x: torch.Tensor) -> torch.Tensor:
         """A crop of the same size shifted by up to crop_shift of the size (whole pixels;
-        the border repeats), by two gathers rather than a resampling grid."""
+        the border repeats), by one gather on the flattened padded image rather than a
+        resampling grid."""
         b, c, h, w = x.shape
         py, px = int(round(self.c.crop_shift * h)), int(round(self.c.crop_shift * w))
         if py == 0 and px == 0:
             return x
         padded = F.pad(x, (px, px, py, py), mode="replicate")
+        wp = w + 2 * px
         dy = torch.randint(0, 2 * py + 1, (b,), generator=self.gen, device=x.device)
         dx = torch.randint(0, 2 * px + 1, (b,), generator=self.gen, device=x.device)
-        rows = (torch.arange(h, device=x.device).view(1, 1, h, 1) + dy.view(b, 1, 1, 1))
-        padded = padded.gather(2, rows.expand(b, c, h, w + 2 * px))
-        cols = (torch.arange(w, device=x.device).view(1, 1, 1, w) + dx.view(b, 1, 1, 1))
-        return padded.gather(3, cols.expand(b, c, h, w))
+        grid = (torch.arange(h, device=x.device).view(h, 1) * wp
+                + torch.arange(w, device=x.device).view(1, w)).view(1, h * w)
+        index = (grid + (dy * wp + dx).view(b, 1)).view(b, 1, h * w).expand(b, c, h * w)
+        return padded.flatten(2).gather(2, index).view(b, c, h, w)
 
 
 def flip_batch(x: torch.Tensor, actions: torch.Tensor, flip: torch.Tensor):

@@ -22,7 +22,6 @@ from trainer.augment import Augmenter
 from trainer.checkpoint import save_checkpoint
 from trainer.config import TrainConfig
 from trainer.models import SmilNet, build_model
-from trainer.prefetch import prefetched
 from trainer.sampler import BalancedBatches, ShuffledBatches
 
 log = logging.getLogger(__name__)
@@ -161,7 +160,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
           "train_frames": int(len(train_idx)), "val_frames": int(len(val_idx)),
           "steps": total_steps, "baseline_val_loss": baseline})
     def prepare(idx: np.ndarray):
-        """One batch on the device, augmented (runs in the prefetch thread)."""
+        """One batch on the device, augmented."""
         x = images.batch(idx)
         task = torch.from_numpy(view.task_index[idx]).to(dev, non_blocking=True)
         env = torch.from_numpy(view.environment_index[idx]).to(dev, non_blocking=True)
@@ -179,7 +178,9 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
         for epoch in range(c.epochs):
             t_epoch, running, count = time.perf_counter(), 0.0, 0
             t = time.perf_counter()
-            for idx, x, task, env, act in prefetched(prepare, batches):
+            # Prepared in this thread: a prefetch thread was tried and cost 20-30 % on 2 cores
+            # (its tensor ops and the step's fight for the same cores; docs/results.md).
+            for idx, x, task, env, act in map(prepare, batches):
                 if stop is not None and stop.is_set():
                     raise Cancelled()
                 with _autocast(c, dev):

@@ -55,6 +55,30 @@ def test_augmenter_flips_only_the_allowed_tasks():
     assert torch.equal(out[:, 1], a[:, 1])
 
 
+def test_shift_crop_moves_each_image_by_whole_pixels_with_the_border_repeated():
+    cfg = tiny_config(crop_shift=0.25)
+    aug = Augmenter(cfg, torch.device("cpu"), seed=3)
+    x = torch.rand(16, 3, 8, 12)
+    out = aug._shift_crop(x)
+    padded = torch.nn.functional.pad(x, (3, 3, 2, 2), mode="replicate")
+    shifts = set()
+    for i in range(16):  # each output is some (dy, dx) window of its own padded image
+        found = [(dy, dx) for dy in range(5) for dx in range(7)
+                 if torch.equal(out[i], padded[i, :, dy:dy + 8, dx:dx + 12])]
+        assert found, f"image {i} is not a shifted window"
+        shifts.add(found[0])
+    assert len(shifts) > 4  # drawn per sample
+
+
+def test_pixel_dropout_zeroes_about_its_fraction_per_sample():
+    cfg = tiny_config(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.1, crop_shift=0.0)
+    aug = Augmenter(cfg, torch.device("cpu"), seed=0)
+    out, _ = aug(torch.full((64, 3, 20, 30), 0.5), torch.zeros(64, 2), torch.full((64,), 2))
+    dropped = (out == 0).all(dim=1).float().mean(dim=(1, 2))  # whole pixels, all channels
+    assert 0.07 < float(dropped.mean()) < 0.13
+    assert len({tuple(m.flatten().tolist()) for m in (out == 0)[:, 0]}) > 32  # masks differ
+
+
 def test_paper_schedule_divides_the_rate_by_ten_every_five_epochs():
     cfg = make_config("smil", "paper", backbone="compact", pretrained=None, input_size=(32, 24))
     assert (cfg.lr, cfg.epochs, cfg.batch_size, cfg.weight_decay) == (0.01, 30, 256, 5e-4)
