@@ -140,8 +140,8 @@ def test_deploy_drives_autonomously_and_rolls_back(server, trained):
         blob = (server.state.data.root / c.get("/api/checkpoints").json()[0]["path"]).read_bytes()
         up = c.post("/api/checkpoints?name=copy", content=blob).json()
         c.post("/api/deploy", json={"checkpoint_id": up["id"]})
-        assert server.status()["policy"] == server.status()["policy"] | {
-            "checkpoint_id": up["id"], "previous_id": first}
+        policy = server.status()["policy"]
+        assert (policy["checkpoint_id"], policy["previous_id"]) == (up["id"], first)
         back = c.post("/api/deploy/rollback").json()
         assert back["policy"]["checkpoint_id"] == first and back["policy"]["previous_id"] == up["id"]
         deployed = [k["id"] for k in c.get("/api/checkpoints").json() if k["deployed"]]
