@@ -61,16 +61,16 @@ $("f-outcome").oninput = drawEpisodes;
 // ---- one episode ----------------------------------------------------------------------------
 async function openEpisode(id) {
   stopPlaying();
-  const [ep, series] = await Promise.all([api("GET", `/api/episodes/${id}`),
-                                          api("GET", `/api/episodes/${id}/series`)]);
-  review.ep = ep; review.series = series; review.idx = ep.used_frames[0];
+  const ep = await api("GET", `/api/episodes/${id}`);
+  review.ep = ep; review.series = null; review.idx = ep.used_frames[0];
+  if (review.chart) { review.chart.destroy(); review.chart = null; }
   $("episode-list").hidden = true;
   $("episode-view").hidden = false;
   $("ep-scrub").max = Math.max(0, ep.frames - 1);
   $("ep-frames").textContent = ep.frames;
-  drawChart();
   showEpisode(ep);
-  seek(review.idx);
+  seek(review.idx); // the first frame shows at once; the chart follows when its series arrives
+  refreshSeries();
 }
 
 function showEpisode(ep) {
@@ -107,10 +107,10 @@ function seek(i) {
   review.idx = Math.max(0, Math.min(n - 1, i));
   $("ep-scrub").value = review.idx;
   $("ep-index").textContent = review.idx;
-  $("ep-t").textContent = review.series.t[review.idx].toFixed(2);
+  if (review.series) $("ep-t").textContent = review.series.t[review.idx].toFixed(2);
   $("ep-playhead").style.left = `${(100 * review.idx) / n}%`;
   const c = review.chart;
-  if (c) c.setCursor({ left: c.valToPos(review.series.t[review.idx], "x"), top: c.valToPos(0, "y") });
+  if (c && review.series) c.setCursor({ left: c.valToPos(review.series.t[review.idx], "x"), top: c.valToPos(0, "y") });
   loadFrame(review.idx);
 }
 
@@ -137,6 +137,7 @@ async function loadFrame(i) {
 
 // ---- playback at the recorded speed -----------------------------------------------------------
 function play() {
+  if (!review.series) return; // playback follows the recorded times
   if (review.idx >= review.ep.frames - 1) seek(review.trimIn);
   review.playing = true;
   $("ep-play").textContent = "Pause";
@@ -225,7 +226,10 @@ $("ep-download").onclick = async () => {
 };
 
 async function refreshSeries() {
-  review.series = await api("GET", `/api/episodes/${review.ep.id}/series`);
+  const id = review.ep.id;
+  const series = await api("GET", `/api/episodes/${id}/series`).catch(() => null);
+  if (!series || !review.ep || review.ep.id !== id) return;
+  review.series = series;
   drawChart();
   seek(review.idx);
 }

@@ -38,6 +38,18 @@ class Edits:
             changes["environment"] = self.env_change[key]
         return dataclasses.replace(frame, **changes) if changes else frame
 
+    def apply_to_series(self, series: dict[str, list]) -> dict[str, list]:
+        """`EpisodeReader.series()` with the relabels and the environment mark applied."""
+        n = len(series["t"])
+        tasks = list(series["task_index"])
+        for start, _task, index in sorted(self.relabels):
+            tasks[start:] = [index] * max(0, n - start)
+        env = list(series["environment"])
+        if self.env_change:
+            k = self.env_change["frame"]
+            env = [self.env_change["before"]] * k + [self.env_change["after"]] * max(0, n - k)
+        return series | {"task_index": tasks, "environment": env}
+
     def task_counts(self, recorded_task: str, start: int, end: int) -> dict[str, int]:
         """Frames per task in [start, end), relabels applied as `apply` does."""
         cuts = [(0, recorded_task)] + [(f, task) for f, task, _ in sorted(self.relabels)]

@@ -154,6 +154,36 @@ class EpisodeReader:
         yield from self._assemble(self._reader.iter_messages(
             starting_at=t0, ending_before=t_end + 1, log_time_order=True), start)
 
+    def series(self) -> dict[str, list]:
+        """Per recorded frame, without decoding any image: `t` (s), label and executed
+        `steering` / `throttle`, `task_index`, `environment` (as recorded)."""
+        n = len(self._times)
+        row = {t: i for i, t in enumerate(self._times)}
+        out: dict[str, list] = {k: [0.0] * n for k in (
+            "label_steering", "label_throttle", "executed_steering", "executed_throttle")}
+        out["task_index"] = [0] * n
+        out["environment"] = [""] * n
+        t0 = self._times[0] if n else 0
+        out["t"] = [(t - t0) / 1e9 for t in self._times]
+        topics = [TOPIC_LABEL, TOPIC_EXECUTED, TOPIC_TASK, TOPIC_ENVIRONMENT]
+        try:
+            for _, channel, msg in self._reader.iter_messages(topics=topics):
+                i = row.get(msg.log_time)
+                if i is None:
+                    continue
+                d = orjson.loads(msg.data)
+                if channel.topic == TOPIC_TASK:
+                    out["task_index"][i] = d["index"]
+                elif channel.topic == TOPIC_ENVIRONMENT:
+                    out["environment"][i] = d["label"]
+                else:
+                    kind = "label" if channel.topic == TOPIC_LABEL else "executed"
+                    out[f"{kind}_steering"][i] = d["steering"]
+                    out[f"{kind}_throttle"][i] = d["throttle"]
+        except (McapError, EOFError, ValueError, KeyError) as e:
+            raise EpisodeFileError(self.path, str(e)) from None
+        return out
+
     def frame(self, i: int) -> Frame:
         if not 0 <= i < len(self._times):
             raise IndexError(f"frame {i} out of range: the episode has {len(self._times)}")

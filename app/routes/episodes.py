@@ -45,10 +45,10 @@ class ReaderCache:
         with lock:
             return reader.frame(index).jpeg
 
-    def series(self, episode_id: str) -> list:
+    def series(self, episode_id: str) -> dict[str, list]:
         reader, lock = self._reader(episode_id)
         with lock:
-            return list(reader.frames())
+            return reader.series()
 
     def _reader(self, episode_id: str) -> tuple[EpisodeReader, threading.Lock]:
         ep = self.data.catalog.episode(episode_id)
@@ -131,16 +131,12 @@ def router(data: DataDir, auth) -> APIRouter:
         task as training sees them (relabels and the environment mark applied)."""
         edits = edits_of(data.catalog.episode(episode_id))
         try:
-            frames = [edits.apply(f) for f in readers.series(episode_id)]
+            s = edits.apply_to_series(readers.series(episode_id))
         except EpisodeFileError as e:
             raise HTTPException(422, str(e)) from None
-        return {"t": [round(f.t, 4) for f in frames],
-                "label_steering": [f.label.steering for f in frames],
-                "label_throttle": [f.label.throttle for f in frames],
-                "executed_steering": [f.executed.steering for f in frames],
-                "executed_throttle": [f.executed.throttle for f in frames],
-                "environment": [ENVIRONMENTS.index(f.environment) for f in frames],
-                "task_index": [f.task_index for f in frames]}
+        return s | {"t": [round(t, 4) for t in s["t"]],
+                    "environment": [ENVIRONMENTS.index(e) if e in ENVIRONMENTS else 0
+                                    for e in s["environment"]]}
 
     @r.get("/api/episodes/{episode_id}/file")
     def episode_file(episode_id: str):

@@ -84,3 +84,21 @@ def test_export_writes_the_used_frames_with_edits(data, tmp_path):
     assert len(fs) == 10
     assert [f.task for f in fs] == ["to_classroom"] * 5 + ["to_hallway"] * 5
     assert fs[0].jpeg == _frames(data, ep.id)[0].jpeg
+
+
+def test_the_review_series_matches_the_frames_with_the_edits_applied(data):
+    from storage.datadir import edits_of
+
+    ep = record(data, n=40, task="traverse_hallway")
+    data.relabel(ep.id, "to_classroom", 2, from_frame=25)
+    data.mark_environment(ep.id, 12)
+    ep = data.catalog.episode(ep.id)
+    with data.open_episode(ep.id) as view:
+        frames = [view.frame(i) for i in range(40)]  # every recorded frame, edits applied
+        series = edits_of(ep).apply_to_series(view.reader.series())
+    assert series["t"] == [f.t for f in frames]
+    assert series["label_steering"] == [f.label.steering for f in frames]
+    assert series["executed_throttle"] == [f.executed.throttle for f in frames]
+    assert series["task_index"] == [f.task_index for f in frames] == [0] * 25 + [2] * 15
+    assert series["environment"] == [f.environment for f in frames]
+    assert series["environment"][11:13] == ["hallway", "classroom"]
