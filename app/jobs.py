@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from sim.tasks import TASK_INDEX, TASKS
 from storage.catalog import NotFound
@@ -69,22 +69,14 @@ class TrainParams(BaseModel):
     seed: int | None = None
     deploy: bool = False  # "train and deploy": deploy the checkpoint when the job ends well
 
-    @field_validator("variant")
+    @field_validator("variant", "preset")
     @classmethod
-    def _variant(cls, v: str) -> str:
-        from trainer.config import VARIANTS
+    def _known(cls, v: str, info: ValidationInfo) -> str:
+        from trainer.config import PRESETS, VARIANTS
 
-        if v not in VARIANTS:
-            raise ValueError(f"unknown variant {v!r}; expected one of {', '.join(VARIANTS)}")
-        return v
-
-    @field_validator("preset")
-    @classmethod
-    def _preset(cls, v: str) -> str:
-        from trainer.config import PRESETS
-
-        if v not in PRESETS:
-            raise ValueError(f"unknown preset {v!r}; expected one of {', '.join(PRESETS)}")
+        known = {"variant": VARIANTS, "preset": PRESETS}[info.field_name]
+        if v not in known:
+            raise ValueError(f"unknown {info.field_name} {v!r}; expected one of {', '.join(known)}")
         return v
 
     @field_validator("tasks")

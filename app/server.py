@@ -68,6 +68,16 @@ class TeleopSettings(BaseModel):
     max_throttle: float = Field(ge=0.0, le=1.0)
 
 
+ERROR_CODES: dict[type[Exception], int] = {ModeError: 409, JobError: 409, NotFound: 404,
+                                           EditError: 422}
+
+
+def _json_error(code: int):
+    async def handler(_request, e: Exception):
+        return JSONResponse({"detail": str(e)}, status_code=code)
+    return handler
+
+
 def create_app(state: AppState) -> FastAPI:
     @asynccontextmanager
     async def lifespan(_app: FastAPI):
@@ -86,21 +96,8 @@ def create_app(state: AppState) -> FastAPI:
     app.state.smil = state
     auth = Depends(state.guard.require)
 
-    @app.exception_handler(ModeError)
-    async def _mode_error(_r, e: ModeError):
-        return JSONResponse({"detail": str(e)}, status_code=409)
-
-    @app.exception_handler(NotFound)
-    async def _not_found(_r, e: NotFound):
-        return JSONResponse({"detail": str(e)}, status_code=404)
-
-    @app.exception_handler(JobError)
-    async def _job_error(_r, e: JobError):
-        return JSONResponse({"detail": str(e)}, status_code=409)
-
-    @app.exception_handler(EditError)
-    async def _edit_error(_r, e: EditError):
-        return JSONResponse({"detail": str(e)}, status_code=422)
+    for error, code in ERROR_CODES.items():  # our errors, as {"detail"} with their code
+        app.add_exception_handler(error, _json_error(code))
 
     # -- the page ----------------------------------------------------------------------------
     @app.get("/", response_class=HTMLResponse)

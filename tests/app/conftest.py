@@ -56,6 +56,18 @@ def start_server(tmp_path, **overrides):
     return live, server, thread
 
 
+def server_with_episodes(tmp_path_factory, name: str, tasks, per_task: int, frames: int):
+    """A module's own server whose data folder holds synthetic episodes (a generator for
+    a fixture: yields the LiveServer with `.episodes`, stops the server after)."""
+    from tests.storage.helpers import record
+
+    live, server, thread = start_server(tmp_path_factory.mktemp(name))
+    live.episodes = [record(live.state.data, n=frames, task=t) for t in tasks for _ in range(per_task)]
+    yield live
+    server.should_exit = True
+    thread.join(timeout=20)
+
+
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
     live, server, thread = start_server(tmp_path_factory.mktemp("server"))

@@ -10,19 +10,13 @@ import time
 
 import pytest
 
-from tests.app.conftest import start_server
-from tests.storage.helpers import TASKS, record
+from tests.app.conftest import server_with_episodes
+from tests.storage.helpers import TASKS
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    live, srv, thread = start_server(tmp_path_factory.mktemp("jobs"))
-    for task in TASKS:
-        for _ in range(2):
-            record(live.state.data, n=30, task=task)
-    yield live
-    srv.should_exit = True
-    thread.join(timeout=20)
+    yield from server_with_episodes(tmp_path_factory, "jobs", TASKS, per_task=2, frames=30)
 
 
 def follow(live, job_id, timeout=240):

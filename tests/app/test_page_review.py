@@ -8,20 +8,15 @@ import pytest
 
 from sim.tasks import ENVIRONMENTS
 from storage.training_view import Selection, training_view
-from tests.app.conftest import open_page, start_server
-from tests.storage.helpers import record
+from tests.app.conftest import open_page, server_with_episodes
 
 N = 40
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    live, srv, thread = start_server(tmp_path_factory.mktemp("review"))
-    live.episodes = [record(live.state.data, n=N, task="traverse_hallway"),
-                     record(live.state.data, n=N, task="to_classroom")]
-    yield live
-    srv.should_exit = True
-    thread.join(timeout=10)
+    yield from server_with_episodes(tmp_path_factory, "review", ["traverse_hallway", "to_classroom"],
+                                    per_task=1, frames=N)
 
 
 @pytest.fixture

@@ -7,19 +7,13 @@ import time
 
 import pytest
 
-from tests.app.conftest import open_page, start_server
-from tests.storage.helpers import TASKS, record
+from tests.app.conftest import open_page, server_with_episodes
+from tests.storage.helpers import TASKS
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    live, srv, thread = start_server(tmp_path_factory.mktemp("train"))
-    for task in TASKS:
-        for _ in range(3):
-            record(live.state.data, n=40, task=task)
-    yield live
-    srv.should_exit = True
-    thread.join(timeout=20)
+    yield from server_with_episodes(tmp_path_factory, "train", TASKS, per_task=3, frames=40)
 
 
 @pytest.fixture
