@@ -77,8 +77,9 @@ class Images:
         """(B, 3, H, W) float in [0, 1] on the device."""
         if self.source is not None:
             x = self.source[torch.from_numpy(idx)]
-        else:
-            x = torch.from_numpy(self.view.images[np.sort(idx)])
+        else:  # read the memmap in file order, then put the rows back in the batch's order
+            rows, inverse = np.unique(idx, return_inverse=True)
+            x = torch.from_numpy(self.view.images[rows][inverse])
         x = x.to(self.device, non_blocking=True).permute(0, 3, 1, 2).float().div_(255.0)
         return x
 

@@ -117,3 +117,16 @@ def test_training_reports_events(tiny_view, tmp_path):
     epoch = next(e for e in events if e["type"] == "epoch")
     assert {"train_loss", "val_loss", "env_accuracy", "images_per_s"} <= set(epoch)
     assert len((tmp_path / "events.jsonl").read_text().splitlines()) == len(events)
+
+
+def test_batches_from_the_memmap_keep_the_batch_order(tiny_view, monkeypatch):
+    import trainer.train
+
+    idx = np.array([7, 2, 30, 2, 11, 0])  # unsorted, with a repeat: as balanced batches draw
+    in_ram = trainer.train.Images(tiny_view, torch.device("cpu")).batch(idx)
+    monkeypatch.setattr(trainer.train, "IN_MEMORY_LIMIT", 0)  # a set too large for RAM
+    from_disk = trainer.train.Images(tiny_view, torch.device("cpu"))
+    assert from_disk.source is None
+    assert torch.equal(from_disk.batch(idx), in_ram)
+    want = torch.from_numpy(np.asarray(tiny_view.images)[idx]).permute(0, 3, 1, 2).float() / 255
+    assert torch.equal(in_ram, want)
