@@ -25,7 +25,6 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from sim.tasks import TASK_INDEX, TASKS
-from storage.catalog import NotFound
 from storage.datadir import DataDir
 from storage.models import Checkpoint, TrainingJob
 
@@ -373,4 +372,3 @@ def job_json(job: TrainingJob) -> dict:
     return job.model_dump(mode="json")
 
 
-__all__ = ["FINAL", "JOB_KINDS", "JobError", "JobRunner", "NotFound", "job_json"]

@@ -8,9 +8,8 @@ const TASKS = ["traverse_hallway", "traverse_classroom", "to_classroom", "to_hal
 const VIEW_CHANGED = "smil:view";
 
 async function api(method, path, body, { raw = false, quiet = false } = {}) {
-  const headers = { "Authorization": `Bearer ${token}` };
-  if (!raw) headers["Content-Type"] = "application/json";
-  else headers["Content-Type"] = "application/octet-stream";
+  const headers = { "Authorization": `Bearer ${token}`,
+                    "Content-Type": raw ? "application/octet-stream" : "application/json" };
   const res = await fetch(path, {
     method, headers,
     body: body === undefined ? undefined : (raw ? body : JSON.stringify(body)),

@@ -40,6 +40,17 @@ def task_list(text: str) -> tuple[str, ...]:
     return names
 
 
+def int_list(text: str) -> tuple[int, ...]:
+    """Numbers separated by commas, e.g. DART iterations `0,1,2` (an argparse type)."""
+    try:
+        values = tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from None
+    if not values:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}")
+    return values
+
+
 def image_size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))

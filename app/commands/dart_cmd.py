@@ -14,7 +14,7 @@ import numpy as np
 from tqdm import tqdm
 
 from app.commands.collect_cmd import record_expert_episode
-from app.commands.common import add_data_arg, positive_int
+from app.commands.common import add_data_arg, int_list, positive_int
 from app.dart_noise import DartNoiser, DartSettings
 
 
@@ -37,7 +37,8 @@ def register(sub) -> None:
                        "checkpoint and held-out episodes (prints it; applying is separate)")
     e.add_argument("--checkpoint", type=Path, required=True)
     e.add_argument("--alpha", type=float, default=2.0)
-    e.add_argument("--dart-iterations", help="episodes of these iterations (default: all)")
+    e.add_argument("--dart-iterations", type=int_list,
+                   help="episodes of these iterations (default: all)")
     e.add_argument("--per-task", action="store_true")
     e.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     add_data_arg(e)
@@ -118,10 +119,7 @@ def estimate_next(args) -> int:
     data = DataDir(args.data)
     runtime = PolicyRuntime.load(args.checkpoint)
     cfg = runtime.ckpt.config
-    its = None
-    if args.dart_iterations:
-        its = tuple(int(i) for i in args.dart_iterations.split(",") if i.strip())
-    view = training_view(data, Selection(dart_iterations=its), cfg.input_size, ENVIRONMENTS,
+    view = training_view(data, Selection(dart_iterations=args.dart_iterations), cfg.input_size, ENVIRONMENTS,
                          cfg.val_fraction, cfg.seed)
     est = estimate(runtime, view, args.alpha, per_task=args.per_task)
     held_out = sorted({view.episode_ids[i] for i in set(view.episode_index[view.val_indices])})

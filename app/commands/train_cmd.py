@@ -10,7 +10,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from app.commands.common import add_data_arg, positive_int, task_list
+from app.commands.common import add_data_arg, int_list, positive_int, task_list
 from sim.tasks import ENVIRONMENTS, TASKS
 
 
@@ -24,7 +24,8 @@ def register(sub) -> None:
     p.add_argument("--epochs", type=positive_int)
     p.add_argument("--batch-size", type=positive_int)
     p.add_argument("--tasks", type=task_list, help="only episodes of these tasks (comma separated)")
-    p.add_argument("--dart-iterations", help="only episodes of these DART iterations (e.g. 0,1,2)")
+    p.add_argument("--dart-iterations", type=int_list,
+                   help="only episodes of these DART iterations (e.g. 0,1,2)")
     p.add_argument("--maps", help="only episodes recorded on these maps")
     p.add_argument("--pretrained", help="'imagenet' or a ResNet-18 weights file (resnet18 only)")
     p.add_argument("--backbone", choices=("compact", "resnet18"))
@@ -72,9 +73,8 @@ def train(args) -> int:
 
     cfg = make_config(args.variant, args.preset, epochs=args.epochs, batch_size=args.batch_size,
                       pretrained=args.pretrained, backbone=args.backbone, seed=args.seed)
-    iterations = _names(args.dart_iterations, "DART iterations")
     selection = Selection(tasks=args.tasks,
-                          dart_iterations=tuple(int(i) for i in iterations) if iterations else None,
+                          dart_iterations=args.dart_iterations,
                           maps=_names(args.maps, "maps"))
     data = DataDir(args.data)
     bar = tqdm(desc="training view", unit="frame", file=sys.stderr, disable=None)

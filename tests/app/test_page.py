@@ -29,12 +29,17 @@ def test_page_shows_the_camera(page):
     page.wait_for_function("document.getElementById('driver').textContent === 'you drive'")
 
 
-def test_task_key_and_arrow_drive_the_robot(page, live):
+def press_task_2(page):
+    """Once this page drives, key 2 selects traverse_classroom."""
     page.wait_for_function("document.getElementById('driver').textContent === 'you drive'",
                            timeout=15000)
     page.keyboard.press("2")
     page.wait_for_function("document.querySelector('#tasks .active')?.dataset.task === "
                            "'traverse_classroom'")
+
+
+def test_task_key_and_arrow_drive_the_robot(page, live):
+    press_task_2(page)
     assert live.status()["task"] == "traverse_classroom"
     before = live.status()["robot"]["pose"]
     page.keyboard.down("ArrowUp")
@@ -45,11 +50,7 @@ def test_task_key_and_arrow_drive_the_robot(page, live):
 
 
 def test_recording_from_the_page_lands_in_the_catalog(page, live):
-    page.wait_for_function("document.getElementById('driver').textContent === 'you drive'",
-                           timeout=15000)
-    page.keyboard.press("2")
-    page.wait_for_function("document.querySelector('#tasks .active')?.dataset.task === "
-                           "'traverse_classroom'")
+    press_task_2(page)
     with live.client() as c:
         known = {e["id"] for e in c.get("/api/episodes").json()}
     page.keyboard.press("r")
