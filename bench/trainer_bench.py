@@ -4,13 +4,13 @@ the policy runtime (JPEG to action) against the bare model forward."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from bench import Benchmark, Result, rate
 from bench.storage_bench import frames as synthetic_frames
@@ -19,10 +19,12 @@ from sim.tasks import ENVIRONMENTS, TASKS
 from storage.datadir import DataDir
 from storage.schema import EpisodeMeta
 from storage.training_view import Selection, training_view
+from trainer.batches import BatchMaker
 from trainer.config import make_config
 from trainer.models import build_model
 from trainer.runtime import PolicyRuntime, export_onnx, export_torchscript
-from trainer.train import make_optimizer, train
+from trainer.sampler import batches_for
+from trainer.train import make_optimizer, train, train_step
 
 STEPS = 60
 
@@ -39,44 +41,60 @@ def _data(tmp: Path, per_task: int = 600) -> DataDir:
     return data
 
 
-def _synthetic_rate(cfg, steps: int = STEPS) -> float:
-    """Images/s of the same model and optimizer on random tensors already in memory."""
+WARMUP = 5  # steps left out of every rate (thread pools, first allocations)
+BLOCKS, BLOCK_STEPS = 8, 5
+
+
+def _synthetic_batch(cfg):
+    """Random tensors already in memory, laid out as the trainer's batches (channels last:
+    a permuted uint8 NHWC gather)."""
+    w, h = cfg.input_size
+    b = cfg.batch_size
+    return (torch.rand(b, h, w, 3).permute(0, 3, 1, 2), torch.arange(b) % len(TASKS),
+            torch.randint(0, 2, (b,)), torch.rand(b, 2) * 2 - 1)
+
+
+def _alternating_rates(view, cfg) -> tuple[float, float]:
+    """Images/s of training steps on the real batches (the trainer's BatchMaker and
+    sampler) and on synthetic tensors, in alternating blocks of a few steps of one model
+    and optimizer: this VM's speed drifts by 10 % within a minute, and whole runs one
+    after the other compare the drift more than the pipelines."""
     torch.manual_seed(0)
     net = build_model(cfg)
     opt = make_optimizer(net, cfg)
-    w, h = cfg.input_size
-    x = torch.rand(cfg.batch_size, 3, h, w)
-    task = torch.arange(cfg.batch_size) % len(TASKS)
-    act = torch.rand(cfg.batch_size, 2) * 2 - 1
-    env = torch.randint(0, 2, (cfg.batch_size,))
+    make_batch = BatchMaker(view, cfg, torch.device("cpu"))
+    sampler = batches_for(cfg.balanced_batches, view.task_index, view.train_indices,
+                          cfg.batch_size, cfg.seed)
+    order = itertools.chain.from_iterable(itertools.repeat(sampler))
+    synthetic = _synthetic_batch(cfg)
+    sides = {"real": lambda: make_batch(next(order)), "synthetic": lambda: synthetic}
+    elapsed = dict.fromkeys(sides, 0.0)
     net.train()
-    for i in range(steps + 5):
-        if i == 5:
+    for block in range(BLOCKS + 1):
+        for name in sorted(sides, reverse=block % 2 == 1):  # alternate which goes first
             t = time.perf_counter()
-        pred, logits = net(x, task)
-        loss = F.mse_loss(pred, act) + cfg.env_loss_weight * F.cross_entropy(logits, env)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-    return steps * cfg.batch_size / (time.perf_counter() - t)
+            for _ in range(WARMUP if block == 0 else BLOCK_STEPS):
+                float(train_step(net, opt, cfg, *sides[name]()).detach())
+            if block:  # block 0 is the warm-up
+                elapsed[name] += time.perf_counter() - t
+    n = BLOCKS * BLOCK_STEPS * cfg.batch_size
+    return n / elapsed["real"], n / elapsed["synthetic"]
 
 
-WARMUP = 5  # steps left out of both rates (thread pools, first allocations)
-
-
-def _real_rate(view, cfg, out: Path) -> float:
-    """Images/s of the real pipeline over steps WARMUP..STEPS, from the trainer's events
-    (cumulative images and rate per step), so both sides skip the same warm-up."""
-    steps: dict[int, tuple[int, float]] = {}
+def _step_times(view, cfg, out: Path) -> tuple[float, float]:
+    """Milliseconds a step of a real `train` run takes after WARMUP steps, with and
+    without the making of its batch (from the run's step events)."""
+    steps: dict[int, tuple[float, float]] = {}
 
     def on_event(ev):
         if ev["type"] == "step":
-            seen = ev["step"] * cfg.batch_size
-            steps[ev["step"]] = (seen, seen / ev["images_per_s"])
+            elapsed = ev["step"] * cfg.batch_size / ev["images_per_s"]
+            steps[ev["step"]] = (elapsed, elapsed * ev["data_share"])
 
     train(view, cfg, out, progress=False, max_steps=STEPS + WARMUP, on_event=on_event)
-    (s0, t0), (s1, t1) = steps[WARMUP], steps[max(steps)]
-    return (s1 - s0) / (t1 - t0)
+    (t0, d0), (t1, d1) = steps[WARMUP], steps[max(steps)]
+    n = max(steps) - WARMUP
+    return 1e3 * (t1 - t0) / n, 1e3 * ((t1 - t0) - (d1 - d0)) / n
 
 
 def bench_training() -> list[Result]:
@@ -86,18 +104,16 @@ def bench_training() -> list[Result]:
         for variant in ("smil", "no_aug"):
             cfg = make_config(variant, "cpu-quick", epochs=10)  # enough epochs for STEPS
             view = training_view(data, Selection(), cfg.input_size, ENVIRONMENTS, 0.15, 0)
-            # interleaved twice, best of each: this VM's speed drifts within a run
-            real, synthetic = [], []
-            for _ in range(2):
-                real.append(_real_rate(view, cfg, Path(tmp) / f"{variant}.ckpt"))
-                synthetic.append(_synthetic_rate(cfg))
-            out.append(Result(f"trainer.throughput cpu-quick ({variant})", max(real),
-                              max(synthetic), "images/s",
-                              "the same model on synthetic tensors in memory", target=">= 0.9",
-                              details={"device": "cpu", "batch": cfg.batch_size,
-                                       "input": list(cfg.input_size),
-                                       "real": [round(r) for r in real],
-                                       "synthetic": [round(r) for r in synthetic]}))
+            real, synthetic = _alternating_rates(view, cfg)
+            with_batch, step_only = _step_times(view, cfg, Path(tmp) / f"{variant}.ckpt")
+            details = {"device": "cpu", "batch": cfg.batch_size, "input": list(cfg.input_size),
+                       "steps": BLOCKS * BLOCK_STEPS, "block_steps": BLOCK_STEPS}
+            out.append(Result(f"trainer.throughput cpu-quick ({variant})", real, synthetic,
+                              "images/s", "the same model on synthetic tensors in memory, "
+                              "alternating blocks", target=">= 0.9", details=details))
+            out.append(Result(f"trainer.step cpu-quick ({variant}, a train run)", with_batch,
+                              step_only, "ms", "the same run's steps without making batches",
+                              higher_is_better=False, target=">= 0.9"))
     return out
 
 
@@ -121,12 +137,15 @@ def bench_runtime() -> list[Result]:
                 t = np.array([2])
                 bare = rate(lambda rt=rt, x=x, t=t: rt.act_batch(x, t), min_time=1.0)
                 full = rate(lambda rt=rt: rt.act("to_classroom", jpeg=jpeg), min_time=1.0)
+                decode = rate(lambda rt=rt: rt.preprocess(jpeg), min_time=0.5)
+                # ratio = bare / end to end, so "within 1.3 x the bare forward" is >= 1/1.3
                 out.append(Result(f"trainer.runtime JPEG to action ({preset}, {backend})",
                                   1e3 / full, 1e3 / bare, "ms",
                                   f"bare {backend} forward on a ready tensor",
-                                  higher_is_better=False, target="<= 1.3 x",
+                                  higher_is_better=False, target=">= 0.77 (within 1.3 x)",
                                   details={"threads": torch.get_num_threads(),
-                                           "input": list(cfg.input_size)}))
+                                           "input": list(cfg.input_size),
+                                           "jpeg_decode_ms": round(1e3 / decode, 3)}))
     return out
 
 

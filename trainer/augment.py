@@ -1,90 +1,144 @@
 """The paper's augmentations (Section III-C) on batches, on whatever device trains.
 
-Per sample: contrast change, additive Gaussian noise, pixel dropout, a random shifted crop,
-and a horizontal flip with the steering sign flipped (throttle unchanged) for the tasks
-allowed to flip. torchvision's v2 transforms draw one set of parameters per call, so a
-batch would share them; these draw them per sample with a few tensor operations instead.
+Per sample: a random shifted crop, a horizontal flip with the steering sign flipped
+(throttle unchanged) for the tasks allowed to flip, a contrast change, additive Gaussian
+noise and pixel dropout. torchvision's v2 transforms draw one set of parameters per call,
+so a batch would share them; these draw them per sample with a few tensor operations.
+
+The work is split in two so that it costs little beside a CPU training step:
+- geometry (crop and flip) is an index of source pixels, applied while the batch is
+  gathered from the uint8 images (`gather_pixels`): one copy of a quarter of the bytes
+  of a float batch, with nothing padded or flipped in memory;
+- photometry (contrast, noise, dropout) is four in-place passes over the float batch;
+  noise and dropout masks are windows of banks drawn once, so no copy is made of them.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import torch
-import torch.nn.functional as F
 
 from sim.tasks import TASK_INDEX
 from trainer.config import TrainConfig
 
-NOISE_BANK = 512  # noise images and dropout masks drawn once; each sample picks one
+BANK_IMAGES = 512  # noise images and dropout masks drawn once; each batch reads a window
+
+
+@dataclass
+class Geometry:
+    """Where each output pixel of a batch comes from: output (y, x) of sample i is the
+    source pixel (rows[i, y], cols[i, x]). Out-of-image shifts repeat the border."""
+
+    rows: torch.Tensor  # (B, H) long
+    cols: torch.Tensor  # (B, W) long, reversed for mirrored samples
+    flip: torch.Tensor  # (B,) bool
+
+    def mirror_actions(self, actions: torch.Tensor) -> torch.Tensor:
+        """Negate the steering of the mirrored samples; throttle stays."""
+        sign = torch.ones_like(actions)
+        sign[:, 0] = torch.where(self.flip, -1.0, 1.0)
+        return actions * sign
+
+
+def gather_pixels(images: torch.Tensor, idx: torch.Tensor, geometry: Geometry | None) -> torch.Tensor:
+    """(N, H, W, 3) uint8 images -> the (B, H, W, 3) batch idx, cropped and mirrored as
+    `geometry` says (or as stored), in one gather of whole pixels."""
+    if geometry is None:
+        return images[idx]
+    n, h, w, c = images.shape
+    b = len(idx)
+    pixel = (idx.view(b, 1, 1) * (h * w) + geometry.rows.view(b, h, 1) * w
+             + geometry.cols.view(b, 1, w))
+    return images.view(n * h * w, c).index_select(0, pixel.view(-1)).view(b, h, w, c)
+
+
+def to_input(batch: torch.Tensor) -> torch.Tensor:
+    """(B, H, W, 3) uint8 -> the model's (B, 3, H, W) float in [0, 1]."""
+    return batch.permute(0, 3, 1, 2).float().div_(255.0)
+
+
+class Bank:
+    """Values drawn once into a flat tensor; a batch reads a window of it at a random
+    offset, which is a view: drawing fresh noise for every pixel of every batch costs a
+    good part of a CPU training step, and picking bank images per sample copies them.
+    The samples of one batch get disjoint windows, so their values are independent.
+    With `repeat`, each drawn value repeats that many times in a row (one dropout draw
+    for the three channels of a pixel) and windows start on a whole group."""
+
+    def __init__(self, draw, gen: torch.Generator, device: torch.device, repeat: int = 1):
+        self.draw, self.gen, self.device, self.repeat = draw, gen, device, repeat
+        self.values: torch.Tensor | None = None
+
+    def window(self, b: int, shape: tuple[int, ...]) -> torch.Tensor:
+        size = b * math.prod(shape)
+        if self.values is None or len(self.values) < 2 * size:
+            n = max(BANK_IMAGES, 2 * b) * math.prod(shape) // self.repeat
+            self.values = self.draw(n, generator=self.gen, device=self.device)
+            if self.repeat > 1:
+                self.values = self.values.repeat_interleave(self.repeat)
+        groups = (len(self.values) - size) // self.repeat + 1
+        start = self.repeat * int(torch.randint(0, groups, (1,), generator=self.gen,
+                                                device=self.device))
+        return self.values[start:start + size].view(b, *shape)
 
 
 class Augmenter:
     def __init__(self, config: TrainConfig, device: torch.device, seed: int = 0):
         self.c = config
+        self.device = device
         self.gen = torch.Generator(device=device)
         self.gen.manual_seed(seed)
         mask = torch.zeros(len(TASK_INDEX), dtype=torch.bool)
         for t in config.flip_tasks:
             mask[TASK_INDEX[t]] = True
         self.flip_ok = mask.to(device)
-        # drawing fresh noise for every pixel of every batch costs a good part of a CPU
-        # training step; a bank of noise images, picked and scaled per sample, does not
-        # (the same for the dropout masks: drawing 0.6 M uniforms a batch was a third of
-        # the augmentation's time)
-        self._noise: torch.Tensor | None = None
-        self._drop: torch.Tensor | None = None
+        self.noise = Bank(torch.randn, self.gen, device)
+        self.keep = Bank(self._keep_mask, self.gen, device, repeat=3)
 
-    def _noise_bank(self, x: torch.Tensor) -> torch.Tensor:
-        if self._noise is None or self._noise.shape[1:] != x.shape[1:]:
-            self._noise = torch.randn((NOISE_BANK, *x.shape[1:]), generator=self.gen,
-                                      device=x.device)
-        return self._noise
+    def _keep_mask(self, n: int, generator, device) -> torch.Tensor:
+        return (torch.rand(n, generator=generator, device=device) >= self.c.pixel_dropout).float()
 
-    def _drop_bank(self, x: torch.Tensor) -> torch.Tensor:
-        shape = (NOISE_BANK, 1, *x.shape[2:])
-        if self._drop is None or self._drop.shape != shape:
-            self._drop = torch.rand(shape, generator=self.gen, device=x.device) < self.c.pixel_dropout
-        return self._drop
+    def _u(self, n: int, lo: float, hi: float) -> torch.Tensor:
+        return lo + (hi - lo) * torch.rand(n, generator=self.gen, device=self.device)
 
-    def _u(self, n: int, lo: float, hi: float, device) -> torch.Tensor:
-        return lo + (hi - lo) * torch.rand(n, generator=self.gen, device=device)
+    def _shift(self, n: int, limit: int) -> torch.Tensor:
+        return torch.randint(-limit, limit + 1, (n,), generator=self.gen, device=self.device)
 
-    def __call__(self, x: torch.Tensor, actions: torch.Tensor, task: torch.Tensor):
-        """x: (B, 3, H, W) float in [0, 1]; returns augmented (x, actions)."""
-        b, dev = x.shape[0], x.device
+    def geometry(self, task: torch.Tensor, height: int, width: int) -> Geometry:
+        """Draw a crop shifted by up to crop_shift of the size (whole pixels) and a flip
+        (probability 0.5, allowed tasks only) per sample."""
+        b, dev = len(task), self.device
         flip = (torch.rand(b, generator=self.gen, device=dev) < 0.5) & self.flip_ok[task]
-        x, actions = flip_batch(x, actions, flip)
-        x = self._shift_crop(x)  # a new tensor: the in-place steps below are safe
+        py, px = round(self.c.crop_shift * height), round(self.c.crop_shift * width)
+        rows = (torch.arange(height, device=dev).view(1, -1)
+                + self._shift(b, py).view(b, 1)).clamp_(0, height - 1)
+        cols = (torch.arange(width, device=dev).view(1, -1)
+                + self._shift(b, px).view(b, 1)).clamp_(0, width - 1)
+        cols = torch.where(flip.view(b, 1), width - 1 - cols, cols)
+        return Geometry(rows, cols, flip)
+
+    def photometric(self, batch: torch.Tensor) -> torch.Tensor:
+        """(B, H, W, 3) uint8 -> (B, 3, H, W) float in [0, 1] with a contrast change,
+        Gaussian noise and pixel dropout drawn per sample."""
+        b, h, w, c = batch.shape
+        x = batch.permute(0, 3, 1, 2).float()  # 0..255; the 1/255 is folded in below
         mean = x.mean(dim=(1, 2, 3), keepdim=True)
-        x.sub_(mean).mul_(self._u(b, *self.c.contrast, dev).view(-1, 1, 1, 1)).add_(mean)
-        pick = torch.randint(0, NOISE_BANK, (b,), generator=self.gen, device=dev)
-        x.addcmul_(self._noise_bank(x)[pick], self._u(b, 0.0, self.c.noise_std, dev).view(-1, 1, 1, 1))
-        drop = self._drop_bank(x)[torch.randint(0, NOISE_BANK, (b,), generator=self.gen, device=dev)]
-        return x.masked_fill_(drop, 0.0).clamp_(0.0, 1.0), actions
+        a = self._u(b, *self.c.contrast).view(-1, 1, 1, 1)
+        x.mul_(a / 255.0).add_((1.0 - a) * mean / 255.0)  # (x - mean) * a + mean, in [0, 1]
+        # the windows are laid out like x (channels last), so each pass is one sweep
+        noise = self.noise.window(b, (h, w, c)).permute(0, 3, 1, 2)
+        x.addcmul_(noise, self._u(b, 0.0, self.c.noise_std).view(-1, 1, 1, 1))
+        x.mul_(self.keep.window(b, (h, w, c)).permute(0, 3, 1, 2))
+        return x.clamp_(0.0, 1.0)
 
-    def _shift_crop(self, x: torch.Tensor) -> torch.Tensor:
-        """A crop of the same size shifted by up to crop_shift of the size (whole pixels;
-        the border repeats), by one gather on the flattened padded image rather than a
-        resampling grid."""
-        b, c, h, w = x.shape
-        py, px = int(round(self.c.crop_shift * h)), int(round(self.c.crop_shift * w))
-        if py == 0 and px == 0:
-            return x
-        padded = F.pad(x, (px, px, py, py), mode="replicate")
-        wp = w + 2 * px
-        dy = torch.randint(0, 2 * py + 1, (b,), generator=self.gen, device=x.device)
-        dx = torch.randint(0, 2 * px + 1, (b,), generator=self.gen, device=x.device)
-        grid = (torch.arange(h, device=x.device).view(h, 1) * wp
-                + torch.arange(w, device=x.device).view(1, w)).view(1, h * w)
-        index = (grid + (dy * wp + dx).view(b, 1)).view(b, 1, h * w).expand(b, c, h * w)
-        return padded.flatten(2).gather(2, index).view(b, c, h, w)
-
-
-def flip_batch(x: torch.Tensor, actions: torch.Tensor, flip: torch.Tensor):
-    """Mirror the flagged images left-right and negate their steering; throttle stays."""
-    if not bool(flip.any()):
-        return x, actions
-    idx = flip.nonzero().squeeze(1)
-    x = x.index_copy(0, idx, x.index_select(0, idx).flip(-1))
-    sign = torch.ones_like(actions)
-    sign[:, 0] = torch.where(flip, -1.0, 1.0)
-    return x, actions * sign
+    def __call__(self, batch: torch.Tensor, actions: torch.Tensor,
+                 task: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """A (B, H, W, 3) uint8 batch, augmented: (B, 3, H, W) float in [0, 1], and the
+        actions with the mirrored samples' steering negated. (Training applies the same
+        steps while it gathers the batch: `trainer.train.Images.batch`.)"""
+        geometry = self.geometry(task, batch.shape[1], batch.shape[2])
+        idx = torch.arange(len(batch), device=batch.device)
+        x = self.photometric(gather_pixels(batch, idx, geometry))
+        return x, geometry.mirror_actions(actions)

@@ -63,3 +63,11 @@ class ShuffledBatches:
         order = self.rng.permutation(self.indices)
         for i in range(len(self)):
             yield order[i * self.batch_size:(i + 1) * self.batch_size]
+
+
+def batches_for(balanced: bool, task_index: np.ndarray, indices: np.ndarray, batch_size: int,
+                seed: int = 0) -> BalancedBatches | ShuffledBatches:
+    """The sampler a config asks for: balanced by task (smil, multihead) or shuffled (plain)."""
+    if balanced:
+        return BalancedBatches(task_index, indices, batch_size, seed)
+    return ShuffledBatches(indices, batch_size, seed)

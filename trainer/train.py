@@ -18,14 +18,14 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from storage.training_view import TrainingView
-from trainer.augment import Augmenter
+from trainer.augment import to_input
+from trainer.batches import BatchMaker, Images
 from trainer.checkpoint import save_checkpoint
 from trainer.config import TrainConfig
 from trainer.models import SmilNet, build_model
-from trainer.sampler import BalancedBatches, ShuffledBatches
+from trainer.sampler import batches_for
 
 log = logging.getLogger(__name__)
-IN_MEMORY_LIMIT = 6 * 1024**3  # bytes of images copied into RAM; beyond, read the memmap
 EVENT_EVERY = 20  # steps
 
 
@@ -60,30 +60,6 @@ def make_schedule(opt: torch.optim.Optimizer, c: TrainConfig):
     return torch.optim.lr_scheduler.StepLR(opt, step_size=c.lr_step_epochs, gamma=c.lr_gamma)
 
 
-class Images:
-    """Batches of images from the view: all in RAM when they fit, else from the memmap."""
-
-    def __init__(self, view: TrainingView, device: torch.device):
-        self.device = device
-        if view.images.nbytes <= IN_MEMORY_LIMIT:
-            self.source = torch.from_numpy(np.array(view.images))  # a writable copy in RAM
-            if device.type == "cuda":
-                self.source = self.source.pin_memory()
-        else:
-            self.source = None
-            self.view = view
-
-    def batch(self, idx: np.ndarray) -> torch.Tensor:
-        """(B, 3, H, W) float in [0, 1] on the device."""
-        if self.source is not None:
-            x = self.source[torch.from_numpy(idx)]
-        else:  # read the memmap in file order, then put the rows back in the batch's order
-            rows, inverse = np.unique(idx, return_inverse=True)
-            x = torch.from_numpy(self.view.images[rows][inverse])
-        x = x.to(self.device, non_blocking=True).permute(0, 3, 1, 2).float().div_(255.0)
-        return x
-
-
 def losses(net: SmilNet, c: TrainConfig, x, task, actions, env):
     pred, env_logits = net(x, task)
     action_loss = F.mse_loss(pred.float(), actions)
@@ -93,6 +69,17 @@ def losses(net: SmilNet, c: TrainConfig, x, task, actions, env):
     return loss, action_loss, pred, env_logits
 
 
+def train_step(net: SmilNet, opt: torch.optim.Optimizer, c: TrainConfig, x, task, env,
+               actions) -> torch.Tensor:
+    """One optimizer step on a batch; returns its action loss (not synchronised)."""
+    with _autocast(c, x.device):
+        loss, action_loss, _, _ = losses(net, c, x, task, actions, env)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+    return action_loss
+
+
 @torch.no_grad()
 def validate(net: SmilNet, c: TrainConfig, images: Images, view: TrainingView, idx: np.ndarray,
              device, batch: int = 512) -> dict:
@@ -100,7 +87,7 @@ def validate(net: SmilNet, c: TrainConfig, images: Images, view: TrainingView, i
     se, n, correct = 0.0, 0, 0
     for i in range(0, len(idx), batch):
         b = idx[i:i + batch]
-        x = images.batch(b)
+        x = to_input(images.batch(b))
         if c.channels_last and device.type == "cuda":
             x = x.contiguous(memory_format=torch.channels_last)
         task = torch.from_numpy(view.task_index[b]).to(device)
@@ -137,11 +124,8 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
         net = net.to(memory_format=torch.channels_last)
     opt = make_optimizer(net, c)
     sched = make_schedule(opt, c)
-    images = Images(view, dev)
-    aug = Augmenter(c, dev, c.seed) if c.augment else None
-    batches = (BalancedBatches(view.task_index, train_idx, c.batch_size, c.seed)
-               if c.balanced_batches else ShuffledBatches(train_idx, c.batch_size, c.seed))
-    actions_all = torch.from_numpy(view.actions)
+    make_batch = BatchMaker(view, c, dev)
+    batches = batches_for(c.balanced_batches, view.task_index, train_idx, c.batch_size, c.seed)
     baseline = float(((view.actions[val_idx] - view.actions[train_idx].mean(axis=0)) ** 2)
                      .mean()) if len(val_idx) else None
     events = open(events_path, "a") if events_path else None  # noqa: SIM115
@@ -160,19 +144,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     emit({"type": "start", "variant": c.variant, "preset": c.preset, "device": str(dev),
           "train_frames": int(len(train_idx)), "val_frames": int(len(val_idx)),
           "steps": total_steps, "baseline_val_loss": baseline})
-    def prepare(idx: np.ndarray):
-        """One batch on the device, augmented."""
-        x = images.batch(idx)
-        task = torch.from_numpy(view.task_index[idx]).to(dev, non_blocking=True)
-        env = torch.from_numpy(view.environment_index[idx]).to(dev, non_blocking=True)
-        act = actions_all[torch.from_numpy(idx)].to(dev, non_blocking=True)
-        if aug is not None:
-            x, act = aug(x, act, task)
-        if c.channels_last and dev.type == "cuda":
-            x = x.contiguous(memory_format=torch.channels_last)
-        return idx, x, task, env, act
-
-    step, seen, train_time = 0, 0, 0.0
+    step, seen, train_time, data_time = 0, 0, 0.0, 0.0
     metrics: dict = {}
     net.train()
     try:
@@ -181,20 +153,18 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
             t = time.perf_counter()
             # Prepared in this thread: a prefetch thread was tried and cost 20-30 % on 2 cores
             # (its tensor ops and the step's fight for the same cores; docs/results.md).
-            for idx, x, task, env, act in map(prepare, batches):
+            for batch_idx in batches:
                 if stop is not None and stop.is_set():
                     raise Cancelled()
-                with _autocast(c, dev):
-                    loss, action_loss, _, _ = losses(net, c, x, task, act, env)
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
+                x, task, env, act = make_batch(batch_idx)
+                data_time += time.perf_counter() - t
+                action_loss = train_step(net, opt, c, x, task, env, act)
                 if dev.type == "cuda" and step % every == 0:
                     torch.cuda.synchronize()
                 now = time.perf_counter()
-                train_time += now - t  # the step and any wait for its batch
+                train_time += now - t  # the step and the making of its batch
                 t = now
-                seen += len(idx)
+                seen += len(batch_idx)
                 running += float(action_loss.detach())
                 count += 1
                 step += 1
@@ -204,13 +174,15 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                     bar.set_postfix(loss=f"{running / count:.4f}", img_s=f"{ips:.0f}")
                     emit({"type": "step", "epoch": epoch, "step": step,
                           "train_loss": running / count, "images_per_s": ips,
+                          "data_share": data_time / train_time,
                           "lr": opt.param_groups[0]["lr"]})
                 if max_steps is not None and step >= max_steps:
                     break
             sched.step()
-            val = validate(net, c, images, view, val_idx, dev) if len(val_idx) else {}
+            val = validate(net, c, make_batch.images, view, val_idx, dev) if len(val_idx) else {}
             metrics = {"epoch": epoch + 1, "train_loss": running / max(count, 1),
                        "images_per_s": seen / max(train_time, 1e-9),
+                       "data_share": data_time / max(train_time, 1e-9),
                        "baseline_val_loss": baseline, **val,
                        "epoch_s": time.perf_counter() - t_epoch}
             emit({"type": "epoch", "step": step, **metrics})

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from tests.trainer.conftest import tiny_config
-from trainer.augment import Augmenter, flip_batch
+from trainer.augment import Augmenter, Geometry, gather_pixels, to_input
 from trainer.config import make_config
 from trainer.models import build_model
 from trainer.sampler import BalancedBatches, ShuffledBatches
@@ -33,50 +33,87 @@ def test_shuffled_batches_cover_the_data_unbalanced():
     assert sorted(np.concatenate(b).tolist()) == list(range(100))
 
 
+def _plain(**kw):
+    """An augmenter that changes nothing but what the test turns on."""
+    base = dict(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.0, crop_shift=0.0)
+    return Augmenter(tiny_config(**{**base, **kw}), torch.device("cpu"), seed=0)
+
+
+def _images(n, h=6, w=8):
+    return torch.randint(0, 256, (n, h, w, 3), dtype=torch.uint8)
+
+
 def test_flip_negates_steering_and_nothing_else():
-    x = torch.rand(4, 3, 6, 8)
+    aug = _plain()
+    images = _images(4)
     a = torch.tensor([[0.3, 0.5], [-0.2, 0.1], [0.7, -0.4], [0.0, 0.9]])
     flip = torch.tensor([True, False, True, False])
-    y, b = flip_batch(x, a, flip)
+    cols = torch.where(flip.view(4, 1), 7 - torch.arange(8), torch.arange(8))
+    g = Geometry(torch.arange(6).expand(4, 6), cols, flip)
+    x = aug.photometric(gather_pixels(images, torch.arange(4), g))
+    b = g.mirror_actions(a)
     assert torch.equal(b[:, 1], a[:, 1])
     assert torch.equal(b[:, 0], torch.tensor([-0.3, -0.2, -0.7, 0.0]))
-    assert torch.equal(y[0], x[0].flip(-1)) and torch.equal(y[1], x[1])
+    plain = to_input(images)
+    assert torch.allclose(x[0], plain[0].flip(-1)) and torch.allclose(x[1], plain[1])
+    assert torch.allclose(x[2], plain[2].flip(-1)) and torch.allclose(x[3], plain[3])
 
 
 def test_augmenter_flips_only_the_allowed_tasks():
-    cfg = tiny_config(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.0, crop_shift=0.0)
-    aug = Augmenter(cfg, torch.device("cpu"), seed=0)
+    aug = _plain()
     a = torch.tensor([[0.5, 0.5]] * 400)
     task = torch.tensor([0] * 100 + [1] * 100 + [2] * 100 + [3] * 100)
-    _, out = aug(torch.rand(400, 3, 6, 8), a.clone(), task)
+    images = _images(400)
+    x, out = aug(images, a.clone(), task)
     flipped = out[:, 0] < 0
     assert 20 < int(flipped[:100].sum()) < 80 and 20 < int(flipped[100:200].sum()) < 80
     assert not bool(flipped[200:].any())  # goal-directed tasks are never mirrored by default
     assert torch.equal(out[:, 1], a[:, 1])
+    plain = to_input(images)
+    for i in range(400):  # the image is mirrored exactly when the steering is
+        want = plain[i].flip(-1) if flipped[i] else plain[i]
+        assert torch.allclose(x[i], want, atol=1e-6)
 
 
 def test_shift_crop_moves_each_image_by_whole_pixels_with_the_border_repeated():
-    cfg = tiny_config(crop_shift=0.25)
-    aug = Augmenter(cfg, torch.device("cpu"), seed=3)
-    x = torch.rand(16, 3, 8, 12)
-    out = aug._shift_crop(x)
-    padded = torch.nn.functional.pad(x, (3, 3, 2, 2), mode="replicate")
+    aug = _plain(crop_shift=0.25, flip_tasks=())
+    images = _images(16, 8, 12)
+    x, _ = aug(images, torch.zeros(16, 2), torch.zeros(16, dtype=torch.long))
+    padded = torch.nn.functional.pad(to_input(images), (3, 3, 2, 2), mode="replicate")
     shifts = set()
     for i in range(16):  # each output is some (dy, dx) window of its own padded image
         found = [(dy, dx) for dy in range(5) for dx in range(7)
-                 if torch.equal(out[i], padded[i, :, dy:dy + 8, dx:dx + 12])]
+                 if torch.allclose(x[i], padded[i, :, dy:dy + 8, dx:dx + 12], atol=1e-6)]
         assert found, f"image {i} is not a shifted window"
         shifts.add(found[0])
     assert len(shifts) > 4  # drawn per sample
 
 
+def test_contrast_and_noise_are_drawn_per_sample():
+    aug = _plain(contrast=(0.5, 1.5), noise_std=0.05)
+    images = torch.full((64, 20, 30, 3), 128, dtype=torch.uint8)
+    images[:, :, :15] = 64  # two halves, so contrast has something to stretch
+    x, _ = aug(images, torch.zeros(64, 2), torch.full((64,), 2))
+    spread = (x[:, :, :, 15:].mean(dim=(1, 2, 3)) - x[:, :, :, :15].mean(dim=(1, 2, 3))) / (64 / 255)
+    assert 0.5 - 0.05 < float(spread.min()) and float(spread.max()) < 1.5 + 0.05
+    assert float(spread.std()) > 0.1  # a contrast per sample
+    residual = x[:, :, :, 15:] - x[:, :, :, 15:].mean(dim=(1, 2, 3), keepdim=True)
+    std = residual.std(dim=(1, 2, 3))
+    assert float(std.max()) < 0.06 and float(std.std()) > 0.005  # a noise level per sample
+    flat = residual.flatten(1)
+    corr = torch.corrcoef(flat[:8])  # and independent noise images within a batch
+    assert float((corr - torch.eye(8)).abs().max()) < 0.2
+
+
 def test_pixel_dropout_zeroes_about_its_fraction_per_sample():
-    cfg = tiny_config(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.1, crop_shift=0.0)
-    aug = Augmenter(cfg, torch.device("cpu"), seed=0)
-    out, _ = aug(torch.full((64, 3, 20, 30), 0.5), torch.zeros(64, 2), torch.full((64,), 2))
-    dropped = (out == 0).all(dim=1).float().mean(dim=(1, 2))  # whole pixels, all channels
+    aug = _plain(pixel_dropout=0.1)
+    x, _ = aug(torch.full((64, 20, 30, 3), 128, dtype=torch.uint8), torch.zeros(64, 2),
+               torch.full((64,), 2))
+    zero = x == 0
+    assert torch.equal(zero.all(dim=1), zero.any(dim=1))  # whole pixels, all channels
+    dropped = zero.all(dim=1).float().mean(dim=(1, 2))
     assert 0.07 < float(dropped.mean()) < 0.13
-    assert len({tuple(m.flatten().tolist()) for m in (out == 0)[:, 0]}) > 32  # masks differ
+    assert len({tuple(m.flatten().tolist()) for m in zero[:, 0]}) > 32  # masks differ
 
 
 def test_paper_schedule_divides_the_rate_by_ten_every_five_epochs():
@@ -117,16 +154,3 @@ def test_training_reports_events(tiny_view, tmp_path):
     epoch = next(e for e in events if e["type"] == "epoch")
     assert {"train_loss", "val_loss", "env_accuracy", "images_per_s"} <= set(epoch)
     assert len((tmp_path / "events.jsonl").read_text().splitlines()) == len(events)
-
-
-def test_batches_from_the_memmap_keep_the_batch_order(tiny_view, monkeypatch):
-    import trainer.train
-
-    idx = np.array([7, 2, 30, 2, 11, 0])  # unsorted, with a repeat: as balanced batches draw
-    in_ram = trainer.train.Images(tiny_view, torch.device("cpu")).batch(idx)
-    monkeypatch.setattr(trainer.train, "IN_MEMORY_LIMIT", 0)  # a set too large for RAM
-    from_disk = trainer.train.Images(tiny_view, torch.device("cpu"))
-    assert from_disk.source is None
-    assert torch.equal(from_disk.batch(idx), in_ram)
-    want = torch.from_numpy(np.asarray(tiny_view.images)[idx]).permute(0, 3, 1, 2).float() / 255
-    assert torch.equal(in_ram, want)
