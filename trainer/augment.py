@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from sim.tasks import TASK_INDEX
@@ -67,9 +68,12 @@ class Bank:
     With `repeat`, each drawn value repeats that many times in a row (one dropout draw
     for the three channels of a pixel) and windows start on a whole group."""
 
-    def __init__(self, draw, gen: torch.Generator, device: torch.device, repeat: int = 1):
+    def __init__(self, draw, gen: torch.Generator, device: torch.device, repeat: int = 1,
+                 seed: int = 0):
         self.draw, self.gen, self.device, self.repeat = draw, gen, device, repeat
         self.values: torch.Tensor | None = None
+        # offsets are drawn on the host: reading one drawn on a GPU would wait for it
+        self.offsets = np.random.default_rng(seed)
 
     def window(self, b: int, shape: tuple[int, ...]) -> torch.Tensor:
         size = b * math.prod(shape)
@@ -79,8 +83,7 @@ class Bank:
             if self.repeat > 1:
                 self.values = self.values.repeat_interleave(self.repeat)
         groups = (len(self.values) - size) // self.repeat + 1
-        start = self.repeat * int(torch.randint(0, groups, (1,), generator=self.gen,
-                                                device=self.device))
+        start = self.repeat * int(self.offsets.integers(groups))
         return self.values[start:start + size].view(b, *shape)
 
 
@@ -94,8 +97,8 @@ class Augmenter:
         for t in config.flip_tasks:
             mask[TASK_INDEX[t]] = True
         self.flip_ok = mask.to(device)
-        self.noise = Bank(torch.randn, self.gen, device)
-        self.keep = Bank(self._keep_mask, self.gen, device, repeat=3)
+        self.noise = Bank(torch.randn, self.gen, device, seed=seed)
+        self.keep = Bank(self._keep_mask, self.gen, device, repeat=3, seed=seed + 1)
 
     def _keep_mask(self, n: int, generator, device) -> torch.Tensor:
         return (torch.rand(n, generator=generator, device=device) >= self.c.pixel_dropout).float()

@@ -35,7 +35,8 @@ class Images:
     def batch(self, idx: np.ndarray, geometry: Geometry | None = None) -> torch.Tensor:
         """(B, H, W, 3) uint8 on the device, cropped and mirrored as `geometry` says."""
         if self.source is not None and self.on_device:  # one gather
-            return gather_pixels(self.source, torch.from_numpy(idx).to(self.device), geometry)
+            idx_t = torch.from_numpy(idx).to(self.device, non_blocking=True)
+            return gather_pixels(self.source, idx_t, geometry)
         if self.source is not None:
             x = self.source[torch.from_numpy(idx)]
         else:  # read the memmap in file order, then put the rows back in the batch's order

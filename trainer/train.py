@@ -149,7 +149,9 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     net.train()
     try:
         for epoch in range(c.epochs):
-            t_epoch, running, count = time.perf_counter(), 0.0, 0
+            # the loss sum stays on the device: reading it every step would make a GPU
+            # finish each step before the next batch is queued
+            t_epoch, running, count = time.perf_counter(), torch.zeros((), device=dev), 0
             t = time.perf_counter()
             # Prepared in this thread: a prefetch thread was tried and cost 20-30 % on 2 cores
             # (its tensor ops and the step's fight for the same cores; docs/results.md).
@@ -165,22 +167,23 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                 train_time += now - t  # the step and the making of its batch
                 t = now
                 seen += len(batch_idx)
-                running += float(action_loss.detach())
+                running += action_loss.detach()
                 count += 1
                 step += 1
                 bar.update()
                 if step % every == 0:
                     ips = seen / train_time
-                    bar.set_postfix(loss=f"{running / count:.4f}", img_s=f"{ips:.0f}")
+                    mean_loss = float(running) / count
+                    bar.set_postfix(loss=f"{mean_loss:.4f}", img_s=f"{ips:.0f}")
                     emit({"type": "step", "epoch": epoch, "step": step,
-                          "train_loss": running / count, "images_per_s": ips,
+                          "train_loss": mean_loss, "images_per_s": ips,
                           "data_share": data_time / train_time,
                           "lr": opt.param_groups[0]["lr"]})
                 if max_steps is not None and step >= max_steps:
                     break
             sched.step()
             val = validate(net, c, make_batch.images, view, val_idx, dev) if len(val_idx) else {}
-            metrics = {"epoch": epoch + 1, "train_loss": running / max(count, 1),
+            metrics = {"epoch": epoch + 1, "train_loss": float(running) / max(count, 1),
                        "images_per_s": seen / max(train_time, 1e-9),
                        "data_share": data_time / max(train_time, 1e-9),
                        "baseline_val_loss": baseline, **val,
