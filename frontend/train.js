@@ -83,6 +83,7 @@ async function showJob(id) {
   });
   jobsView.points = 0;
   $("job-chart").dataset.points = 0;
+  $("job-speed").textContent = "";
   refreshLog(id);
   clearInterval(jobsView.logTimer);
   jobsView.logTimer = setInterval(() => refreshLog(id), 2000);
@@ -94,9 +95,17 @@ async function showJob(id) {
   };
   followEvents(`/api/jobs/${id}/events`, (kind, ev) => {
     if (kind === "end") { showJobStatus(ev); clearInterval(jobsView.logTimer); refreshLog(id); refreshJobs(); refreshCheckpoints(); return; }
-    if (ev.type === "step") add(ev.step, ev.train_loss, null, null);
+    if (ev.type === "step") { add(ev.step, ev.train_loss, null, null); showSpeed(ev); }
     else if (ev.type === "epoch") add(ev.step, ev.train_loss, ev.val_loss ?? null, ev.env_accuracy ?? null);
   }, jobsView.abort.signal).catch(() => {});
+}
+
+// how fast a training job runs, and how much of its time goes to making batches
+function showSpeed(ev) {
+  const parts = [`step ${ev.step}`, `${fmt(ev.images_per_s, 0)} images/s`];
+  if (ev.data_share != null) parts.push(`${fmt(100 * ev.data_share, 0)} % of the time making batches`);
+  if (ev.lr != null) parts.push(`lr ${ev.lr}`);
+  $("job-speed").textContent = parts.join(" · ");
 }
 
 function showJobStatus(job) {

@@ -33,6 +33,8 @@ def test_train_watch_the_curve_deploy_and_drive(page, server):
     points = int(page.locator("#job-chart").get_attribute("data-points"))
     assert points >= 4  # a step or epoch point per event: the curve grew while it ran
     assert "wrote" in page.locator("#job-log").inner_text()
+    speed = page.locator("#job-speed").inner_text()  # e.g. "step 12 · 900 images/s · 4 % ..."
+    assert "images/s" in speed and "% of the time making batches" in speed
     row = page.locator("#checkpoints-table tbody tr").first
     row.wait_for()
     with server.client() as c:
