@@ -196,7 +196,7 @@ class DataDir:
         with open(out, "wb") as f:
             w = EpisodeFile(f, new_meta)
             for fr in frames:
-                w.write(fr.to_record())
+                w.write(fr)
             w.finish(EpisodeEnd(len(frames), 0, w.duration_s(), ep.outcome))
         return out
 

@@ -50,24 +50,13 @@ class EpisodeFileError(ValueError):
         super().__init__(f"{path}: {problem}")
 
 
-@dataclass(frozen=True, slots=True)
-class Frame:
-    index: int  # position in the recorded episode (before trimming)
-    time_ns: int
-    t: float  # seconds since the episode's first frame
-    jpeg: bytes
-    label: Command
-    executed: Command
-    task: str
-    task_index: int
-    environment: str
-    pose: tuple[float, float, float]
-    dart: DartNoise | None
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Frame(FrameRecord):
+    """A recorded frame as read back: the record (which the writer takes as it is, to
+    rewrite or export a file), its position and its time in the episode."""
 
-    def to_record(self) -> FrameRecord:
-        """The frame as the writer takes it (to rewrite or export a file)."""
-        return FrameRecord(self.time_ns, self.jpeg, self.label, self.executed, self.task,
-                           self.task_index, self.environment, self.pose, self.dart)
+    index: int  # position in the recorded episode (before trimming)
+    t: float  # seconds since the episode's first frame
 
 
 class EpisodeReader:

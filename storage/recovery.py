@@ -49,7 +49,7 @@ def salvage(part: Path, period_s: float = 0.05) -> Recovered:
     with open(tmp, "wb") as f:
         out = EpisodeFile(f, meta)
         for fr in frames:
-            out.write(fr.to_record())
+            out.write(fr)
         out.finish(end)
         f.flush()
         os.fsync(f.fileno())
