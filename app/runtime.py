@@ -11,7 +11,7 @@ from app.auth import Guard, origins_for, resolve_token
 from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop
 from app.jobs import JobRunner
-from app.robots import ROBOTS
+from app.robots import ROBOTS, RobotOptions
 from app.server import AppState, create_app
 from app.teleop import Teleop
 from storage.datadir import DataDir
@@ -32,6 +32,8 @@ class ServeConfig:
     max_throttle: float = 1.0
     width: int = 320
     height: int = 240
+    serial: str = "/dev/ttyUSB0"  # create2
+    camera: str = "0"  # create2
 
 
 def build(config: ServeConfig, token: str | None = None):
@@ -40,7 +42,8 @@ def build(config: ServeConfig, token: str | None = None):
         raise ValueError(f"unknown robot {config.robot!r}; expected one of {', '.join(ROBOTS)}")
     token = token or resolve_token(config.host)[0]
     data = DataDir(config.data)
-    robot = ROBOTS[config.robot](config.map, config.width, config.height, 1.0 / config.rate_hz)
+    robot = ROBOTS[config.robot].from_options(RobotOptions(
+        config.map, config.width, config.height, 1.0 / config.rate_hz, config.serial, config.camera))
     robot.connect()
     teleop = Teleop(max_throttle=config.max_throttle)
     hub = CameraHub()

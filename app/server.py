@@ -91,6 +91,7 @@ def create_app(state: AppState) -> FastAPI:
                 state.scene.stop()
             state.jobs.shutdown()
             state.loop.stop()
+            state.robot.disconnect()  # a real robot: wheels, sensor stream and port off
 
     app = FastAPI(title="SMIL Studio", lifespan=lifespan)
     app.state.smil = state
@@ -264,7 +265,7 @@ def status_of(state: AppState) -> dict:
     return {
         "robot": {"kind": robot.kind, "map": robot.map_name, "pose": [x, y, yaw],
                   "environment": robot.environment(),
-                  "collisions": getattr(robot, "collisions", 0)},
+                  "collisions": getattr(robot, "collisions", 0), "details": robot.details()},
         "mode": loop.mode,
         "task": loop.task,
         "task_index": TASK_INDEX[loop.task],

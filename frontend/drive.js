@@ -127,7 +127,7 @@ let lastStatus = null;
 function showStatus(s) {
   lastStatus = s;
   youDrive = s.you_drive;
-  $("robot").textContent = `${s.robot.kind} robot on ${s.robot.map}`;
+  $("robot").textContent = `${s.robot.kind} robot on ${s.robot.map || s.robot.details?.port || "?"}`;
   $("driver").textContent = youDrive ? "you drive" : (s.driver ? "someone else drives" : "nobody drives");
   $("driver").classList.toggle("ok", youDrive);
   $("takeover").hidden = youDrive;
@@ -147,12 +147,13 @@ function showStatus(s) {
   const rows = [
     ["task", `${s.task} (${s.task_index})`], ["mode", s.mode],
     ["pose", `${x.toFixed(2)}, ${y.toFixed(2)}, ${yaw.toFixed(2)}`],
-    ["environment", s.robot.environment], ["collisions", s.robot.collisions],
+    ["environment", s.robot.environment ?? "–"], ["collisions", s.robot.collisions],
+    ...Object.entries(s.robot.details || {}),
     ["command", `${s.command.steering.toFixed(2)}, ${s.command.throttle.toFixed(2)}`],
     ["viewers", s.camera.viewers], ["refused msgs", s.teleop.refused],
   ];
   for (const [name, sec] of Object.entries(s.loop.sections)) rows.push([name, `${sec.mean_ms.toFixed(2)} ms (p99 ${sec.p99_ms.toFixed(2)})`]);
-  $("state").tBodies[0].innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${v}</td></tr>`).join("");
+  $("state").tBodies[0].innerHTML = rows.map(([k, v]) => `<tr><td>${esc(k)}</td><td>${esc(v)}</td></tr>`).join("");
   if (s.viser_url && !$("viser").src) {
     const url = s.viser_url.replace("127.0.0.1", location.hostname);
     $("viser").src = url; $("viser-link").href = url;

@@ -10,8 +10,14 @@ from app.commands.common import add_data_arg
 
 def register(sub) -> None:
     p = sub.add_parser("serve", help="start the web server on the (simulated) robot")
-    p.add_argument("--robot", default="sim", help="robot backend (default: sim)")
+    p.add_argument("--robot", default="sim", choices=["sim", "create2"],
+                   help="robot backend (default: sim)")
     p.add_argument("--map", default="floor3", help="map NAME or PATH for the simulated robot")
+    p.add_argument("--serial", default="/dev/ttyUSB0",
+                   help="create2: the robot's serial port, or 'emulator' for an emulated "
+                        "Create 2 on --map (default: /dev/ttyUSB0)")
+    p.add_argument("--camera", default="0",
+                   help="create2: the USB camera's OpenCV index or device path (default: 0)")
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8000)
     p.add_argument("--rate", type=float, default=20.0, help="control loop rate, Hz")
@@ -37,10 +43,12 @@ def run(args) -> int:
         raise ValueError(f"--max-throttle must be in (0, 1], got {args.max_throttle}")
     config = ServeConfig(robot=args.robot, map=args.map, host=args.host, port=args.port,
                          data=args.data, rate_hz=args.rate, viser=not args.no_viser,
-                         viser_port=args.viser_port, max_throttle=args.max_throttle)
+                         viser_port=args.viser_port, max_throttle=args.max_throttle,
+                         serial=args.serial, camera=args.camera)
     app, state, token = build(config, token)
     url = page_url(config, token)
-    print(f"SMIL Studio on the {state.robot.kind} robot ({state.robot.map_name}); open\n\n"
+    where = state.robot.map_name or getattr(state.robot, "port_name", "")
+    print(f"SMIL Studio on the {state.robot.kind} robot ({where}); open\n\n"
           f"    {url}\n", flush=True)
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
     return 0

@@ -11,6 +11,18 @@ from sim.actions import Action
 
 
 @dataclass(frozen=True)
+class RobotOptions:
+    """What `smil serve` knows about the robot to build; each backend takes what it needs."""
+
+    map: str = "floor3"  # sim: the map driven on; create2 with the emulator: its map
+    width: int = 320  # camera frame size
+    height: int = 240
+    dt: float = 0.05  # control period, s
+    serial: str = "/dev/ttyUSB0"  # create2: the serial port (any pyserial URL) or "emulator"
+    camera: str = "0"  # create2: an OpenCV camera index or device path
+
+
+@dataclass(frozen=True)
 class CameraFrame:
     seq: int
     capture_ns: int  # time.time_ns() when the image was taken
@@ -20,6 +32,10 @@ class CameraFrame:
 class Robot(ABC):
     kind: str = "robot"
     supports_expert: bool = False  # the scripted expert needs the simulator's map knowledge
+
+    @classmethod
+    @abstractmethod
+    def from_options(cls, options: RobotOptions) -> Robot: ...
 
     @abstractmethod
     def connect(self) -> None: ...
@@ -52,3 +68,7 @@ class Robot(ABC):
     @property
     def map_name(self) -> str:
         return ""
+
+    def details(self) -> dict[str, object]:
+        """What else the page shows about this robot (name -> value)."""
+        return {}

@@ -6,7 +6,7 @@ import threading
 import time
 from collections import deque
 
-from app.robots.base import CameraFrame, Robot
+from app.robots.base import CameraFrame, Robot, RobotOptions
 from sim.actions import Action
 from sim.env import SimEnv, as_world, start_pose
 from sim.mapfile import load_map
@@ -26,6 +26,10 @@ class SimRobot(Robot):
         self.collisions = 0
         self.command = Action(0.0, 0.0)  # the motor command register
         self.actuations: deque[tuple[Action, int]] = deque(maxlen=2048)  # (command, time_ns)
+
+    @classmethod
+    def from_options(cls, options: RobotOptions) -> SimRobot:
+        return cls(options.map, options.width, options.height, options.dt)
 
     @property
     def map_name(self) -> str:
