@@ -55,6 +55,9 @@ class Create2Emulator:
         return self
 
     def close(self) -> None:
+        """Stop and release the pseudo-terminal (once: a closed fd number may be reused)."""
+        if self._stop.is_set():
+            return
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=2)
