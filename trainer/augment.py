@@ -9,8 +9,8 @@ The work is split in two so that it costs little beside a CPU training step:
 - geometry (crop and flip) is an index of source pixels, applied while the batch is
   gathered from the uint8 images (`gather_pixels`): one copy of a quarter of the bytes
   of a float batch, with nothing padded or flipped in memory;
-- photometry (contrast, noise, dropout) is four in-place passes over the float batch;
-  noise and dropout masks are windows of banks drawn once, so no copy is made of them.
+- photometry (contrast, noise, dropout, clamp) is a few in-place passes over the float
+  batch; noise and dropout masks are windows of banks drawn once, so no copy is made.
 """
 
 from __future__ import annotations
@@ -140,7 +140,7 @@ class Augmenter:
                  task: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """A (B, H, W, 3) uint8 batch, augmented: (B, 3, H, W) float in [0, 1], and the
         actions with the mirrored samples' steering negated. (Training applies the same
-        steps while it gathers the batch: `trainer.train.Images.batch`.)"""
+        steps while it gathers the batch: `trainer.batches.BatchMaker`.)"""
         geometry = self.geometry(task, batch.shape[1], batch.shape[2])
         idx = torch.arange(len(batch), device=batch.device)
         x = self.photometric(gather_pixels(batch, idx, geometry))

@@ -128,10 +128,6 @@ class Create2Robot(Robot):
     def environment(self) -> str | None:
         return None  # no map knowledge on the real robot
 
-    @property
-    def map_name(self) -> str:
-        return ""
-
     def details(self) -> dict[str, object]:
         with self._lock:
             s = dict(self.sensors)

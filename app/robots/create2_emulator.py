@@ -162,8 +162,13 @@ class Create2Emulator:
         with self._lock:
             if not self.streaming or self.paused:
                 return None
-            wrap = lambda c: (int(math.floor(c)) + 32768) % 65536 - 32768  # noqa: E731
             values = {oi.BUMPS_WHEEL_DROPS: self.bumps, oi.OI_MODE: self.mode, oi.VOLTAGE: 15600,
                       oi.BATTERY_CHARGE: 2400, oi.BATTERY_CAPACITY: 2696,
-                      oi.LEFT_ENCODER: wrap(self._counts[0]), oi.RIGHT_ENCODER: wrap(self._counts[1])}
+                      oi.LEFT_ENCODER: _counter(self._counts[0]),
+                      oi.RIGHT_ENCODER: _counter(self._counts[1])}
             return oi.stream_packet({pid: values[pid] for pid in self.streaming if pid in values})
+
+
+def _counter(counts: float) -> int:
+    """Whole counts as the robot's signed 16-bit encoder register holds them (rolling over)."""
+    return (math.floor(counts) + 32768) % 65536 - 32768
