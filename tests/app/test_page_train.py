@@ -32,7 +32,8 @@ def test_train_watch_the_curve_deploy_and_drive(page, server):
                            timeout=240_000)
     points = int(page.locator("#job-chart").get_attribute("data-points"))
     assert points >= 4  # a step or epoch point per event: the curve grew while it ran
-    assert "wrote" in page.locator("#job-log").inner_text()
+    # the log is fetched again when the job ends; it may land just after the status
+    page.wait_for_function("document.getElementById('job-log').textContent.includes('wrote')")
     speed = page.locator("#job-speed").inner_text()  # e.g. "step 12 · 900 images/s · 4 % ..."
     assert "images/s" in speed and "% of the time making batches" in speed
     row = page.locator("#checkpoints-table tbody tr").first
