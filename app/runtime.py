@@ -43,7 +43,8 @@ def build(config: ServeConfig, token: str | None = None):
     token = token or resolve_token(config.host)[0]
     data = DataDir(config.data)
     robot = ROBOTS[config.robot].from_options(RobotOptions(
-        config.map, config.width, config.height, 1.0 / config.rate_hz, config.serial, config.camera))
+        map=config.map, width=config.width, height=config.height, dt=1.0 / config.rate_hz,
+        serial=config.serial, camera=config.camera))
     robot.connect()
     teleop = Teleop(max_throttle=config.max_throttle)
     hub = CameraHub()

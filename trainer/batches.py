@@ -75,6 +75,11 @@ class BatchMaker:
             geometry = self.augment.geometry(task, *self.size)
             x = self.augment.photometric(self.images.batch(idx, geometry))
             act = geometry.mirror_actions(act)
-        if self.config.channels_last and dev.type == "cuda":
-            x = x.contiguous(memory_format=torch.channels_last)
-        return x, task, env, act
+        return model_layout(x, self.config), task, env, act
+
+
+def model_layout(x: torch.Tensor, config: TrainConfig) -> torch.Tensor:
+    """The memory layout the model runs in: channels_last on CUDA when the config asks."""
+    if config.channels_last and x.device.type == "cuda":
+        return x.contiguous(memory_format=torch.channels_last)
+    return x

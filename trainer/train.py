@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from storage.training_view import TrainingView
 from trainer.augment import to_input
-from trainer.batches import BatchMaker, Images
+from trainer.batches import BatchMaker, Images, model_layout
 from trainer.checkpoint import save_checkpoint
 from trainer.config import TrainConfig
 from trainer.models import SmilNet, build_model
@@ -87,9 +87,7 @@ def validate(net: SmilNet, c: TrainConfig, images: Images, view: TrainingView, i
     se, n, correct = 0.0, 0, 0
     for i in range(0, len(idx), batch):
         b = idx[i:i + batch]
-        x = to_input(images.batch(b))
-        if c.channels_last and device.type == "cuda":
-            x = x.contiguous(memory_format=torch.channels_last)
+        x = model_layout(to_input(images.batch(b)), c)
         task = torch.from_numpy(view.task_index[b]).to(device)
         with _autocast(c, device):
             pred, env_logits = net(x, task)

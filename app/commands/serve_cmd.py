@@ -47,7 +47,7 @@ def run(args) -> int:
                          serial=args.serial, camera=args.camera)
     app, state, token = build(config, token)
     url = page_url(config, token)
-    where = state.robot.map_name or getattr(state.robot, "port_name", "")
+    where = state.robot.map_name or state.robot.details().get("port", "")
     print(f"SMIL Studio on the {state.robot.kind} robot ({where}); open\n\n"
           f"    {url}\n", flush=True)
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
