@@ -35,6 +35,12 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+# Pages a browser opens by URL, where it cannot send a header: only these (and the
+# WebSockets) take the token from the query string. Everything else needs the header, so a
+# leaked page URL cannot drive a body-less POST from another site.
+QUERY_TOKEN_PAGES = frozenset({"/", "/docs", "/openapi.json"})
+
+
 class Guard:
     """Checks the token on requests and WebSockets, and the Origin of WebSockets."""
 
@@ -43,17 +49,21 @@ class Guard:
         self.allowed_origins = allowed_origins
 
     def valid(self, presented: str | None) -> bool:
-        return presented is not None and secrets.compare_digest(presented, self.token)
+        # as bytes: compare_digest refuses str with non-ASCII characters
+        return presented is not None and secrets.compare_digest(
+            presented.encode("utf-8", "surrogateescape"), self.token.encode())
 
-    def presented(self, headers, query) -> str | None:
+    def presented(self, headers, query=None) -> str | None:
+        """The bearer token of the headers, else the `token` query parameter if given."""
         auth = headers.get("authorization", "")
-        if auth.lower().startswith("bearer "):
+        if auth[:7].lower() == "bearer ":
             return auth[7:].strip()
-        return query.get("token")
+        return None if query is None else query.get("token")
 
     def require(self, request: Request) -> None:
         """FastAPI dependency for every /api route but health."""
-        if not self.valid(self.presented(request.headers, request.query_params)):
+        page = request.method in ("GET", "HEAD") and request.url.path in QUERY_TOKEN_PAGES
+        if not self.valid(self.presented(request.headers, request.query_params if page else None)):
             raise HTTPException(401, "missing or wrong access token: use the URL printed by "
                                      "`smil serve`, or send 'Authorization: Bearer <token>'")
 

@@ -20,7 +20,7 @@ from app.dart_noise import DartNoiser
 from app.policy import Observation, PolicySlot, PolicySource
 from app.robots.base import Robot
 from app.teleop import Teleop
-from sim.actions import Action
+from sim.actions import STOP, Action
 from sim.expert import Expert, make_expert
 from sim.tasks import TASK_INDEX
 from storage.datadir import DataDir
@@ -87,6 +87,9 @@ class ControlLoop:
         self.dart = DartNoiser()
         self._dart_written = -1  # the noise version last written to the recording
         self.policy = PolicySlot()
+        self.estopped = False  # the emergency stop: held until released, in every mode
+        self._last_seq: int | None = None
+        self.stale_frames = 0  # camera frames handed back a second time (seq repeated)
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -103,6 +106,16 @@ class ControlLoop:
         self.robot.stop()
 
     # -- what the API changes ------------------------------------------------------------------
+    def set_estop(self, engaged: bool) -> None:
+        """Engaged: the robot stops now and every cycle sends a stop until released,
+        whatever the mode, the DART noise or the driver say."""
+        self.estopped = engaged
+        if engaged:
+            self.robot.stop()
+            log.warning("emergency stop engaged")
+        else:
+            log.info("emergency stop released")
+
     def set_mode(self, mode: str) -> None:
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
@@ -193,6 +206,18 @@ class ControlLoop:
                               self._recording_started)
 
     # -- the loop ------------------------------------------------------------------------------
+    def executed(self, label: Action, mode: str) -> Action:
+        """What the robot executes for this cycle's label. A stop is a stop: the emergency
+        stop, and a supervisor that commands none (no driver, the deadman expired, an expert
+        with nothing to do) get no DART noise. A policy's command is executed as it is.
+        The throttle limit bounds what is executed, noise included."""
+        if self.estopped or not label.is_finite():
+            return STOP
+        if mode != "autonomous" and label != STOP:
+            label = self.dart.perturb(label)
+        limit = self.teleop.max_throttle
+        return Action(label.steering, max(-limit, min(limit, label.throttle)))
+
     def _run(self) -> None:
         next_t = time.perf_counter()
         while self._running:
@@ -220,10 +245,12 @@ class ControlLoop:
             self.hub.publish(EncodedFrame(frame.seq, frame.capture_ns, jpeg))
         with self._lock:
             source, mode, task, rec = self._source, self.mode, self.task, self._recorder
+        if frame.seq == self._last_seq:
+            self.stale_frames += 1  # the camera had nothing new: the same image again
+        self._last_seq = frame.seq
         with t.section("decide"):
             label = source.decide(Observation(pose, jpeg, task))
-            # DART: a supervisor's command is perturbed; a policy's is executed as it is
-            action = self.dart.perturb(label) if mode != "autonomous" else label
+            action = self.executed(label, mode)
         with t.section("act"):
             self.robot.send_command(action, self.period)
         with t.section("record"):
@@ -232,10 +259,10 @@ class ControlLoop:
                 noise = None
                 if self.dart.version != self._dart_written:
                     noise, self._dart_written = self.dart.settings.noise_record(), self.dart.version
-                rec.put(FrameRecord(frame.capture_ns, jpeg,
+                rec.put(FrameRecord(time.time_ns(), jpeg,
                                     Command(label.steering, label.throttle, src),
                                     Command(action.steering, action.throttle, src), task,
-                                    TASK_INDEX[task], env, pose, noise))
+                                    TASK_INDEX[task], env, pose, noise, frame.capture_ns))
         self.last_action, self.last_label = action, label
         self.cycles += 1
         t.cycle_done()

@@ -21,12 +21,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from sim.tasks import TASK_INDEX, TASKS
 from storage.datadir import DataDir
 from storage.models import Checkpoint, TrainingJob
+from storage.schema import MAX_DART_ITERATION
 
 log = logging.getLogger(__name__)
 FINAL = ("done", "failed", "cancelled", "interrupted")
@@ -57,15 +59,28 @@ class JobPaths:
 
 
 # -- what each kind of job takes and does ------------------------------------------------------
-class TrainParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+Iterations = Annotated[list[Annotated[int, Field(ge=0, le=MAX_DART_ITERATION)]],
+                       Field(max_length=1000)]
+Seed = Annotated[int, Field(ge=0, le=2**32 - 1)]
+MAP_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"  # a name, never a path
+
+
+class ParamsError(ValueError):
+    """Parameters that pass their types but name nothing that exists (HTTP 422)."""
+
+
+class Params(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class TrainParams(Params):
     variant: str = "smil"
     preset: str = "cpu-quick"
     epochs: int | None = Field(default=None, ge=1, le=1000)
-    max_steps: int | None = Field(default=None, ge=1)
-    tasks: list[str] | None = None
-    dart_iterations: list[int] | None = None
-    seed: int | None = None
+    max_steps: int | None = Field(default=None, ge=1, le=10_000_000)
+    tasks: list[str] | None = Field(default=None, max_length=len(TASKS))
+    dart_iterations: Iterations | None = None
+    seed: Seed | None = None
     deploy: bool = False  # "train and deploy": deploy the checkpoint when the job ends well
 
     @field_validator("variant", "preset")
@@ -88,19 +103,31 @@ class TrainParams(BaseModel):
         return v
 
 
-class EvalParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    checkpoint_id: str
-    map: str = "floor1"  # the test floor: never trained on
+class EvalParams(Params):
+    checkpoint_id: str = Field(max_length=200)
+    map: str = Field(default="floor1", pattern=MAP_NAME)  # the test floor: never trained on
     trials: int = Field(default=10, ge=1, le=500)
-    seed: int = 0
+    seed: Seed = 0
 
 
-class DartEstimateParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    checkpoint_id: str
-    alpha: float = Field(default=2.0, ge=0.0)
-    dart_iterations: list[int] | None = None
+class DartEstimateParams(Params):
+    checkpoint_id: str = Field(max_length=200)
+    alpha: float = Field(default=2.0, ge=0.0, le=1000.0)
+    dart_iterations: Iterations | None = None
+
+
+def map_for_job(name: str, data: DataDir) -> str:
+    """What a job from the API may drive on: a built-in map, or a map file the user put in
+    the data folder's `maps/`, by name. Never a path the client chose."""
+    from sim.mapfile import MAPS_DIR
+
+    for folder in (data.root / "maps", MAPS_DIR):
+        path = folder / f"{name}.json"
+        if path.is_file():
+            return str(path)
+    known = sorted({p.stem for d in (data.root / "maps", MAPS_DIR) for p in d.glob("*.json")})
+    raise ParamsError(f"unknown map {name!r}; maps: {', '.join(known)} (put a map file in "
+                      f"{data.root / 'maps'} to add one)")
 
 
 class TrainJob:
@@ -132,7 +159,8 @@ class EvalJob:
 
     def argv(self, p: EvalParams, paths: JobPaths, runner: JobRunner) -> list[str]:
         ckpt = runner.data.catalog.checkpoint(p.checkpoint_id)
-        return ["eval", "--checkpoint", str(runner.data.root / ckpt.path), "--map", p.map,
+        return ["eval", "--checkpoint", str(runner.data.root / ckpt.path), "--map",
+                map_for_job(p.map, runner.data),
                 "--trials", str(p.trials), "--seed", str(p.seed), "--json"]
 
     def finish(self, job: TrainingJob, p: EvalParams, paths: JobPaths, runner: JobRunner) -> dict:

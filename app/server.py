@@ -3,27 +3,31 @@
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 import time
 import uuid
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from urllib.parse import quote
 
 from fastapi import Depends, FastAPI, HTTPException, Query, Request, WebSocket, WebSocketDisconnect
+from fastapi.exceptions import RequestValidationError
+from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
-from pydantic import BaseModel, Field
+from pydantic import Field
 
 from app.auth import Guard
 from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop, ModeError
-from app.jobs import JobError, JobRunner
+from app.dart_noise import DartSettingsError
+from app.http_edge import BodyLimit, CatchAll, Name, Seed, StrictBody, validation_error
+from app.jobs import JobError, JobRunner, ParamsError
 from app.robots.base import Robot
 from app.routes import dart, episodes, jobs, policy
 from app.routes.common import check_task
-from app.teleop import CommandError, Teleop, parse_command
+from app.teleop import CommandError, Teleop, decode_message, parse_command
 from sim.tasks import TASK_INDEX
 from storage.catalog import NotFound
 from storage.datadir import DataDir, EditError
@@ -47,29 +51,34 @@ class AppState:
     started: float = field(default_factory=time.monotonic)
 
 
-class TaskBody(BaseModel):
-    task: str
+class TaskBody(StrictBody):
+    task: Name
 
 
-class ModeBody(BaseModel):
-    mode: str
+class ModeBody(StrictBody):
+    mode: Name
 
 
-class RecordingBody(BaseModel):
-    task: str | None = None
+class RecordingBody(StrictBody):
+    task: Name | None = None
 
 
-class ResetBody(BaseModel):
-    task: str | None = None
-    seed: int | None = None
+class ResetBody(StrictBody):
+    task: Name | None = None
+    seed: Seed | None = None
 
 
-class TeleopSettings(BaseModel):
+class TeleopSettings(StrictBody):
     max_throttle: float = Field(ge=0.0, le=1.0)
 
 
+class EstopBody(StrictBody):
+    engaged: bool
+
+
 ERROR_CODES: dict[type[Exception], int] = {ModeError: 409, JobError: 409, NotFound: 404,
-                                           EditError: 422}
+                                           EditError: 422, DartSettingsError: 422,
+                                           ParamsError: 422}
 
 
 def _json_error(code: int):
@@ -93,12 +102,27 @@ def create_app(state: AppState) -> FastAPI:
             state.loop.stop()
             state.robot.disconnect()  # a real robot: wheels, sensor stream and port off
 
-    app = FastAPI(title="SMIL Studio", lifespan=lifespan)
+    # the API's own description is behind the token too (routes below)
+    app = FastAPI(title="SMIL Studio", lifespan=lifespan, docs_url=None, redoc_url=None,
+                  openapi_url=None)
     app.state.smil = state
     auth = Depends(state.guard.require)
 
     for error, code in ERROR_CODES.items():  # our errors, as {"detail"} with their code
         app.add_exception_handler(error, _json_error(code))
+    app.add_exception_handler(RequestValidationError, validation_error)
+    app.add_middleware(BodyLimit, exempt=(("POST", "/api/checkpoints"),))  # bounds its own
+    app.add_middleware(CatchAll)  # outermost of ours: sees what everything else let through
+
+    @app.get("/openapi.json", dependencies=[auth], include_in_schema=False)
+    def openapi():
+        return app.openapi()
+
+    @app.get("/docs", dependencies=[auth], include_in_schema=False)
+    def docs(request: Request):
+        token = state.guard.presented(request.headers, request.query_params)
+        return get_swagger_ui_html(openapi_url=f"/openapi.json?token={quote(token or '')}",
+                                   title="SMIL Studio API")
 
     # -- the page ----------------------------------------------------------------------------
     @app.get("/", response_class=HTMLResponse)
@@ -161,6 +185,16 @@ def create_app(state: AppState) -> FastAPI:
             state.scene.add_past_episode(ep.id)
         return {"episode_id": ep.id, "frames": ep.frames}
 
+    @app.put("/api/estop", dependencies=[auth])
+    def put_estop(body: EstopBody):
+        """Engaged: the robot stops in every mode and is held until released."""
+        state.loop.set_estop(body.engaged)
+        return {"engaged": state.loop.estopped}
+
+    @app.get("/api/estop", dependencies=[auth])
+    def get_estop():
+        return {"engaged": state.loop.estopped}
+
     @app.get("/api/teleop", dependencies=[auth])
     def teleop_settings():
         return {"max_throttle": state.teleop.max_throttle}
@@ -199,10 +233,11 @@ def create_app(state: AppState) -> FastAPI:
         sender = asyncio.create_task(_send_status(ws, state, client))
         try:
             while True:
-                text = await ws.receive_text()
-                action = await _on_teleop_message(ws, state.teleop, client, text)
-                if action is not None and state.loop.mode == "manual":
-                    state.robot.actuate(state.teleop.current()[0])  # now, not at the next tick
+                message = await ws.receive()
+                if message["type"] == "websocket.disconnect":
+                    break
+                # the loop executes a command at its next tick (noise and limits applied there)
+                await _on_teleop_message(ws, state.teleop, client, message)
         except (WebSocketDisconnect, RuntimeError):
             pass
         finally:
@@ -221,18 +256,17 @@ async def _accept(ws: WebSocket, guard: Guard) -> bool:
     return True
 
 
-async def _on_teleop_message(ws: WebSocket, teleop: Teleop, client: str, text: str):
-    """Handle one client message; the accepted command, or None."""
+async def _on_teleop_message(ws: WebSocket, teleop: Teleop, client: str, message: dict):
+    """Handle one client message (an ASGI websocket.receive); the accepted command, or
+    None. Anything else is refused with an error message, and the socket stays open."""
+    text = message.get("text")
     try:
-        msg = json.loads(text)
-    except json.JSONDecodeError:
-        teleop.refuse()
-        await ws.send_json({"type": "error", "detail": "not JSON"})
-        return None
-    if isinstance(msg, dict) and msg.get("take_over") is True:
-        teleop.claim(client, take_over=True)
-        return None
-    try:
+        if text is None:
+            raise CommandError("binary messages are not commands: send text JSON")
+        msg = decode_message(text)
+        if isinstance(msg, dict) and msg.get("take_over") is True and len(msg) == 1:
+            teleop.claim(client, take_over=True)
+            return None
         action = parse_command(msg)
     except CommandError as e:
         teleop.refuse()
@@ -267,6 +301,7 @@ def status_of(state: AppState) -> dict:
                   "environment": robot.environment(),
                   "collisions": getattr(robot, "collisions", 0), "details": robot.details()},
         "mode": loop.mode,
+        "estop": loop.estopped,
         "task": loop.task,
         "task_index": TASK_INDEX[loop.task],
         "recording": None if rec is None else {
@@ -283,6 +318,7 @@ def status_of(state: AppState) -> dict:
         "dart": {"enabled": loop.dart.settings.enabled, "iteration": loop.dart.settings.iteration},
         "policy": loop.policy.describe(),
         "jobs": state.jobs.running(),
-        "camera": {"viewers": state.hub.viewers, "published": state.hub.published},
+        "camera": {"viewers": state.hub.viewers, "published": state.hub.published,
+                   "stale_frames": loop.stale_frames},
         "viser_url": state.viser_url,
     }

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
@@ -16,6 +17,19 @@ class CommandError(ValueError):
     pass
 
 
+MAX_MESSAGE_CHARS = 1024  # a command is ~40 characters
+
+
+def decode_message(text: str) -> object:
+    """The JSON of one teleop message; CommandError for anything that is not small JSON."""
+    if len(text) > MAX_MESSAGE_CHARS:
+        raise CommandError(f"message of {len(text)} characters; at most {MAX_MESSAGE_CHARS}")
+    try:
+        return json.loads(text)
+    except (ValueError, RecursionError):  # bad JSON, an int too long to convert, deep nesting
+        raise CommandError("not JSON: send {\"steering\": s, \"throttle\": v}") from None
+
+
 def parse_command(msg: object) -> Action:
     """A valid {"steering", "throttle"} in [-1, 1]; CommandError saying what is wrong."""
     if not isinstance(msg, dict):
@@ -27,13 +41,20 @@ def parse_command(msg: object) -> Action:
     for key in ("steering", "throttle"):
         v = msg.get(key)
         if isinstance(v, bool) or not isinstance(v, int | float):
-            raise CommandError(f"{key} must be a number, got {v!r}")
-        if not math.isfinite(v):
+            raise CommandError(f"{key} must be a number, got {_short(v)}")
+        if isinstance(v, float) and not math.isfinite(v):
             raise CommandError(f"{key} must be finite, got {v}")
-        if not -1.0 <= v <= 1.0:
-            raise CommandError(f"{key} must be in [-1, 1], got {v}")
+        if not -1 <= v <= 1:  # before any float(): an int of 400 digits overflows one
+            raise CommandError(f"{key} must be in [-1, 1], got {_short(v)}")
         values.append(float(v))
     return Action(*values)
+
+
+def _short(v: object, limit: int = 40) -> str:
+    if isinstance(v, int) and abs(v) >= 10**limit:  # str() of it is slow, and long
+        return f"an integer of about {int(v.bit_length() * 0.30103) + 1} digits"
+    text = repr(v)
+    return text if len(text) <= limit else text[:limit] + "…"
 
 
 @dataclass(frozen=True)

@@ -140,6 +140,11 @@ function showStatus(s) {
   $("record").classList.toggle("active", !!rec);
   $("record").textContent = rec ? "Stop recording (R)" : "Record (R)";
   $("rec-badge").hidden = !rec;
+  $("estop").classList.toggle("active", !!s.estop);
+  $("estop").textContent = s.estop ? "Release emergency stop" : "Emergency stop (Space)";
+  const failed = s.recording_error;
+  $("recording-error").hidden = !failed;
+  $("recording-error").textContent = failed ? `recording stopped: ${failed}` : "";
   $("recording").textContent = rec
     ? `recording ${rec.episode_id}: ${rec.frames} frames, ${rec.duration_s.toFixed(1)} s, ${rec.dropped} dropped`
     : "not recording";
@@ -175,6 +180,8 @@ for (const b of document.querySelectorAll("#modes button")) {
 }
 $("record").onclick = toggleRecord;
 $("reset").onclick = () => api("POST", "/api/robot/reset", {}).catch(() => {});
+const setEstop = (engaged) => api("PUT", "/api/estop", { engaged }).catch(() => {});
+$("estop").onclick = () => setEstop(!(lastStatus && lastStatus.estop));
 
 const DRIVE_KEYS = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "w", "a", "s", "d"]);
 window.addEventListener("keydown", (e) => {
@@ -182,7 +189,8 @@ window.addEventListener("keydown", (e) => {
   const k = e.key.length === 1 ? e.key.toLowerCase() : e.key;
   if (DRIVE_KEYS.has(k)) { keys.add(k); e.preventDefault(); return; }
   if (e.repeat) return;
-  if (k >= "1" && k <= "4") setTask(TASKS[Number(k) - 1]);
+  if (k === " ") { setEstop(true); e.preventDefault(); } // Space only engages: release by clicking
+  else if (k >= "1" && k <= "4") setTask(TASKS[Number(k) - 1]);
   else if (k === "r") toggleRecord();
 });
 window.addEventListener("keyup", (e) => keys.delete(e.key.length === 1 ? e.key.toLowerCase() : e.key));

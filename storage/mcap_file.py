@@ -78,21 +78,28 @@ class EpisodeFile:
         self._pose = PoseInFrame(frame_id="map")
 
     def write(self, f: FrameRecord) -> None:
+        """Every message of the frame carries the frame's log_time and its index as the MCAP
+        sequence. A log_time that does not increase (a clock step back) is moved just past
+        the previous frame's, so two frames never share one and merge when read."""
         t = f.time_ns
+        if self.last_ns is not None and t <= self.last_ns:
+            t = self.last_ns + 1
+        seq = self.frames
         add = self._w.add_message
-        self._img.timestamp.FromNanoseconds(t)
-        add(self._ch[TOPIC_IMAGE], t, image_prefix(self._img, len(f.jpeg)), f.jpeg)
+        self._img.timestamp.FromNanoseconds(t if f.capture_ns is None else f.capture_ns)
+        add(self._ch[TOPIC_IMAGE], t, image_prefix(self._img, len(f.jpeg)), f.jpeg, sequence=seq)
         p = self._pose
         p.timestamp.FromNanoseconds(t)
         p.pose.position.x, p.pose.position.y = f.pose[0], f.pose[1]
         p.pose.orientation.z, p.pose.orientation.w = math.sin(f.pose[2] / 2), math.cos(f.pose[2] / 2)
-        add(self._ch[TOPIC_POSE], t, p.SerializeToString())
-        add(self._ch[TOPIC_LABEL], t, orjson.dumps(f.label))
-        add(self._ch[TOPIC_EXECUTED], t, orjson.dumps(f.executed))
-        add(self._ch[TOPIC_TASK], t, b'{"task":"%s","index":%d}' % (f.task.encode(), f.task_index))
-        add(self._ch[TOPIC_ENVIRONMENT], t, b'{"label":"%s"}' % f.environment.encode())
+        add(self._ch[TOPIC_POSE], t, p.SerializeToString(), sequence=seq)
+        add(self._ch[TOPIC_LABEL], t, orjson.dumps(f.label), sequence=seq)
+        add(self._ch[TOPIC_EXECUTED], t, orjson.dumps(f.executed), sequence=seq)
+        add(self._ch[TOPIC_TASK], t, b'{"task":"%s","index":%d}' % (f.task.encode(), f.task_index),
+            sequence=seq)
+        add(self._ch[TOPIC_ENVIRONMENT], t, b'{"label":"%s"}' % f.environment.encode(), sequence=seq)
         if f.dart is not None:
-            add(self._ch[TOPIC_DART], t, orjson.dumps(f.dart))
+            add(self._ch[TOPIC_DART], t, orjson.dumps(f.dart), sequence=seq)
         self.frames += 1
         if self.first_ns is None:
             self.first_ns = t

@@ -7,7 +7,9 @@ one frame reads one chunk, not the file.
 
 from __future__ import annotations
 
+import bisect
 import io
+import itertools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -147,7 +149,10 @@ class EpisodeReader:
         """Per recorded frame, without decoding any image: `t` (s), label and executed
         `steering` / `throttle`, `task_index`, `environment` (as recorded)."""
         n = len(self._times)
-        row = {t: i for i, t in enumerate(self._times)}
+        row: dict[tuple[int, int], int] = {}  # (log_time, k-th frame at that time) -> index
+        for i, t in enumerate(self._times):
+            row[(t, i - bisect.bisect_left(self._times, t))] = i
+        seen: dict[tuple[str, int], int] = {}  # (topic, log_time) -> messages so far
         out: dict[str, list] = {k: [0.0] * n for k in (
             "label_steering", "label_throttle", "executed_steering", "executed_throttle")}
         out["task_index"] = [0] * n
@@ -156,8 +161,10 @@ class EpisodeReader:
         out["t"] = [(t - t0) / 1e9 for t in self._times]
         topics = [TOPIC_LABEL, TOPIC_EXECUTED, TOPIC_TASK, TOPIC_ENVIRONMENT]
         try:
-            for _, channel, msg in self._reader.iter_messages(topics=topics):
-                i = row.get(msg.log_time)
+            for _, channel, msg in self._reader.iter_messages(topics=topics, log_time_order=True):
+                k = seen.get((channel.topic, msg.log_time), 0)
+                seen[(channel.topic, msg.log_time)] = k + 1
+                i = row.get((msg.log_time, k))
                 if i is None:
                     continue
                 d = orjson.loads(msg.data)
@@ -177,15 +184,21 @@ class EpisodeReader:
         if not 0 <= i < len(self._times):
             raise IndexError(f"frame {i} out of range: the episode has {len(self._times)}")
         t = self._times[i]
-        return next(self._assemble(self._reader.iter_messages(starting_at=t, ending_before=t + 1), i))
+        first = bisect.bisect_left(self._times, t)  # earlier frames at the same time (old files)
+        frames = self._assemble(self._reader.iter_messages(starting_at=t, ending_before=t + 1,
+                                                           log_time_order=True), first)
+        return next(itertools.islice(frames, i - first, None))
 
     def _assemble(self, messages, first_index: int) -> Iterator[Frame]:
+        """Frames from messages in log-time order. A frame's messages share its log_time; a
+        topic seen twice at one log_time starts the next frame (files written before log_time
+        was the tick's time could give two frames the camera's one capture time)."""
         t0 = self._times[0]
         parts: dict[str, bytes] = {}
         current: int | None = None
         index = first_index
         for _, channel, msg in messages:
-            if current is not None and msg.log_time != current:
+            if current is not None and (msg.log_time != current or channel.topic in parts):
                 if TOPIC_IMAGE in parts:
                     yield self._decode(parts, index, current, t0)
                     index += 1
@@ -224,4 +237,5 @@ def decode_frame(parts: dict[str, bytes], index: int, time_ns: int, t0: int) -> 
                  executed=Command(**orjson.loads(parts[TOPIC_EXECUTED])),
                  task=task["task"], task_index=task["index"],
                  environment=orjson.loads(parts[TOPIC_ENVIRONMENT])["label"],
-                 pose=(pose.position.x, pose.position.y, yaw), dart=dart)
+                 pose=(pose.position.x, pose.position.y, yaw), dart=dart,
+                 capture_ns=img.timestamp.ToNanoseconds())

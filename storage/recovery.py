@@ -65,12 +65,17 @@ def _read_complete(part: Path):
     """The episode metadata and every complete frame before the damage."""
     meta: EpisodeMeta | None = None
     channels: dict[int, str] = {}
-    by_time: dict[int, dict[str, bytes]] = {}
+    groups: list[tuple[int, dict[str, bytes]]] = []  # (log_time, topic -> data), file order
     with open(part, "rb") as f:
         try:
             for rec in StreamReader(f, validate_crcs=True).records:
                 if isinstance(rec, Message):
-                    by_time.setdefault(rec.log_time, {})[channels[rec.channel_id]] = rec.data
+                    topic = channels[rec.channel_id]
+                    # a frame's messages are written together with one log_time; a new
+                    # time, or a topic again, is the next frame
+                    if not groups or groups[-1][0] != rec.log_time or topic in groups[-1][1]:
+                        groups.append((rec.log_time, {}))
+                    groups[-1][1][topic] = rec.data
                 elif isinstance(rec, Metadata) and rec.name == METADATA_EPISODE:
                     meta = EpisodeMeta.from_metadata(rec.metadata)
                 elif isinstance(rec, Channel):
@@ -78,11 +83,10 @@ def _read_complete(part: Path):
         except (McapError, EOFError, ValueError, KeyError, OSError):
             pass  # the damaged tail: everything before it is kept
     frames = []
-    times = sorted(by_time)
-    for i, t in enumerate(times):
+    for i, (t, parts) in enumerate(groups):
         try:
-            frames.append(decode_frame(by_time[t], len(frames), t, times[0]))
+            frames.append(decode_frame(parts, len(frames), t, groups[0][0]))
         except IncompleteFrame:
-            if i != len(times) - 1:  # only the last frame may be cut short
+            if i != len(groups) - 1:  # only the last frame may be cut short
                 raise RecoveryError(f"{part}: frame at {t} is incomplete") from None
     return meta, frames

@@ -18,6 +18,7 @@ METADATA_EPISODE = "episode"  # written first: who, what, where
 METADATA_END = "episode_end"  # written on finish: frames, dropped, outcome
 
 SOURCES = ("human", "expert", "policy")
+MAX_DART_ITERATION = 10_000  # far past any real run; every catalog column holds it
 
 
 def _object_schema(name: str, properties: dict, required: list[str]) -> bytes:
@@ -58,8 +59,11 @@ class DartNoise:
 
 @dataclass(frozen=True, slots=True)
 class FrameRecord:
-    """One control step as recorded. `time_ns` is the frame's log_time (time.time_ns clock,
-    or simulated time from the episode's start); `dart` only when the noise changed."""
+    """One control step as recorded. `time_ns` is the frame's log_time: the control tick's
+    time (time.time_ns clock, or simulated time from the episode's start), strictly
+    increasing; `capture_ns` the camera's own capture time (the image's timestamp; None:
+    the tick's), which repeats when a camera hands back the same image; `dart` only when
+    the noise changed."""
 
     time_ns: int
     jpeg: bytes
@@ -70,6 +74,7 @@ class FrameRecord:
     environment: str
     pose: tuple[float, float, float]  # x, y, yaw in the map frame
     dart: DartNoise | None = None
+    capture_ns: int | None = None
 
 
 @dataclass(frozen=True)

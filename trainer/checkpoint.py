@@ -7,6 +7,7 @@ come from another machine. Anything else (a pickle, a truncated file) is refused
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,9 +39,31 @@ class Checkpoint:
     environments: list[str]
 
     def model(self) -> SmilNet:
-        net = build_model(self.config)
+        net = build_model(_weights_only(self.config))
         net.load_state_dict(self.state_dict)
         return net.eval()
+
+
+def _weights_only(config: TrainConfig) -> TrainConfig:
+    """The config to rebuild a saved model with: its weights are in the file, so nothing
+    else is read (`pretrained` names a file on the machine that trained it)."""
+    return dataclasses.replace(config, pretrained=None)
+
+
+def _check_fits(path: Path, config: TrainConfig, state: dict[str, torch.Tensor]) -> None:
+    """The model the config describes, built on the meta device (no memory), must have
+    exactly the file's tensors: a config cannot make the real build allocate more than
+    the file holds."""
+    try:
+        with torch.device("meta"):
+            want = {k: tuple(v.shape) for k, v in build_model(_weights_only(config)).state_dict().items()}
+    except (ValueError, TypeError, RuntimeError, OverflowError) as e:
+        raise CheckpointError(f"{path}: its config describes no model this build has ({e})") from None
+    got = {k: tuple(v.shape) for k, v in state.items()}
+    if want != got:
+        diff = sorted(set(want) ^ set(got)) or [k for k in want if want[k] != got[k]]
+        raise CheckpointError(f"{path}: weights do not fit the model its config describes "
+                              f"({len(diff)} tensors differ, first {diff[0]})")
 
 
 def preprocess_of(config: TrainConfig) -> dict:
@@ -92,6 +115,7 @@ def load_checkpoint(path: Path | str) -> Checkpoint:
         raise CheckpointError(f"{path}: damaged SMIL checkpoint ({e})") from None
     if ckpt.tasks != list(TASKS):
         raise CheckpointError(f"{path}: trained for tasks {ckpt.tasks}, this build has {list(TASKS)}")
+    _check_fits(Path(path), config, state)
     try:
         ckpt.model()
     except RuntimeError as e:

@@ -46,12 +46,10 @@ class Robot(ABC):
 
     @abstractmethod
     def send_command(self, action: Action, dt: float) -> None:
-        """Execute the action for the next control period (the control loop's call)."""
-
-    @abstractmethod
-    def actuate(self, action: Action) -> None:
-        """Set the motor command now, between control ticks (a teleop command as it arrives).
-        Must not block: a real backend hands it to its serial writer."""
+        """Execute the action for the next control period. Only the control loop calls
+        this (it applies the emergency stop, DART noise and the limits first), so what the
+        wheels do is always what the episode records as executed. Must not block: a real
+        backend hands it to its serial writer."""
 
     @abstractmethod
     def pose(self) -> tuple[float, float, float]: ...

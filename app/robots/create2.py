@@ -1,7 +1,7 @@
 """The real robot: an iRobot Create 2 on a serial port (Open Interface) and a camera.
 
-The control loop never touches the port. `actuate` and `send_command` only replace the
-command in a slot; a writer thread sends Drive Direct when the command changes (and
+The control loop never touches the port. `send_command` only replaces the command in a
+slot; a writer thread sends Drive Direct when the command changes (and
 repeats it every second), and a reader thread decodes the sensor stream into odometry,
 bumper events and battery state. If no command arrives for WATCHDOG_S (the loop or the
 server stalled), the writer stops the wheels by itself.
@@ -111,15 +111,13 @@ class Create2Robot(Robot):
     def read_latest_frame(self) -> CameraFrame:
         return self.camera.read_latest()
 
-    def actuate(self, action: Action) -> None:
+    def send_command(self, action: Action, dt: float) -> None:
+        """The robot moves in real time: nothing to step; the writer sends the change."""
         with self._lock:
             changed = action != self._command
             self._command, self._command_t = action, time.monotonic()
         if changed:
             self._wake.set()
-
-    def send_command(self, action: Action, dt: float) -> None:
-        self.actuate(action)  # the robot moves in real time; nothing to step
 
     def pose(self) -> tuple[float, float, float]:
         with self._lock:

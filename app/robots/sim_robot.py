@@ -51,14 +51,11 @@ class SimRobot(Robot):
             self._seq += 1
             return CameraFrame(self._seq, time.time_ns(), rgb)
 
-    def actuate(self, action: Action) -> None:
-        self.command = action
-        self.actuations.append((action, time.time_ns()))
-
     def send_command(self, action: Action, dt: float) -> None:
         """Set the command and advance the world one control period with it."""
         if action != self.command:
-            self.actuate(action)
+            self.command = action
+            self.actuations.append((action, time.time_ns()))
         if dt <= 0:
             return
         with self._lock:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from fastapi import HTTPException
-from pydantic import ValidationError
 
 from sim.tasks import TASK_INDEX, TASKS
 
@@ -12,6 +11,3 @@ def check_task(task: str) -> None:
     if task not in TASK_INDEX:
         raise HTTPException(422, f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
 
-
-def validation_detail(e: ValidationError) -> str:
-    return "; ".join(f"{'.'.join(map(str, err['loc'])) or 'body'}: {err['msg']}" for err in e.errors())

@@ -3,34 +3,39 @@ for the next iteration as a job, and applying an estimate once the user has seen
 
 from __future__ import annotations
 
+from typing import Annotated
+
 from fastapi import APIRouter, HTTPException
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from app.control_loop import ControlLoop
-from app.dart_noise import DartSettings
+from app.dart_noise import MAX_ALPHA, MAX_VARIANCE, DartSettings
+from app.http_edge import Name, Seed, StrictBody
 from app.jobs import JobRunner
 from app.routes.jobs import submit
 from storage.models import DartIteration
+from storage.schema import MAX_DART_ITERATION
+
+Variance = Annotated[float, Field(ge=-MAX_VARIANCE, le=MAX_VARIANCE)]
+Alpha = Annotated[float, Field(ge=0.0, le=MAX_ALPHA)]
 
 
-class DartBody(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class DartBody(StrictBody):
     enabled: bool | None = None
-    alpha: float | None = Field(default=None, ge=0.0)
-    iteration: int | None = Field(default=None, ge=0)
-    sigma: list[list[float]] | None = None
-    seed: int | None = None
+    alpha: Alpha | None = None
+    iteration: int | None = Field(default=None, ge=0, le=MAX_DART_ITERATION)
+    sigma: Annotated[list[Annotated[list[Variance], Field(min_length=2, max_length=2)]],
+                     Field(min_length=2, max_length=2)] | None = None
+    seed: Seed | None = None
 
 
-class EstimateBody(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    checkpoint_id: str | None = None  # default: the deployed policy, else the latest checkpoint
-    alpha: float | None = Field(default=None, ge=0.0)  # default: the panel's α
+class EstimateBody(StrictBody):
+    checkpoint_id: Name | None = None  # default: the deployed policy, else the latest checkpoint
+    alpha: Alpha | None = None  # default: the panel's α
 
 
-class ApplyBody(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    job_id: str
+class ApplyBody(StrictBody):
+    job_id: Name
 
 
 def dart_json(loop: ControlLoop, runner: JobRunner) -> dict:
@@ -59,10 +64,7 @@ def router(loop: ControlLoop, runner: JobRunner, auth) -> APIRouter:
                            alpha=cur.alpha if body.alpha is None else body.alpha,
                            iteration=cur.iteration if body.iteration is None else body.iteration,
                            sigma=sigma)
-        try:
-            loop.dart.configure(new, body.seed)
-        except ValueError as e:
-            raise HTTPException(422, str(e)) from None
+        loop.dart.configure(new, body.seed)  # DartSettingsError: a 422 naming the field
         return dart_json(loop, runner)
 
     @r.post("/api/dart/estimate")

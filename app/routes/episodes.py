@@ -6,29 +6,30 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, HTTPException, Query
 from fastapi.responses import FileResponse, Response
-from pydantic import BaseModel, ConfigDict
+from pydantic import Field
 
+from app.http_edge import FrameIndex, Name, StrictBody
 from app.routes.common import check_task
 from sim.tasks import ENVIRONMENTS, TASK_INDEX
 from storage.datadir import DataDir, edits_of
 from storage.reader import EpisodeFileError, EpisodeReader
+from storage.schema import MAX_DART_ITERATION
 from storage.training_view import Selection, selection_summary
 
 OPEN_READERS = 8  # episodes kept open for frame requests (review scrubs one at a time)
 
 
-class EpisodePatch(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    trim_start: int | None = None
-    trim_end: int | None = None
-    task: str | None = None
-    relabel_from: int = 0
-    environment_frame: int | None = None  # where hallway turns to classroom
+class EpisodePatch(StrictBody):
+    trim_start: FrameIndex | None = None
+    trim_end: FrameIndex | None = None
+    task: Name | None = None
+    relabel_from: FrameIndex = 0
+    environment_frame: FrameIndex | None = None  # where hallway turns to classroom
     clear_environment: bool = False
     deleted: bool | None = None
-    notes: str | None = None
+    notes: str | None = Field(default=None, max_length=10_000)
 
 
 class ReaderCache:
@@ -72,9 +73,13 @@ def _int_list(text: str | None, what: str) -> tuple[int, ...] | None:
     if not text:
         return None
     try:
-        return tuple(int(v) for v in text.split(",") if v.strip())
+        values = tuple(int(v) for v in text.split(",") if v.strip())
     except ValueError:
-        raise HTTPException(422, f"{what}: expected numbers separated by commas, got {text!r}") from None
+        values = (-1,)
+    if len(text) > 1000 or any(not 0 <= v <= MAX_DART_ITERATION for v in values):
+        raise HTTPException(422, f"{what}: expected numbers in [0, {MAX_DART_ITERATION}] "
+                                 "separated by commas")
+    return values
 
 
 def router(data: DataDir, auth) -> APIRouter:
@@ -82,8 +87,10 @@ def router(data: DataDir, auth) -> APIRouter:
     readers = ReaderCache(data)
 
     @r.get("/api/episodes")
-    def episodes(task: str | None = None, mode: str | None = None,
-                 dart_iteration: int | None = None, deleted: bool = False,
+    def episodes(task: str | None = Query(None, max_length=200),
+                 mode: str | None = Query(None, max_length=200),
+                 dart_iteration: int | None = Query(None, ge=0, le=MAX_DART_ITERATION),
+                 deleted: bool = False,
                  include_deleted: bool = False):
         """deleted=true lists only deleted episodes; include_deleted=true lists all."""
         return [e.to_json() for e in data.catalog.episodes(
@@ -115,7 +122,7 @@ def router(data: DataDir, auth) -> APIRouter:
         return ep.to_json()
 
     @r.get("/api/episodes/{episode_id}/frames/{index}.jpg")
-    def frame_jpeg(episode_id: str, index: int):
+    def frame_jpeg(episode_id: str, index: FrameIndex):
         try:
             jpeg = readers.frame_jpeg(episode_id, index)
         except IndexError as e:

@@ -11,8 +11,8 @@ from fastapi import APIRouter, HTTPException
 from fastapi.responses import PlainTextResponse, StreamingResponse
 from pydantic import BaseModel, ConfigDict, ValidationError
 
+from app.http_edge import error_detail
 from app.jobs import FINAL, JOB_KINDS, JobRunner, job_json
-from app.routes.common import validation_detail
 
 POLL_S = 0.25
 
@@ -76,4 +76,4 @@ def submit(runner: JobRunner, kind: str, params: dict) -> dict:
     try:
         return job_json(runner.submit(kind, params))
     except ValidationError as e:
-        raise HTTPException(422, validation_detail(e)) from None
+        raise HTTPException(422, error_detail(e.errors())) from None

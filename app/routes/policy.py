@@ -11,9 +11,9 @@ import uuid
 from datetime import UTC, datetime
 
 from fastapi import APIRouter, HTTPException, Request
-from pydantic import BaseModel
 
 from app.control_loop import ControlLoop
+from app.http_edge import Name, StrictBody
 from app.jobs import JobRunner
 from app.policy import PolicySource
 
@@ -21,8 +21,8 @@ log = logging.getLogger(__name__)
 UPLOAD_CHUNK = 1 << 20
 
 
-class DeployBody(BaseModel):
-    checkpoint_id: str
+class DeployBody(StrictBody):
+    checkpoint_id: Name
 
 
 def deploy_checkpoint(runner: JobRunner, loop: ControlLoop, checkpoint_id: str) -> dict:
@@ -77,8 +77,11 @@ def router(runner: JobRunner, loop: ControlLoop, auth) -> APIRouter:
             os.replace(part, final)
             try:
                 row = await asyncio.to_thread(runner.register_checkpoint, final, "uploaded", ckpt_id)
-            except ValueError as e:  # CheckpointError: not ours, damaged, wrong tasks
+            except Exception as e:  # nothing is left behind, whatever went wrong
                 final.unlink(missing_ok=True)
+                if not isinstance(e, ValueError):  # CheckpointError: not ours, damaged, wrong tasks
+                    log.exception("checking upload %s failed", ckpt_id)
+                    e = ValueError(f"cannot check this checkpoint ({type(e).__name__})")
                 raise HTTPException(422, str(e).replace(str(final), name or "upload")) from None
         finally:
             part.unlink(missing_ok=True)

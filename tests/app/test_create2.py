@@ -116,7 +116,7 @@ def test_odometry_is_continuous_when_the_encoders_roll_over():
 
 
 def test_the_watchdog_stops_the_wheels_when_commands_stop(robot, emulator):
-    robot.actuate(Action(0.0, 1.0))  # one command, then silence (a stalled loop)
+    robot.send_command(Action(0.0, 1.0), 0.05)  # one command, then silence (a stalled loop)
     time.sleep(0.2)
     assert emulator.wheels == (500, 500)
     time.sleep(0.6)
@@ -136,7 +136,7 @@ def test_bumper_presses_count_as_collisions(robot, emulator):
 def test_disconnect_stops_the_wheels_the_stream_and_the_interface(emulator):
     r = Create2Robot(emulator.port, blank_camera(emulator))
     r.connect()
-    r.actuate(Action(0.0, 0.5))
+    r.send_command(Action(0.0, 0.5), 0.05)
     time.sleep(0.1)
     r.disconnect()
     time.sleep(0.1)

@@ -34,17 +34,44 @@ def test_noise_is_seeded_and_off_means_off():
 
 def test_clipping_applies_to_what_is_executed():
     noiser = DartNoiser()
-    noiser.configure(DartSettings(enabled=True, sigma=((4.0, 0.0), (0.0, 4.0))), seed=0)
+    noiser.configure(DartSettings(enabled=True, sigma=((1.0, 0.0), (0.0, 1.0))), seed=0)
     out = [noiser.perturb(Action(0.9, -0.9)) for _ in range(500)]
     vals = np.array([[a.steering, a.throttle] for a in out])
     assert vals.min() >= -1 and vals.max() <= 1 and (np.abs(vals) == 1).any()
 
 
-@pytest.mark.parametrize("sigma", [[[1, 0.5], [0, 1]], [[-0.1, 0], [0, 0.1]], [[1, 0, 0]]])
+@pytest.mark.parametrize("sigma", [[[1, 0.5], [0, 1]], [[-0.1, 0], [0, 0.1]], [[1, 0, 0]],
+                                   [[1e308, 0], [0, 1e308]], [[1.5, 0], [0, 0.1]]])
 def test_bad_sigma_is_refused(live, sigma):
     with live.client() as c:
+        before = c.get("/api/dart").json()
         r = c.put("/api/dart", json={"enabled": True, "sigma": sigma})
-        assert r.status_code == 422
+        assert r.status_code == 422 and "sigma" in r.json()["detail"]
+        assert c.get("/api/dart").json() == before
+
+
+@pytest.mark.parametrize("body", ['{"alpha": Infinity}', '{"alpha": NaN}', '{"alpha": 1e9}',
+                                  '{"sigma": [[Infinity, 0], [0, 0]]}',
+                                  '{"iteration": 9223372036854775808}', '{"iteration": -1}',
+                                  '{"seed": -1}', '{"enabled": "yes please"}'])
+def test_values_that_could_not_be_used_later_are_refused_now(live, body):
+    with live.client() as c:
+        before = c.get("/api/dart").json()
+        r = c.put("/api/dart", content=body, headers={"content-type": "application/json"})
+        assert r.status_code == 422, r.text
+        assert c.get("/api/dart").status_code == 200 and c.get("/api/dart").json() == before
+
+
+def test_the_noiser_bounds_every_setting_whoever_sets_it():
+    from app.dart_noise import DartSettingsError
+
+    noiser = DartNoiser()
+    for bad in (DartSettings(alpha=float("inf")), DartSettings(iteration=2**63),
+                DartSettings(sigma=((float("nan"), 0.0), (0.0, 0.0))),
+                DartSettings(sigma=((2.0, 0.0), (0.0, 0.0)))):
+        with pytest.raises(DartSettingsError):
+            noiser.configure(bad)
+    assert noiser.settings == DartSettings()
 
 
 def test_dart_api_round_trip_and_a_noisy_expert_recording(live):

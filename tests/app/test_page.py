@@ -78,3 +78,19 @@ def test_dart_panel_shows_the_sigma_in_use_and_turns_noise_on(page, live):
     assert live.status()["dart"]["enabled"] is True
     with live.client() as c:
         c.put("/api/dart", json={"enabled": False, "sigma": [[0, 0], [0, 0]]})
+
+
+def test_space_engages_the_emergency_stop_and_a_click_releases_it(page, live):
+    page.wait_for_function("document.getElementById('driver').textContent === 'you drive'",
+                           timeout=15000)
+    page.keyboard.press(" ")
+    page.wait_for_function("document.getElementById('estop').classList.contains('active')")
+    assert live.status()["estop"] is True
+    before = live.status()["robot"]["pose"]
+    page.keyboard.down("ArrowUp")
+    page.wait_for_timeout(1000)
+    page.keyboard.up("ArrowUp")
+    assert live.status()["robot"]["pose"] == before  # held, whatever the keys say
+    page.locator("#estop").click()
+    page.wait_for_function("!document.getElementById('estop').classList.contains('active')")
+    assert live.status()["estop"] is False

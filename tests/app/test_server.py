@@ -40,10 +40,21 @@ def test_health_is_open_and_everything_else_needs_the_token(live):
         assert r.status_code == 401 and "token" in r.json()["detail"]
         assert c.get("/api/episodes").status_code == 401
         assert c.post("/api/task", json={"task": "to_hallway"}).status_code == 401
-        assert c.get(f"/api/status?token={TOKEN}").status_code == 200
         assert c.get("/").status_code == 401 and c.get(f"/?token={TOKEN}").status_code == 200
+        # the query token opens pages only: a leaked URL cannot drive a POST or read the API
+        assert c.get(f"/api/status?token={TOKEN}").status_code == 401
+        assert c.post(f"/api/task?token={TOKEN}", json={"task": "to_hallway"}).status_code == 401
+        assert c.post(f"/api/recording/start?token={TOKEN}").status_code == 401
+        assert c.get("/openapi.json").status_code == 401 and c.get("/docs").status_code == 401
+        assert c.get(f"/openapi.json?token={TOKEN}").json()["info"]["title"] == "SMIL Studio"
+        assert c.get(f"/docs?token={TOKEN}").status_code == 200
+        assert c.get("/redoc").status_code == 404
     with live.client(token="wrong") as c:
         assert c.get("/api/status").status_code == 401
+    with live.client(token=None) as c:  # a header that is not ASCII: refused, not a 500
+        r = c.get("/api/status", headers={"Authorization": "Bearer tökén".encode()})
+        assert r.status_code == 401
+        assert c.get("/api/health").json() == {"ok": True}  # the connection is still good
 
 
 def test_status_has_the_contract_fields(live):
