@@ -11,13 +11,16 @@ from app.commands import (
     collect_cmd,
     dart_cmd,
     episodes_cmd,
+    repair_cmd,
     serve_cmd,
     sim_cmd,
     train_cmd,
 )
 from sim.mapfile import MapError
+from storage.catalog import CatalogDamaged
 
-COMMANDS = (serve_cmd, sim_cmd, collect_cmd, episodes_cmd, train_cmd, dart_cmd, bench_cmd)
+COMMANDS = (serve_cmd, sim_cmd, collect_cmd, episodes_cmd, repair_cmd, train_cmd, dart_cmd,
+            bench_cmd)
 
 
 class UserError(Exception):
@@ -38,6 +41,11 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.run(args) or 0)
     except (MapError, UserError, ValueError, FileNotFoundError) as e:
         print(f"smil: error: {e}", file=sys.stderr)
+        return 2
+    except CatalogDamaged as e:
+        where = getattr(args, "data", None) or "DIR"
+        print(f"smil: error: {e}. Run `smil repair --data {where}`: it moves the damaged file "
+              "aside and rebuilds the catalog from the recordings and checkpoints.", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("smil: interrupted", file=sys.stderr)

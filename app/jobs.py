@@ -193,7 +193,8 @@ class JobRunner:
     def __init__(self, data: DataDir, on_done: Callable[[TrainingJob], None] | None = None,
                  command: list[str] | None = None):
         self.data = data
-        self.on_done = on_done  # called from the watcher thread when a job ends well
+        self.on_done = on_done  # called from the watcher thread when a job ends well, before
+        # it is stored as done: it may add to the job's result
         self.command = command or [sys.executable, "-m", "app.cli"]
         self.jobs_dir = data.root / "jobs"
         self.checkpoints_dir = data.root / "checkpoints"
@@ -325,13 +326,13 @@ class JobRunner:
             except Exception as e:  # a finished process whose output is unusable
                 log.exception("job %s finished but its result could not be read", job_id)
                 job.status, job.error = "failed", f"could not read the result: {e}"
-        job.finished_at = _now()
-        self.data.catalog.put(job)
         if job.status == "done" and self.on_done is not None:
-            try:
+            try:  # before the job is final, so whoever sees it end sees what followed
                 self.on_done(job)
             except Exception:
                 log.exception("after job %s", job_id)
+        job.finished_at = _now()
+        self.data.catalog.put(job)
         self._start_next()
 
     # -- checkpoints --------------------------------------------------------------------------

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from app.auth import Guard, origins_for, resolve_token
 from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop
+from app.deploy import deploy_after_training
 from app.jobs import JobRunner
 from app.robots import ROBOTS, RobotOptions
 from app.server import AppState, create_app
@@ -41,7 +41,12 @@ def build(config: ServeConfig, token: str | None = None):
     if config.robot not in ROBOTS:
         raise ValueError(f"unknown robot {config.robot!r}; expected one of {', '.join(ROBOTS)}")
     token = token or resolve_token(config.host)[0]
-    data = DataDir(config.data)
+    data = DataDir(config.data)  # CatalogDamaged: `smil serve` says what to run
+    if data.rebuilt is not None:  # the catalog was missing: the checkpoints come back too
+        from app.repair import rebuild_checkpoints
+
+        log.warning("the catalog was rebuilt from the files: %d episodes, %d checkpoints",
+                    data.rebuilt.episodes, rebuild_checkpoints(data)[0])
     robot = ROBOTS[config.robot].from_options(RobotOptions(
         map=config.map, width=config.width, height=config.height, dt=1.0 / config.rate_hz,
         serial=config.serial, camera=config.camera))
@@ -51,14 +56,7 @@ def build(config: ServeConfig, token: str | None = None):
     loop = ControlLoop(robot, teleop, hub, data, rate_hz=config.rate_hz)
 
     def after_job(job) -> None:  # "train and deploy": the checkpoint drives when it is good
-        if job.kind == "train" and job.params.get("deploy") and job.checkpoint_id:
-            val = (job.result or {}).get("metrics", {}).get("val_loss")
-            if val is not None and not math.isfinite(val):
-                log.warning("job %s diverged (val_loss %s): not deployed", job.id, val)
-                return
-            from app.routes.policy import deploy_checkpoint
-
-            deploy_checkpoint(jobs, loop, job.checkpoint_id)
+        deploy_after_training(data.catalog, data.root, loop, job)
 
     jobs = JobRunner(data, on_done=after_job)
     state = AppState(robot=robot, data=data, loop=loop, teleop=teleop, hub=hub,

@@ -17,11 +17,13 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import Field
+from sqlalchemy.exc import DatabaseError
 
 from app.auth import Guard
 from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop, ModeError
 from app.dart_noise import DartSettingsError
+from app.deploy import DeployError
 from app.http_edge import BodyLimit, CatchAll, Name, Seed, StrictBody, validation_error
 from app.jobs import JobError, JobRunner, ParamsError
 from app.robots.base import Robot
@@ -78,13 +80,20 @@ class EstopBody(StrictBody):
 
 ERROR_CODES: dict[type[Exception], int] = {ModeError: 409, JobError: 409, NotFound: 404,
                                            EditError: 422, DartSettingsError: 422,
-                                           ParamsError: 422}
+                                           ParamsError: 422, DeployError: 422}
 
 
 def _json_error(code: int):
     async def handler(_request, e: Exception):
         return JSONResponse({"detail": str(e)}, status_code=code)
     return handler
+
+
+async def _catalog_error(_request, e: DatabaseError):
+    log.error("catalog error: %s", e)
+    problem = str(getattr(e, "orig", e)).splitlines()[0]
+    return JSONResponse({"detail": f"the catalog cannot be read ({problem}); stop the server "
+                                   "and run `smil repair`"}, status_code=503)
 
 
 def create_app(state: AppState) -> FastAPI:
@@ -111,6 +120,7 @@ def create_app(state: AppState) -> FastAPI:
     for error, code in ERROR_CODES.items():  # our errors, as {"detail"} with their code
         app.add_exception_handler(error, _json_error(code))
     app.add_exception_handler(RequestValidationError, validation_error)
+    app.add_exception_handler(DatabaseError, _catalog_error)
     app.add_middleware(BodyLimit, exempt=(("POST", "/api/checkpoints"),))  # bounds its own
     app.add_middleware(CatchAll)  # outermost of ours: sees what everything else let through
 

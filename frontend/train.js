@@ -58,7 +58,7 @@ async function refreshJobs() {
   const jobs = await api("GET", "/api/jobs", undefined, { quiet: true }).catch(() => []);
   $("jobs-table").tBodies[0].innerHTML = jobs.slice(0, 30).map((j) =>
     `<tr data-id="${esc(j.id)}" class="${j.id === jobsView.selected ? "selected" : ""}"><td>${esc(j.id)}</td><td>${j.kind}</td>` +
-    `<td class="status-${j.status}">${j.status}</td><td>${resultText(j)}</td><td>${j.params.deploy ? "deploys" : ""}</td></tr>`).join("");
+    `<td class="status-${j.status}">${j.status}</td><td>${resultText(j)}</td><td>${deployText(j)}</td></tr>`).join("");
   for (const tr of $("jobs-table").tBodies[0].rows) tr.onclick = () => showJob(tr.dataset.id);
 }
 
@@ -108,8 +108,17 @@ function showSpeed(ev) {
   $("job-speed").textContent = parts.join(" · ");
 }
 
+function deployText(j) {
+  if (!j.params.deploy) return "";
+  if (!j.result || j.result.deployed === undefined) return "deploys";
+  return j.result.deployed ? "deployed" : "not deployed";
+}
+
 function showJobStatus(job) {
-  $("job-status").textContent = job.status + (job.error ? `: ${job.error}` : "");
+  const deployError = job.result && job.result.deploy_error;
+  $("job-status").textContent = job.status + (job.error ? `: ${job.error}` : "") +
+    (deployError ? `; not deployed: ${deployError}` : (job.result && job.result.deployed ? "; deployed" : ""));
+  if (deployError) say(`job ${job.id} trained, but was not deployed: ${deployError}`);
   $("job-status").className = `status-${job.status}`;
   $("job-cancel").hidden = !["queued", "running"].includes(job.status);
   $("job-eval").hidden = !(job.kind === "eval" && job.result);

@@ -14,6 +14,7 @@ from pathlib import Path
 from alembic import command
 from alembic.config import Config
 from sqlalchemy import event
+from sqlalchemy.exc import DatabaseError
 from sqlmodel import Session, SQLModel, create_engine, select
 
 from storage.models import Checkpoint, DartIteration, Episode, TrainingJob, utcnow
@@ -30,13 +31,47 @@ def database_url(data_dir: Path) -> str:
     return os.environ.get("SMIL_DATABASE_URL") or f"sqlite:///{Path(data_dir) / 'smil.db'}"
 
 
+class CatalogDamaged(RuntimeError):
+    """The catalog's database cannot be used as it is: damaged or not a database."""
+
+    def __init__(self, url: str, problem: str):
+        self.url, self.problem = url, problem
+        super().__init__(f"the catalog {sqlite_path(url) or url} is damaged: {problem}")
+
+
+def sqlite_path(url: str) -> Path | None:
+    """The file of a SQLite URL (None for other databases and in-memory ones)."""
+    prefix = "sqlite:///"
+    return Path(url[len(prefix):]) if url.startswith(prefix) and url != prefix else None
+
+
 class Catalog:
     def __init__(self, url: str):
         self.url = url
+        path = sqlite_path(url)
+        self.created = path is not None and not path.exists()  # a new, empty catalog
         self.engine = create_engine(url)
         if url.startswith("sqlite"):
             event.listen(self.engine, "connect", _sqlite_pragmas)
-        self._migrate()
+        try:
+            if path is not None and not self.created:
+                self._check_integrity()
+            self._migrate()
+        except DatabaseError as e:
+            self.engine.dispose()
+            raise CatalogDamaged(url, _first_line(e)) from None
+        except CatalogDamaged:
+            self.engine.dispose()
+            raise
+
+    def _check_integrity(self) -> None:
+        """SQLite's quick check: damaged pages anywhere in the file are found now, at open,
+        not by the first query that happens to read them."""
+        with self.engine.connect() as conn:
+            rows = [r[0] for r in conn.exec_driver_sql("PRAGMA quick_check(5)")]
+        if rows != ["ok"]:
+            problem = " ".join(" ".join(rows).split())  # one line, whatever SQLite said
+            raise CatalogDamaged(self.url, problem[:300])
 
     def _migrate(self) -> None:
         cfg = Config()
@@ -92,10 +127,15 @@ class Catalog:
                 s.delete(ep)
                 s.commit()
 
-    def clear_episodes(self) -> None:
+    def replace_episodes(self, rows: list[Episode]) -> None:
+        """All episode rows at once, in one transaction: if any row fails, the catalog
+        keeps what it had."""
         with self.session() as s:
             for ep in s.exec(select(Episode)):
                 s.delete(ep)
+            s.flush()
+            for row in rows:
+                s.add(row)
             s.commit()
 
     # -- the other tables (filled in by the trainer and the server) ----------------------
@@ -130,6 +170,11 @@ class Catalog:
             if row is None:
                 raise NotFound(f"no {what} {key!r}")
             return row
+
+
+def _first_line(e: Exception) -> str:
+    orig = getattr(e, "orig", None)
+    return str(orig or e).splitlines()[0]
 
 
 def _sqlite_pragmas(dbapi_conn, _record) -> None:

@@ -14,11 +14,11 @@ from pathlib import Path
 from storage.catalog import Catalog, NotFound, database_url
 from storage.edits import Edits, load_edits, save_edits
 from storage.mcap_file import EpisodeFile
-from storage.models import Episode, utcnow
-from storage.reader import EpisodeReader, Frame
+from storage.models import DartIteration, Episode, utcnow
+from storage.reader import EpisodeFileError, EpisodeReader, Frame
 from storage.recorder import PART_SUFFIX, Recorder, RecordingResult
 from storage.recovery import RecoveryError, salvage
-from storage.schema import EpisodeEnd, EpisodeMeta
+from storage.schema import MAX_DART_ITERATION, EpisodeEnd, EpisodeMeta
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +55,21 @@ class EpisodeView:
         self.close()
 
 
+@dataclass(frozen=True)
+class Rebuilt:
+    episodes: int
+    skipped: list[str]  # "file: why"
+    dart_iterations: int  # added from the episodes' /dart/noise records
+
+
+def _check_storable(row: Episode) -> None:
+    """Values a file may hold but no catalog column can (a file from a buggy build)."""
+    if not 0 <= row.dart_iteration <= MAX_DART_ITERATION:
+        raise ValueError(f"dart_iteration {row.dart_iteration} is outside [0, {MAX_DART_ITERATION}]")
+    if not 0 <= row.task_index < 2**31 or not 0 <= row.frames < 2**31:
+        raise ValueError("task index or frame count out of range")
+
+
 class DataDir:
     def __init__(self, root: Path | str, database: str | None = None):
         self.root = Path(root)
@@ -62,6 +77,12 @@ class DataDir:
         self.cache_dir = self.root / "cache"
         self.episodes_dir.mkdir(parents=True, exist_ok=True)
         self.catalog = Catalog(database or database_url(self.root))
+        self.rebuilt: Rebuilt | None = None
+        if self.catalog.created and any(self.episodes_dir.glob("*.mcap")):
+            # the catalog file is gone but the recordings are not: nothing is lost
+            self.rebuilt = self.rebuild_catalog()
+            log.warning("no catalog in %s: rebuilt %d episodes from their files (%d skipped)",
+                        self.root, self.rebuilt.episodes, len(self.rebuilt.skipped))
         self.recovered = self.recover()
 
     # -- recording -----------------------------------------------------------------------
@@ -100,8 +121,8 @@ class DataDir:
         for part in sorted(self.episodes_dir.glob(f"*{PART_SUFFIX}")):
             try:
                 r = salvage(part)
-            except RecoveryError as e:
-                log.warning("could not recover %s: %s", part, e)
+            except (RecoveryError, OSError) as e:  # OSError: a full disk; the file stays
+                log.warning("could not recover %s (kept for the next start): %s", part, e)
                 continue
             log.warning("recovered %s: %d frames", r.path.name, r.end.frames)
             out.append(self.catalog.put_episode(self._row(r.meta, r.end, r.path, r.file_size)))
@@ -169,17 +190,38 @@ class DataDir:
         return self._edit(episode_id, change)
 
     # -- whole-folder operations -----------------------------------------------------------
-    def rebuild_catalog(self) -> int:
-        """Replace the catalog's episodes with what the files say (edits from the sidecars)."""
-        rows = []
+    def rebuild_catalog(self) -> Rebuilt:
+        """Replace the catalog's episodes with what the files say (edits from the sidecars),
+        and add the DART iterations the episodes were recorded in that the catalog lacks.
+        Every file is read before anything changes; a file that cannot be read or holds
+        what the catalog cannot store is skipped and named, never a reason to stop."""
+        rows, skipped, noise = [], [], {}
         for path in sorted(self.episodes_dir.glob("*.mcap")):
-            with EpisodeReader(path) as r:
-                end = r.end or EpisodeEnd(len(r), 0, 0.0, None)
-                rows.append(self._row(r.meta, end, path, path.stat().st_size, load_edits(path)))
-        self.catalog.clear_episodes()
-        for row in rows:
-            self.catalog.put_episode(row)
-        return len(rows)
+            try:
+                with EpisodeReader(path) as r:
+                    end = r.end or EpisodeEnd(len(r), 0, 0.0, None)
+                    row = self._row(r.meta, end, path, path.stat().st_size, load_edits(path))
+                    _check_storable(row)
+                    if row.dart_iteration not in noise and len(r):
+                        noise[row.dart_iteration] = r.frame(0).dart
+            except (EpisodeFileError, ValueError, OSError) as e:
+                log.warning("rebuild: skipped %s: %s", path.name, e)
+                skipped.append(f"{path.name}: {e}")
+                continue
+            rows.append(row)
+        self.catalog.replace_episodes(rows)
+        known = {it.iteration for it in self.catalog.dart_iterations()}
+        added = 0
+        for k in sorted(set(noise) - known):
+            d = noise[k]
+            sigma = [list(r) for r in d.sigma] if d is not None else [[0.0, 0.0], [0.0, 0.0]]
+            # what the files keep is Σ_α as collected; Σ̂, T and the samples are not in them
+            self.catalog.put(DartIteration(
+                iteration=k, alpha=d.alpha if d is not None else 0.0, horizon=0.0,
+                sigma_hat=sigma, sigma_alpha=sigma, samples=0,
+                episodes=[r.id for r in rows if r.dart_iteration == k]))
+            added += 1
+        return Rebuilt(len(rows), skipped, added)
 
     def export(self, episode_id: str, out: Path) -> Path:
         """A new MCAP file holding the used frames with the edits applied."""
@@ -206,4 +248,4 @@ def edits_of(ep: Episode) -> Edits:
                  ep.deleted, ep.deleted_at.isoformat() if ep.deleted_at else None, ep.notes)
 
 
-__all__ = ["DataDir", "EditError", "EpisodeView", "NotFound"]
+__all__ = ["DataDir", "EditError", "EpisodeView", "NotFound", "Rebuilt"]

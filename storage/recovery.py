@@ -46,16 +46,20 @@ def salvage(part: Path, period_s: float = 0.05) -> Recovered:
     tmp = part.with_name(part.name + ".recovering")
     duration = (frames[-1].time_ns - frames[0].time_ns) / 1e9 + period_s if frames else 0.0
     end = EpisodeEnd(len(frames), 0, duration, INTERRUPTED, recovered=True)
-    with open(tmp, "wb") as f:
-        out = EpisodeFile(f, meta)
-        for fr in frames:
-            out.write(fr)
-        out.finish(end)
-        f.flush()
-        os.fsync(f.fileno())
-    with EpisodeReader(tmp) as check:  # verify before anything is removed
-        if len(check) != len(frames):
-            raise RecoveryError(f"{part}: rewrite holds {len(check)} frames, expected {len(frames)}")
+    try:
+        with open(tmp, "wb") as f:
+            out = EpisodeFile(f, meta)
+            for fr in frames:
+                out.write(fr)
+            out.finish(end)
+            f.flush()
+            os.fsync(f.fileno())
+        with EpisodeReader(tmp) as check:  # verify before anything is removed
+            if len(check) != len(frames):
+                raise RecoveryError(f"{part}: rewrite holds {len(check)} frames, expected {len(frames)}")
+    except BaseException:  # a full disk, say: the .part file stays, the half rewrite goes
+        tmp.unlink(missing_ok=True)
+        raise
     os.replace(tmp, final)
     part.unlink()
     return Recovered(final, meta, end, final.stat().st_size)

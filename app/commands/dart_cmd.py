@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 from app.commands.collect_cmd import record_expert_episode
 from app.commands.common import add_data_arg, int_list, positive_int
-from app.dart_noise import DartNoiser, DartSettings
+from app.dart_noise import MAX_ALPHA, DartNoiser, DartSettings
 
 
 def register(sub) -> None:
@@ -57,10 +57,15 @@ def run(args) -> int:
     from trainer.runtime import PolicyRuntime
     from trainer.train import train
 
-    if args.alpha < 0:
-        raise ValueError(f"--alpha must be non-negative, got {args.alpha}")
+    if not 0 <= args.alpha <= MAX_ALPHA:
+        raise ValueError(f"--alpha must be in [0, {MAX_ALPHA:g}], got {args.alpha}")
     world = as_world(load_map(args.map))
     data = DataDir(args.data)
+    done = [it.iteration for it in data.catalog.dart_iterations()]
+    if done:  # checked before anything is collected: the loop starts at iteration 0
+        raise ValueError(f"{args.data} already holds DART iterations {min(done)} to {max(done)} "
+                         "from an earlier run; give `smil dart` a new --data folder, or go on "
+                         f"by hand with `smil collect --dart-iteration {max(done)}`")
     env = SimEnv(world)
     cfg = make_config("smil", args.preset, epochs=args.epochs, seed=args.seed)
     sigma = np.zeros((2, 2))
@@ -114,8 +119,8 @@ def estimate_next(args) -> int:
     from trainer.dart import estimate
     from trainer.runtime import PolicyRuntime
 
-    if args.alpha < 0:
-        raise ValueError(f"--alpha must be non-negative, got {args.alpha}")
+    if not 0 <= args.alpha <= MAX_ALPHA:
+        raise ValueError(f"--alpha must be in [0, {MAX_ALPHA:g}], got {args.alpha}")
     data = DataDir(args.data)
     runtime = PolicyRuntime.load(args.checkpoint)
     cfg = runtime.ckpt.config

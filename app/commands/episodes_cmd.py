@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+from app.commands import repair_cmd
 from app.commands.common import add_data_arg
 from sim.tasks import ENVIRONMENTS, TASK_INDEX, TASKS
 from storage.catalog import NotFound
@@ -48,7 +49,10 @@ def register(sub) -> None:
     c.add_argument("--clear", action="store_true", help="remove the mark")
     cmd("delete", lambda d, a: d.set_deleted(a.id, True), "soft-delete (restore undoes it)")
     cmd("restore", lambda d, a: d.set_deleted(a.id, False), "undo a delete")
-    cmd("rebuild", rebuild, "rebuild the catalog from the MCAP files", with_id=False)
+    c = s.add_parser("rebuild", help="rebuild the catalog from the files (as `smil repair`)")
+    add_data_arg(c)
+    c.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    c.set_defaults(run=repair_cmd.run)
     c = cmd("export", export, "write the used frames, edits applied, to a new MCAP file")
     c.add_argument("--out", type=Path, required=True)
 
@@ -107,10 +111,6 @@ def mark_env(data: DataDir, a) -> Episode:
     if a.clear == (a.frame is not None):
         raise EditError("give either --frame K or --clear")
     return data.mark_environment(a.id, None if a.clear else a.frame, a.before, a.after)
-
-
-def rebuild(data: DataDir, a) -> dict:
-    return {"episodes": data.rebuild_catalog()}
 
 
 def export(data: DataDir, a) -> dict:

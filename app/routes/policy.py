@@ -13,9 +13,9 @@ from datetime import UTC, datetime
 from fastapi import APIRouter, HTTPException, Request
 
 from app.control_loop import ControlLoop
+from app.deploy import deploy_checkpoint
 from app.http_edge import Name, StrictBody
 from app.jobs import JobRunner
-from app.policy import PolicySource
 
 log = logging.getLogger(__name__)
 UPLOAD_CHUNK = 1 << 20
@@ -23,20 +23,6 @@ UPLOAD_CHUNK = 1 << 20
 
 class DeployBody(StrictBody):
     checkpoint_id: Name
-
-
-def deploy_checkpoint(runner: JobRunner, loop: ControlLoop, checkpoint_id: str) -> dict:
-    """Load the checkpoint here (this thread, not the loop's) and swap it in."""
-    from trainer.checkpoint import CheckpointError
-
-    ckpt = runner.data.catalog.checkpoint(checkpoint_id)
-    try:
-        source = PolicySource.load(runner.data.root / ckpt.path, ckpt.id)
-    except (CheckpointError, FileNotFoundError) as e:
-        raise HTTPException(422, f"cannot deploy {checkpoint_id}: {e}") from None
-    loop.deploy(source)
-    log.info("deployed %s", checkpoint_id)
-    return {"mode": loop.mode, "policy": loop.policy.describe()}
 
 
 def router(runner: JobRunner, loop: ControlLoop, auth) -> APIRouter:
@@ -89,7 +75,7 @@ def router(runner: JobRunner, loop: ControlLoop, auth) -> APIRouter:
 
     @r.post("/api/deploy")
     def deploy(body: DeployBody):
-        return deploy_checkpoint(runner, loop, body.checkpoint_id)
+        return deploy_checkpoint(catalog, runner.data.root, loop, body.checkpoint_id)
 
     @r.post("/api/deploy/rollback")
     def rollback():

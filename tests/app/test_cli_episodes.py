@@ -55,7 +55,8 @@ def test_edit_commands_round_trip(collected, tmp_path):
     smil("episodes", "export", eid, "--out", str(out), "--data", d)
     assert out.stat().st_size > 0
     before = json.loads(smil("episodes", "show", eid, "--data", d, "--json").stdout)
-    assert json.loads(smil("episodes", "rebuild", "--data", d, "--json").stdout) == {"episodes": 4}
+    rebuilt = json.loads(smil("episodes", "rebuild", "--data", d, "--json").stdout)
+    assert rebuilt["episodes"] == 4 and rebuilt["skipped"] == [] and rebuilt["moved_aside"] is None
     after = json.loads(smil("episodes", "show", eid, "--data", d, "--json").stdout)
     before.pop("updated_at"), after.pop("updated_at")
     assert after == before
@@ -91,6 +92,11 @@ def test_dart_loop_records_each_iteration(tmp_path):
     assert rows[1].checkpoint_id.endswith("dart-0.ckpt") and rows[1].samples > 0 and rows[1].episodes
     eps = json.loads(smil("episodes", "list", "--data", str(data), "--json").stdout)
     assert {e["dart_iteration"] for e in eps} == {0} and len(eps) == 8
+    again = smil("dart", "--map", "floor3", "--iterations", "1", "--episodes-per-iteration", "1",
+                 "--data", str(data), check=False)  # a second run on the same folder
+    assert again.returncode == 2 and "already holds DART iterations 0 to 1" in again.stderr
+    assert "Traceback" not in again.stderr
+    assert len(json.loads(smil("episodes", "list", "--data", str(data), "--json").stdout)) == 8
 
 
 def test_collect_a_dart_iteration_with_its_sigma_from_the_catalog(tmp_path):

@@ -238,3 +238,21 @@ def test_a_restarted_server_marks_orphaned_jobs_interrupted_and_stops_them(tmp_p
     finally:
         orphan.kill()
         stranger.kill()
+
+
+@pytest.mark.parametrize(("val_loss", "words"), [(0.5, "cannot deploy broken"),
+                                                 (float("nan"), "diverged")])
+def test_a_train_and_deploy_that_cannot_deploy_says_so_on_the_job(server, val_loss, words):
+    from app.deploy import deploy_after_training
+    from storage.models import Checkpoint, TrainingJob
+
+    state = server.state
+    (state.data.root / "checkpoints" / "broken.safetensors").write_bytes(b"not a checkpoint")
+    state.data.catalog.put(Checkpoint(id="broken", path="checkpoints/broken.safetensors",
+                                      variant="smil", preset="cpu-quick"))
+    job = TrainingJob(id=f"train-broken-{val_loss}", kind="train", params={"deploy": True},
+                      checkpoint_id="broken", status="done", result={"metrics": {"val_loss": val_loss}})
+    driving = (server.status()["policy"] or {}).get("checkpoint_id")
+    deploy_after_training(state.data.catalog, state.data.root, state.loop, job)
+    assert job.result["deployed"] is False and words in job.result["deploy_error"]
+    assert (server.status()["policy"] or {}).get("checkpoint_id") == driving  # unchanged

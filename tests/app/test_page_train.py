@@ -96,7 +96,7 @@ def test_train_and_deploy_in_one_click(page, server):
         c.post("/api/mode", json={"mode": "manual"})
     page.locator("#t-epochs").fill("1")
     page.locator("#t-train-deploy").click()
-    page.wait_for_function("document.getElementById('job-status').textContent === 'done'",
+    page.wait_for_function("document.getElementById('job-status').textContent === 'done; deployed'",
                            timeout=240_000)
     job_id = page.locator("#job-id").inner_text()
     deadline = time.monotonic() + 30

@@ -25,8 +25,10 @@ def test_rebuilt_catalog_equals_the_original(data):
     (data.root / "smil.db").unlink()
     for extra in data.root.glob("smil.db-*"):
         extra.unlink()
-    fresh = DataDir(data.root)
-    assert fresh.rebuild_catalog() == 3
+    fresh = DataDir(data.root)  # a missing catalog is rebuilt from the files at open
+    assert fresh.rebuilt.episodes == 3 and fresh.rebuilt.skipped == []
+    assert _rows(fresh) == original
+    assert fresh.rebuild_catalog().episodes == 3  # and again, by hand: the same
     assert _rows(fresh) == original
 
 
