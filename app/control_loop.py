@@ -25,7 +25,7 @@ from sim.expert import Expert, make_expert
 from sim.tasks import TASK_INDEX
 from storage.datadir import DataDir
 from storage.models import Episode
-from storage.recorder import Recorder
+from storage.recorder import Recorder, RecordingFailed
 from storage.schema import JPEG_QUALITY, Command, EpisodeMeta, FrameRecord
 
 log = logging.getLogger(__name__)
@@ -35,6 +35,10 @@ SOURCE_OF_MODE = {"manual": "human", "expert": "expert", "autonomous": "policy"}
 
 class ModeError(ValueError):
     """A mode the robot cannot be put in now (HTTP 409)."""
+
+
+class RecordingError(RuntimeError):
+    """The disk refused the recording (HTTP 507): full, unwritable."""
 
 
 @dataclass(frozen=True)
@@ -90,6 +94,7 @@ class ControlLoop:
         self.estopped = False  # the emergency stop: held until released, in every mode
         self._last_seq: int | None = None
         self.stale_frames = 0  # camera frames handed back a second time (seq repeated)
+        self.recording_error: str | None = None  # why the last recording stopped by itself
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -184,7 +189,12 @@ class ControlLoop:
                            task_index=TASK_INDEX[self.task], mode=self.mode, robot=self.robot.kind,
                            map=self.robot.map_name, start_time_ns=time.time_ns(),
                            dart_iteration=self.dart.settings.iteration)
-        rec = self.data.start_recording(meta, period_s=self.period)
+        try:
+            rec = self.data.start_recording(meta, period_s=self.period)
+        except OSError as e:
+            raise RecordingError(f"cannot start recording in {self.data.episodes_dir}: "
+                                 f"{e.strerror or e}") from None
+        self.recording_error = None
         with self._lock:
             self._recorder = rec
             self._dart_written = -1
@@ -195,8 +205,38 @@ class ControlLoop:
         with self._lock:
             rec, self._recorder = self._recorder, None
         if rec is None:
-            raise ModeError("not recording")
-        return self.data.finish_recording(rec, outcome)  # in the caller's thread, not the loop's
+            raise ModeError("not recording" + (f" (it stopped: {self.recording_error})"
+                                               if self.recording_error else ""))
+        try:
+            return self.data.finish_recording(rec, outcome)  # in the caller's thread
+        except RecordingFailed as e:
+            self._salvage_later(e)
+            raise RecordingError(f"{e}; the frames written so far are kept") from None
+
+    def _recording_failed(self, rec: Recorder) -> None:
+        """The writer stopped by itself (a full disk): stop the recording now, say why on
+        the status, and salvage what was written in the background."""
+        with self._lock:
+            if self._recorder is not rec:
+                return
+            self._recorder = None
+        self.recording_error = f"{rec.meta.id}: {rec.error}"
+        log.error("recording stopped: %s (the frames written so far are kept)", self.recording_error)
+
+        def finish():
+            try:
+                self.data.finish_recording(rec, "failed")
+            except RecordingFailed as e:
+                self._salvage_later(e)
+        threading.Thread(target=finish, name="recording-failed", daemon=True).start()
+
+    def _salvage_later(self, e: RecordingFailed) -> None:
+        """Turn the .part into a catalogued episode now if the disk allows; else opening the
+        data folder next time does."""
+        try:
+            self.data.recover()
+        except Exception:
+            log.exception("salvaging %s failed; it stays for the next start", e.part)
 
     def recording(self) -> RecordingState | None:
         rec = self._recorder
@@ -254,7 +294,9 @@ class ControlLoop:
         with t.section("act"):
             self.robot.send_command(action, self.period)
         with t.section("record"):
-            if rec is not None:
+            if rec is not None and rec.error is not None:
+                self._recording_failed(rec)
+            elif rec is not None:
                 src = SOURCE_OF_MODE[mode]
                 noise = None
                 if self.dart.version != self._dart_written:

@@ -21,7 +21,7 @@ from sqlalchemy.exc import DatabaseError
 
 from app.auth import Guard
 from app.camera_hub import CameraHub
-from app.control_loop import ControlLoop, ModeError
+from app.control_loop import ControlLoop, ModeError, RecordingError
 from app.dart_noise import DartSettingsError
 from app.deploy import DeployError
 from app.http_edge import BodyLimit, CatchAll, Name, Seed, StrictBody, validation_error
@@ -80,7 +80,8 @@ class EstopBody(StrictBody):
 
 ERROR_CODES: dict[type[Exception], int] = {ModeError: 409, JobError: 409, NotFound: 404,
                                            EditError: 422, DartSettingsError: 422,
-                                           ParamsError: 422, DeployError: 422}
+                                           ParamsError: 422, DeployError: 422,
+                                           RecordingError: 507}
 
 
 def _json_error(code: int):
@@ -317,6 +318,8 @@ def status_of(state: AppState) -> dict:
         "recording": None if rec is None else {
             "episode_id": rec.episode_id, "task": rec.task, "frames": rec.frames,
             "dropped": rec.dropped, "duration_s": round(time.monotonic() - rec.started, 2)},
+        "recording_error": loop.recording_error,
+        "storage": state.data.storage(),
         "loop": {"hz": timing["hz"], "period_p99_ms": timing["period_p99_ms"],
                  "period_p50_ms": timing["period_p50_ms"], "target_hz": round(1 / loop.period, 3),
                  "sections": timing["sections"]},

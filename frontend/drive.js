@@ -143,8 +143,10 @@ function showStatus(s) {
   $("estop").classList.toggle("active", !!s.estop);
   $("estop").textContent = s.estop ? "Release emergency stop" : "Emergency stop (Space)";
   const failed = s.recording_error;
-  $("recording-error").hidden = !failed;
-  $("recording-error").textContent = failed ? `recording stopped: ${failed}` : "";
+  const low = s.storage && s.storage.low;
+  $("recording-error").hidden = !failed && !low;
+  $("recording-error").textContent = failed ? `recording stopped: ${failed}` :
+    (low ? `disk space low: ${((s.storage.free_bytes || 0) / 1e6).toFixed(0)} MB free` : "");
   $("recording").textContent = rec
     ? `recording ${rec.episode_id}: ${rec.frames} frames, ${rec.duration_s.toFixed(1)} s, ${rec.dropped} dropped`
     : "not recording";

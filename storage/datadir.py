@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import secrets
+import shutil
 from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -21,6 +22,7 @@ from storage.recovery import RecoveryError, salvage
 from storage.schema import MAX_DART_ITERATION, EpisodeEnd, EpisodeMeta
 
 log = logging.getLogger(__name__)
+LOW_SPACE_BYTES = 200 * 1024 * 1024  # about 10 minutes of 320x240 recording
 
 
 class EditError(ValueError):
@@ -84,8 +86,19 @@ class DataDir:
             log.warning("no catalog in %s: rebuilt %d episodes from their files (%d skipped)",
                         self.root, self.rebuilt.episodes, len(self.rebuilt.skipped))
         self.recovered = self.recover()
+        if self.storage()["low"]:
+            log.warning("only %s bytes free in %s: recordings will stop when it is full",
+                        self.storage()["free_bytes"], self.episodes_dir)
 
     # -- recording -----------------------------------------------------------------------
+    def storage(self) -> dict:
+        """Free space where episodes are written; `low` below LOW_SPACE_BYTES."""
+        try:
+            free = shutil.disk_usage(self.episodes_dir).free
+        except OSError:
+            return {"free_bytes": None, "low": True}
+        return {"free_bytes": free, "low": free < LOW_SPACE_BYTES}
+
     def new_episode_id(self, task: str) -> str:
         return f"{datetime.now(UTC):%Y%m%dT%H%M%S}-{task}-{secrets.token_hex(3)}"
 

@@ -22,6 +22,15 @@ DEFAULT_QUEUE_FRAMES = 512  # about 17 s of 30 fps: only a stalled disk fills it
 FLUSH_INTERVAL_S = 0.5
 
 
+class RecordingFailed(RuntimeError):
+    """The writer stopped (disk full, unwritable); the frames it wrote are in `part`, which
+    opening the data folder salvages (once there is space to)."""
+
+    def __init__(self, episode_id: str, part: Path, cause: BaseException):
+        self.episode_id, self.part, self.cause = episode_id, part, cause
+        super().__init__(f"recording {episode_id} stopped: {cause}")
+
+
 @dataclass(frozen=True)
 class RecordingResult:
     meta: EpisodeMeta
@@ -46,8 +55,16 @@ class Recorder:
         self.accepted = 0
         self._error: BaseException | None = None
         self._stream = open(self.part_path, "xb")  # noqa: SIM115 - closed by the thread
-        self._file = EpisodeFile(self._stream, meta, writeback=True)
-        self._file.flush()  # header, schemas, channels and metadata are on disk at once
+        try:
+            self._file = EpisodeFile(self._stream, meta, writeback=True)
+            self._file.flush()  # header, schemas, channels and metadata are on disk at once
+        except OSError:  # no room even for the header: nothing worth keeping
+            try:
+                self._stream.close()  # flushes the buffer: fails again on a full disk
+            except OSError:
+                pass
+            self.part_path.unlink(missing_ok=True)
+            raise
         self._thread = threading.Thread(target=self._run, name=f"recorder-{meta.id}", daemon=True)
         self._thread.start()
 
@@ -55,8 +72,17 @@ class Recorder:
     def frames_written(self) -> int:
         return self._file.frames
 
+    @property
+    def error(self) -> BaseException | None:
+        """Why the writer stopped (a full disk, say); None while it writes."""
+        return self._error
+
     def put(self, frame: FrameRecord) -> bool:
-        """Queue a frame for writing; False (and counted) if the queue was full."""
+        """Queue a frame for writing; False (and counted) if the queue was full or the
+        writer has stopped."""
+        if self._error is not None:
+            self.dropped += 1
+            return False
         try:
             self._queue.put_nowait(frame)
         except queue.Full:
@@ -88,8 +114,11 @@ class Recorder:
                 continue
         self._thread.join()
         if self._error is not None:
-            self._stream.close()
-            raise RuntimeError(f"recording {self.meta.id} failed: {self._error}") from self._error
+            try:
+                self._stream.close()  # what reached the disk stays in the .part file
+            except OSError:
+                pass
+            raise RecordingFailed(self.meta.id, self.part_path, self._error) from self._error
         duration = round(self._file.duration_s(self.period_s), 6)
         end = EpisodeEnd(self._file.frames, self.dropped, duration, outcome)
         self._file.finish(end)
