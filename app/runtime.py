@@ -28,7 +28,7 @@ class ServeConfig:
     data: Path = Path("data")
     rate_hz: float = 20.0
     viser: bool = True
-    viser_port: int = 8080
+    viser_port: int = 0  # loopback; 0: any free port
     max_throttle: float = 1.0
     width: int = 320
     height: int = 240
@@ -64,8 +64,9 @@ def build(config: ServeConfig, token: str | None = None):
     if config.viser and hasattr(robot, "world"):
         from app.scene import LiveScene
 
-        state.scene = LiveScene(robot.world, loop, data, config.host, config.viser_port)
-        state.viser_url = f"http://{config.host}:{config.viser_port}"
+        # loopback only: the browser reaches it through the app (/viser/), behind the token
+        state.scene = LiveScene(robot.world, loop, data, "127.0.0.1", config.viser_port)
+        state.viser_url = "/viser/"
     return create_app(state), state, token
 
 

@@ -27,7 +27,7 @@ from app.deploy import DeployError
 from app.http_edge import BodyLimit, CatchAll, Name, Seed, StrictBody, validation_error
 from app.jobs import JobError, JobRunner, ParamsError
 from app.robots.base import Robot
-from app.routes import dart, episodes, jobs, policy
+from app.routes import dart, episodes, jobs, policy, viser_proxy
 from app.routes.common import check_task
 from app.teleop import CommandError, Teleop, decode_message, parse_command
 from sim.tasks import TASK_INDEX
@@ -219,6 +219,8 @@ def create_app(state: AppState) -> FastAPI:
     app.include_router(jobs.router(state.jobs, auth))
     app.include_router(policy.router(state.jobs, state.loop, auth))
     app.include_router(dart.router(state.loop, state.jobs, auth))
+    app.include_router(viser_proxy.router(
+        state.guard, lambda: state.scene.server.get_port() if state.scene and state.scene.server else None))
 
     # -- WebSockets ----------------------------------------------------------------------------
     @app.websocket("/ws/camera")

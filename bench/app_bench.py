@@ -143,8 +143,8 @@ def bench_server() -> list[Result]:
                            target_ms, "ms", "the target period", higher_is_better=False,
                            target=f"<= {target_ms + 2:.0f} ms"),
                     Result(f"app.teleop to actuation p99 ({viewers} viewers)", r["teleop_p99"],
-                           target_ms, "ms", "one control period (acting at the next tick)",
-                           higher_is_better=False, target="< 10 ms"),
+                           target_ms, "ms", "one control period (the loop acts at its next tick)",
+                           higher_is_better=False, target=f"<= {target_ms:.0f} ms"),
                 ]
         finally:
             server.should_exit = True

@@ -161,8 +161,8 @@ function showStatus(s) {
   ];
   for (const [name, sec] of Object.entries(s.loop.sections)) rows.push([name, `${sec.mean_ms.toFixed(2)} ms (p99 ${sec.p99_ms.toFixed(2)})`]);
   $("state").tBodies[0].innerHTML = rows.map(([k, v]) => `<tr><td>${esc(k)}</td><td>${esc(v)}</td></tr>`).join("");
-  if (s.viser_url && !$("viser").src) {
-    const url = s.viser_url.replace("127.0.0.1", location.hostname);
+  if (s.viser_url && !$("viser").src) { // through the app, with the token; never its own port
+    const url = `${s.viser_url}?token=${encodeURIComponent(token)}&websocket=${encodeURIComponent(wsUrl("/viser/ws"))}`;
     $("viser").src = url; $("viser-link").href = url;
   }
 }

@@ -23,7 +23,9 @@ def register(sub) -> None:
     p.add_argument("--rate", type=float, default=20.0, help="control loop rate, Hz")
     p.add_argument("--max-throttle", type=float, default=1.0,
                    help="teleop throttle limit, enforced by the server")
-    p.add_argument("--viser-port", type=int, default=8080)
+    p.add_argument("--viser-port", type=int, default=0,
+                   help="loopback port of the 3D view's own server, which the page reaches "
+                        "through this server's /viser/ (default: any free port)")
     p.add_argument("--no-viser", action="store_true", help="do not start the 3D view")
     add_data_arg(p)
     p.set_defaults(run=run)

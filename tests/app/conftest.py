@@ -42,7 +42,7 @@ class LiveServer:
 
 def start_server(tmp_path, **overrides):
     port = free_port()
-    config = ServeConfig(port=port, data=tmp_path / "data", viser=False, **overrides)
+    config = ServeConfig(**({"port": port, "data": tmp_path / "data", "viser": False} | overrides))
     app, state, _ = build(config, TOKEN)
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
                                            ws_ping_interval=None))

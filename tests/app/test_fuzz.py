@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections import Counter
 
 import httpx
 import pytest
@@ -53,6 +54,27 @@ def idle_robot(live):
             c.post("/api/recording/stop")
 
 
+ANSWERS: Counter = Counter()  # (what was fuzzed, status) -> count, for SMIL_FUZZ_REPORT
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fuzz_report(live):
+    """With SMIL_FUZZ_REPORT=FILE, write how many inputs each route and message kind got
+    and what it answered, and the control loop's timing meanwhile (docs/reliability.md)."""
+    live.state.loop.timer = type(live.state.loop.timer)(window=100_000)
+    yield
+    path = os.environ.get("SMIL_FUZZ_REPORT")
+    if path:
+        by_route: dict = {}
+        for (route, status), n in sorted(ANSWERS.items()):
+            by_route.setdefault(route, {})[str(status)] = n
+        timing = live.state.loop.timer.stats()
+        with open(path, "w") as f:
+            json.dump({"examples": EXAMPLES, "answers": by_route,
+                       "loop": {"period_p99_ms": timing["period_p99_ms"], "hz": timing["hz"]}}, f,
+                      indent=1)
+
+
 def check_answer(r: httpx.Response, what: str) -> None:
     assert r.status_code < 500, f"{what}: {r.status_code} {r.text[:300]}"
     if r.status_code >= 400:
@@ -82,6 +104,7 @@ def fuzz_operation(live, client, op, gen) -> int:
         r = client.request(kw["method"], kw["url"], params=kw.get("params"), json=kw.get("json"),
                            content=kw.get("data"), headers=headers)
         sent += 1
+        ANSWERS[(f"{op.method.upper()} {op.path} ({gen.value})", r.status_code)] += 1
         check_answer(r, f"{op.method.upper()} {op.path} {kw.get('params')} {str(kw.get('json'))[:200]}")
         if r.status_code >= 400:
             assert pose(live) == before, f"{op.path}: refused, yet the robot moved"
@@ -135,6 +158,7 @@ def test_raw_bodies_any_bytes_or_json_get_a_4xx_and_change_nothing(live, method,
         def run(body):
             before, dart = pose(live), client.get("/api/dart").json()
             r = client.request(method, path, content=body)
+            ANSWERS[(f"{method} {path} (raw body)", r.status_code)] += 1
             check_answer(r, f"{method} {path} {body[:80]!r}")
             if r.status_code >= 400:
                 assert pose(live) == before
@@ -187,6 +211,8 @@ def test_teleop_socket_answers_every_bad_message_and_stays_open(live):
             sock.send(message)
             while (reply := json.loads(sock.recv(timeout=5)))["type"] != "error":
                 pass
+            ANSWERS[("WS /ws/teleop (" + ("binary" if isinstance(message, bytes) else "text") + ")",
+                     "error message")] += 1
             assert reply["detail"] and len(reply["detail"]) < 300
             assert live.state.teleop.refused == refused + 1
             assert pose(live) == before

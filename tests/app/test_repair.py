@@ -12,6 +12,7 @@ import sys
 import pytest
 
 from app.repair import repair
+from bench.faults import DAMAGE, damage_catalog
 from storage.catalog import CatalogDamaged
 from storage.datadir import DataDir
 from storage.models import Episode
@@ -51,30 +52,10 @@ def rows(root):
     return summary(DataDir(root).catalog)
 
 
-def damage(path, how):
-    size = path.stat().st_size
-    with open(path, "r+b") as f:
-        if how == "header":
-            f.write(b"\xde\xad" * 50)
-        elif how == "truncated":
-            f.truncate(size // 3)
-        else:  # a page in the middle: the episode table's own
-            f.seek((_root_page(path, "episode") - 1) * 4096 + 8)
-            f.write(os.urandom(4000))
-
-
-def _root_page(path, table) -> int:
-    import sqlite3
-
-    with sqlite3.connect(path) as c:
-        assert c.execute("PRAGMA page_size").fetchone()[0] == 4096
-        return c.execute("select rootpage from sqlite_master where name = ?", (table,)).fetchone()[0]
-
-
-@pytest.mark.parametrize("how", ["header", "truncated", "middle"])
+@pytest.mark.parametrize("how", DAMAGE)
 def test_a_damaged_catalog_says_what_to_run_and_repair_rebuilds_it(folder, how):
     before = rows(folder)
-    damage(folder / "smil.db", how)
+    damage_catalog(folder / "smil.db", how)
     with pytest.raises(CatalogDamaged):
         DataDir(folder)
     p = smil("episodes", "list", "--data", str(folder))
