@@ -71,8 +71,11 @@ def kill_during_recording(moment: str) -> dict:
         c.post("/api/recording/start")
         time.sleep({"start": 0.3, "middle": 3.0, "stop": 3.0}[moment])
         accepted = c.get("/api/status").json()["recording"]["frames"]
-        if moment == "stop":  # the stop request is on its way when the process dies
-            c.post("/api/recording/stop")
+        if moment == "stop":  # killed while the stop request closes and renames the file
+            import threading
+
+            threading.Thread(target=lambda: _quietly(c.post, "/api/recording/stop"), daemon=True).start()
+            time.sleep(0.01)
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         c.close()
@@ -82,6 +85,13 @@ def kill_during_recording(moment: str) -> dict:
         return {"moment": moment, "accepted": accepted, "recovered": recovered,
                 "lost_frames": max(0, accepted - recovered), "episodes": len(eps),
                 "recovered_flag": [e.recovered for e in eps]}
+
+
+def _quietly(fn, *args):
+    try:
+        fn(*args)
+    except httpx.TransportError:
+        pass  # the server died under the request, as intended
 
 
 DRIVER = textwrap.dedent("""

@@ -157,7 +157,8 @@ function showStatus(s) {
     ["environment", s.robot.environment ?? "–"], ["collisions", s.robot.collisions],
     ...Object.entries(s.robot.details || {}),
     ["command", `${s.command.steering.toFixed(2)}, ${s.command.throttle.toFixed(2)}`],
-    ["viewers", s.camera.viewers], ["refused msgs", s.teleop.refused],
+    ["viewers", s.camera.viewers], ["stale frames", s.camera.stale_frames ?? 0],
+    ["refused msgs", s.teleop.refused],
   ];
   for (const [name, sec] of Object.entries(s.loop.sections)) rows.push([name, `${sec.mean_ms.toFixed(2)} ms (p99 ${sec.p99_ms.toFixed(2)})`]);
   $("state").tBodies[0].innerHTML = rows.map(([k, v]) => `<tr><td>${esc(k)}</td><td>${esc(v)}</td></tr>`).join("");

@@ -6,7 +6,8 @@ is needed and nothing outside sees the mount).
 
 Starts a server on the full folder's floor, records in expert mode until the disk is
 full, checks what the page would see, restarts the server on the full disk, copies the
-folder to OUT (the tmpfs goes with the namespace) and prints one JSON report.
+folder to OUT (the tmpfs goes with the namespace); then makes the episodes folder
+read-only and tries to record again; prints one JSON report.
 """
 
 from __future__ import annotations
@@ -59,7 +60,26 @@ def main(mount: Path, out: Path, size: str = "900k") -> dict:
     server.should_exit = True
     thread.join(timeout=20)
     shutil.copytree(mount / "data", out / "data")
+    report["read_only"] = read_only_folder(mount)
     return report
+
+
+def read_only_folder(mount: Path) -> dict:
+    """The episodes folder made read-only (a bind mount over it): recording is refused with
+    a message, and the server goes on."""
+    mount = mount.with_name(mount.name + "-ro")  # beside the full one, which stays busy
+    mount.mkdir(exist_ok=True)
+    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=50m", "tmpfs", str(mount)], check=True)
+    live, server, thread = start_server(mount)
+    episodes = mount / "data" / "episodes"
+    subprocess.run(["mount", "--bind", str(episodes), str(episodes)], check=True)
+    subprocess.run(["mount", "-o", "remount,ro,bind", str(episodes)], check=True)
+    with live.client() as c:
+        r = c.post("/api/recording/start")
+        out = {"start": [r.status_code, r.json()["detail"]], "serving": c.get("/api/status").status_code}
+    server.should_exit = True
+    thread.join(timeout=20)
+    return out
 
 
 if __name__ == "__main__":

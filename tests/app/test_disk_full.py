@@ -1,7 +1,8 @@
 """A disk that fills while recording: the recording stops at once with a message on the
 status (the page shows it) and in the log, the server keeps serving, a new recording is
 refused with 507, the server starts again on the full disk with a warning, and what was
-written is salvaged once there is room. On a real tmpfs (tests/app/disk_full_scenario.py)."""
+written is salvaged once there is room. A read-only folder refuses a recording with 507.
+On a real tmpfs (tests/app/disk_full_scenario.py)."""
 
 import json
 import subprocess
@@ -27,6 +28,8 @@ def test_a_full_disk_stops_the_recording_and_keeps_what_was_written(tmp_path):
     assert report["serving"] == 200
     assert report["part_files"] == [f"{eid}.mcap.part"]  # kept; no empty file for the refusal
     assert report["second_start_status"] is True  # it started, and says space is low
+    code, detail = report["read_only"]["start"]  # an unwritable folder: refused, said why
+    assert code == 507 and "Read-only file system" in detail and report["read_only"]["serving"] == 200
     data = DataDir(out / "data")  # a disk with room: the frames written are an episode
     (ep,) = data.catalog.episodes()
     assert ep.id == eid and ep.recovered and ep.frames > 5

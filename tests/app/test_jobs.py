@@ -256,3 +256,82 @@ def test_a_train_and_deploy_that_cannot_deploy_says_so_on_the_job(server, val_lo
     deploy_after_training(state.data.catalog, state.data.root, state.loop, job)
     assert job.result["deployed"] is False and words in job.result["deploy_error"]
     assert (server.status()["policy"] or {}).get("checkpoint_id") == driving  # unchanged
+
+
+def _crafted_checkpoint(tmp_path, **config_changes) -> bytes:
+    """A real checkpoint of a small model whose header's config says something else."""
+    from safetensors import safe_open
+    from safetensors.torch import load_file, save_file
+
+    from trainer.checkpoint import save_checkpoint
+    from trainer.config import make_config
+    from trainer.models import build_model
+
+    good = save_checkpoint(tmp_path / "good.safetensors",
+                           build_model(make_config(input_size=(32, 24))), {}, "")
+    with safe_open(str(good), framework="pt") as f:
+        meta = f.metadata()
+    meta["config"] = json.dumps(json.loads(meta["config"]) | config_changes)
+    out = tmp_path / "crafted.safetensors"
+    save_file(load_file(str(good)), str(out), metadata=meta)
+    return out.read_bytes()
+
+
+def test_an_uploaded_checkpoints_config_cannot_make_the_server_open_or_allocate(server, tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)  # opening it for reading would park the checking thread for ever
+    with server.client() as c:
+        r = c.post("/api/checkpoints?name=fifo",
+                   content=_crafted_checkpoint(tmp_path, backbone="resnet18", pretrained=str(fifo)))
+        assert r.status_code == 422 and "do not fit" in r.json()["detail"]  # and it returned
+        r = c.post("/api/checkpoints?name=huge", content=_crafted_checkpoint(tmp_path, hidden=10**7))
+        assert r.status_code == 422 and "do not fit" in r.json()["detail"]
+        r = c.post("/api/checkpoints?name=points",
+                   content=_crafted_checkpoint(tmp_path, pretrained=str(fifo)))
+        assert r.status_code == 200, r.text  # its own weights: `pretrained` is never read
+    names = [p.name for p in (server.state.data.root / "checkpoints").iterdir()]
+    assert not [n for n in names if n.startswith(("fifo", "huge")) or n.endswith(".upload")]
+
+
+def test_an_upload_that_fails_in_any_way_leaves_no_file(server, tmp_path, monkeypatch):
+    def broken(*_a, **_k):
+        raise RuntimeError("the checker broke")
+
+    monkeypatch.setattr(server.state.jobs, "register_checkpoint", broken)
+    with server.client() as c:
+        r = c.post("/api/checkpoints?name=failing", content=_crafted_checkpoint(tmp_path))
+        assert r.status_code == 422 and "cannot check" in r.json()["detail"]
+        assert c.get("/api/health").status_code == 200
+    assert not [p for p in (server.state.data.root / "checkpoints").iterdir()
+                if p.name.startswith("failing")]
+
+
+@pytest.mark.parametrize("name", ["/etc/passwd", "../../etc/passwd", "maps/../x", "/dev/zero",
+                                  "nowhere"])
+def test_an_eval_job_takes_map_names_never_paths(server, trained, name):
+    _, end = trained
+    with server.client() as c:
+        r = c.post("/api/jobs", json={"kind": "eval", "checkpoint_id": end["checkpoint_id"],
+                                      "map": name, "trials": 1})
+        assert r.status_code == 422, r.text
+        assert "root:" not in r.text and len(r.text) < 2000  # nothing of any file comes back
+        if name == "nowhere":
+            assert "floor1" in r.json()["detail"] and "maps" in r.json()["detail"]
+
+
+def test_an_eval_job_can_use_a_map_the_user_put_in_the_data_folder(server, trained):
+    import shutil
+
+    from sim.mapfile import MAPS_DIR
+
+    _, end = trained
+    maps = server.state.data.root / "maps"
+    maps.mkdir(exist_ok=True)
+    shutil.copy(MAPS_DIR / "floor1.json", maps / "my-floor.json")
+    with server.client() as c:
+        r = c.post("/api/jobs", json={"kind": "eval", "checkpoint_id": end["checkpoint_id"],
+                                      "map": "my-floor", "trials": 1})
+        assert r.status_code == 200, r.text
+        c.delete(f"/api/jobs/{r.json()['id']}")
+    argv = json.loads((server.state.data.root / "jobs" / r.json()["id"] / "argv.json").read_text())
+    assert str(maps / "my-floor.json") in argv
