@@ -60,8 +60,9 @@ def _serve(data: Path):
     raise RuntimeError(f"smil serve did not start: {proc.stderr.read()[-2000:]}")
 
 
-def kill_during_recording(moment: str) -> dict:
-    """SIGKILL at `moment` (start, middle, stop); frames accepted vs recovered."""
+def kill_during_recording(moment: str, recording_s: float = 3.0) -> dict:
+    """SIGKILL at `moment` (start: 0.3 s in; middle: `recording_s` in; stop: while the stop
+    request finishes the file); frames accepted vs recovered at the next open."""
     from storage.datadir import DataDir
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -69,7 +70,7 @@ def kill_during_recording(moment: str) -> dict:
         proc, c, _ = _serve(data)
         c.post("/api/mode", json={"mode": "expert"})
         c.post("/api/recording/start")
-        time.sleep({"start": 0.3, "middle": 3.0, "stop": 3.0}[moment])
+        time.sleep(0.3 if moment == "start" else recording_s)
         accepted = c.get("/api/status").json()["recording"]["frames"]
         if moment == "stop":  # killed while the stop request closes and renames the file
             import threading

@@ -85,7 +85,7 @@ class DataDir:
             self.rebuilt = self.rebuild_catalog()
             log.warning("no catalog in %s: rebuilt %d episodes from their files (%d skipped)",
                         self.root, self.rebuilt.episodes, len(self.rebuilt.skipped))
-        self.recovered = self.recover()
+        self.recovered = self.recover() + self.adopt_orphans()
         if self.storage()["low"]:
             log.warning("only %s bytes free in %s: recordings will stop when it is full",
                         self.storage()["free_bytes"], self.episodes_dir)
@@ -139,6 +139,26 @@ class DataDir:
                 continue
             log.warning("recovered %s: %d frames", r.path.name, r.end.frames)
             out.append(self.catalog.put_episode(self._row(r.meta, r.end, r.path, r.file_size)))
+        return out
+
+    def adopt_orphans(self) -> list[Episode]:
+        """Catalogue finished files the catalog does not list: a process killed between
+        renaming a finished recording and cataloguing it leaves one."""
+        listed = {Path(e.file).name for e in self.catalog.episodes(deleted=None)}
+        out = []
+        for path in sorted(self.episodes_dir.glob("*.mcap")):
+            if path.name in listed:
+                continue
+            try:
+                with EpisodeReader(path) as r:
+                    end = r.end or EpisodeEnd(len(r), 0, 0.0, None)
+                    row = self._row(r.meta, end, path, path.stat().st_size, load_edits(path))
+                _check_storable(row)
+            except (EpisodeFileError, ValueError, OSError) as e:
+                log.warning("%s is not in the catalog and cannot be read: %s", path.name, e)
+                continue
+            log.warning("catalogued %s: finished, but not in the catalog", path.name)
+            out.append(self.catalog.put_episode(row))
         return out
 
     # -- reading ---------------------------------------------------------------------------

@@ -71,3 +71,14 @@ def test_recovery_of_a_cleanly_cut_file_keeps_every_frame(tmp_path):
     data = DataDir(tmp_path / "data")
     (ep,) = data.catalog.episodes()
     assert ep.recovered and ep.frames >= 11
+
+
+def test_a_finished_file_the_catalog_does_not_list_is_catalogued_at_open(data):
+    """A process killed between renaming a finished recording and cataloguing it."""
+    from tests.storage.helpers import record
+
+    ep = record(data, n=15)
+    data.catalog.delete_episode_row(ep.id)
+    reopened = DataDir(data.root)
+    assert [e.id for e in reopened.recovered] == [ep.id]
+    assert reopened.catalog.episode(ep.id).frames == 15
