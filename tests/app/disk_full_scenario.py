@@ -46,6 +46,7 @@ def main(mount: Path, out: Path, size: str = "900k") -> dict:
         report["stopped_after_s"] = round(time.monotonic() - t0, 2)
         report["recording_error"] = status and status["recording_error"]
         report["storage_low"] = status and status["storage"]["low"]
+        report["loop_p99_ms"] = status and status["loop"]["period_p99_ms"]
         report["stop_answer"] = c.post("/api/recording/stop").status_code
         r = c.post("/api/recording/start")
         report["restart_recording"] = [r.status_code, r.json()["detail"]]
