@@ -90,12 +90,12 @@ def operations(schema):
             yield op
 
 
-def fuzz_operation(live, client, op, gen) -> int:
+def fuzz_operation(live, client, op, gen, path_parameters=None) -> int:
     """Send generated requests for one operation; how many were sent."""
     sent = 0
 
     @FUZZ
-    @given(case=op.as_strategy(generation_mode=gen))
+    @given(case=op.as_strategy(generation_mode=gen, path_parameters=path_parameters))
     def run(case):
         nonlocal sent
         before = pose(live)
@@ -126,6 +126,25 @@ def test_every_operation_answers_bad_and_good_input_without_a_500(live, schema, 
             if op.path not in STREAMS or mode == "negative":
                 tried += fuzz_operation(live, client, op, gen)
     assert tried >= 20 * EXAMPLES // 2
+
+
+def test_episode_routes_of_a_real_episode_refuse_what_does_not_fit_and_keep_it(live, schema):
+    """The same with a recorded episode's id, so bodies and frame numbers reach the checks
+    behind the model (a trim past the end, a frame that is not there)."""
+    from tests.storage.helpers import record
+
+    ep = record(live.state.data, n=20, task="to_classroom")
+    before = live.state.data.catalog.episode(ep.id).model_dump(exclude={"updated_at"})
+    with httpx.Client(base_url=live.url, headers=HEADERS, timeout=10) as client:
+        for op in operations(schema):
+            if "{episode_id}" in op.path and op.method.upper() != "PATCH":
+                fuzz_operation(live, client, op, schemathesis.GenerationMode.POSITIVE,
+                               {"episode_id": ep.id})
+            elif "{episode_id}" in op.path:  # edits: only invalid ones, so the row must stay
+                fuzz_operation(live, client, op, schemathesis.GenerationMode.NEGATIVE,
+                               {"episode_id": ep.id})
+    after = live.state.data.catalog.episode(ep.id).model_dump(exclude={"updated_at"})
+    assert after == before
 
 
 JSON_ATOMS = (st.none() | st.booleans() | st.integers() | st.floats()

@@ -108,3 +108,17 @@ def test_the_catalog_keeps_its_rows_when_a_replacement_fails(folder):
     with pytest.raises(Exception):  # noqa: B017 - the database's own overflow error
         data.catalog.replace_episodes([good, broken])
     assert len(data.catalog.episodes(deleted=None)) == n
+
+
+def test_a_catalog_that_fails_while_serving_answers_503_naming_repair(live, monkeypatch):
+    from sqlalchemy.exc import DatabaseError
+
+    def damaged(*_a, **_k):
+        raise DatabaseError("SELECT", {}, Exception("database disk image is malformed"))
+
+    monkeypatch.setattr(live.state.data.catalog, "checkpoints", damaged)
+    with live.client() as c:
+        r = c.get("/api/checkpoints")
+        assert r.status_code == 503 and "smil repair" in r.json()["detail"]
+        assert "malformed" in r.json()["detail"]
+        assert c.get("/api/health").status_code == 200  # the rest goes on
