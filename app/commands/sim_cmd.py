@@ -1,4 +1,4 @@
-"""`smil sim render|expert|demo`: the simulator from the command line."""
+"""`smil sim render|expert|demo|generate`: the simulator from the command line."""
 
 from __future__ import annotations
 
@@ -43,6 +43,15 @@ def register(sub) -> None:
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--out", type=Path, default=Path("data/demo"))
     d.set_defaults(run=demo)
+
+    g = s.add_parser("generate", help="write generated smil-map/1 floors the expert can drive")
+    g.add_argument("--seed", type=int, required=True, help="the first floor's seed")
+    g.add_argument("--count", type=positive_int, required=True, help="floors: seeds SEED to SEED+COUNT-1")
+    g.add_argument("--out", type=Path, required=True, help="folder to write gen-<seed>.json into")
+    g.add_argument("--trials", type=positive_int, default=20,
+                   help="expert trials per task that a floor must pass at 95 %% (default: 20)")
+    g.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    g.set_defaults(run=generate)
 
 
 def _map_task(p, allow_all: bool = False) -> None:
@@ -103,4 +112,27 @@ def demo(args) -> int:
         draw_topdown(world.spec, env.pose, env.trail()).save(args.out / f"{task}_map.png")
         outcome = "success" if info.success else f"failed: {info.failure_reason}"
         print(f"{task:<20} {outcome:<28} {info.t:5.1f} s  -> {args.out}/{task}_*.png")
+    return 0
+
+
+def generate(args) -> int:
+    from sim.generate import generate as generate_floor
+
+    if args.seed < 0:
+        raise ValueError(f"--seed must be non-negative, got {args.seed}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for seed in tqdm(range(args.seed, args.seed + args.count), desc="floors", unit="floor",
+                     file=sys.stderr, disable=None):
+        doc, rates = generate_floor(seed, trials=args.trials)
+        path = args.out / f"{doc['name']}.json"
+        path.write_text(json.dumps(doc, indent=1) + "\n")
+        written.append({"seed": seed, "file": str(path), "description": doc["description"],
+                        "expert": rates})
+    if args.json:
+        print(json.dumps({"floors": written}))
+    else:
+        for w in written:
+            print(f"{w['file']}: {w['description']} expert "
+                  + " ".join(f"{t} {r:.0%}" for t, r in w["expert"].items()))
     return 0
