@@ -13,6 +13,7 @@ from app.commands.common import add_data_arg, image_size, positive_int, task_lis
 from app.dart_noise import DartNoiser, DartSettings
 from sim.env import SimEnv, as_world
 from sim.expert import make_expert
+from sim.floors import parse_floor_spec
 from sim.mapfile import load_map
 from sim.tasks import TASK_INDEX, TASKS
 from storage.datadir import DataDir
@@ -21,7 +22,12 @@ from storage.schema import JPEG_QUALITY, Command, EpisodeMeta, FrameRecord
 
 def register(sub) -> None:
     p = sub.add_parser("collect", help="record expert demonstrations in the simulator")
-    p.add_argument("--map", required=True, help="built-in map NAME or a smil-map/1 PATH")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--map", help="built-in map NAME or a smil-map/1 PATH")
+    where.add_argument("--floors", metavar="SPEC",
+                       help="floors to spread the episodes over: map names, map files and "
+                            "generated:A-B (generated floors with seeds A to B, kept in "
+                            "DATA/maps/), separated by commas")
     p.add_argument("--episodes", type=positive_int, required=True, help="episodes per task")
     p.add_argument("--tasks", type=task_list, default=TASKS, help="all, or names separated by commas")
     p.add_argument("--seed", type=int, default=0)
@@ -47,9 +53,8 @@ def _noise(text: str) -> tuple[float, float]:
 
 
 def run(args) -> int:
-    world = as_world(load_map(args.map))
     data = DataDir(args.data)
-    env = SimEnv(world, *args.size)
+    envs = [SimEnv(as_world(spec), *args.size) for spec in _floors(args, data)]
     settings = _settings(args, data)
     total = args.episodes * len(args.tasks)
     outcomes: dict[str, int] = {}
@@ -57,14 +62,23 @@ def run(args) -> int:
         for task in args.tasks:
             for k in range(args.episodes):
                 seed = args.seed + 1000 * TASK_INDEX[task] + k
+                env = envs[k % len(envs)]  # each task's episodes spread over the floors
                 noiser = DartNoiser()
                 noiser.configure(settings, seed=seed)
-                ep = record_expert_episode(data, env, task, seed, world.spec.name, noiser)
+                ep = record_expert_episode(data, env, task, seed, env.world.spec.name, noiser)
                 outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
                 bar.set_postfix_str(f"{task} {ep.outcome} {ep.frames} frames")
                 bar.update()
     print(f"recorded {total} episodes in {args.data}: {outcomes}", file=sys.stderr)
     return 0
+
+
+def _floors(args, data: DataDir):
+    if args.map is not None:
+        return [load_map(args.map)]
+    floors = parse_floor_spec(args.floors)
+    return [f.load(cache=data.root / "maps") for f in tqdm(
+        floors, desc="floors", unit="floor", file=sys.stderr, disable=None if len(floors) > 1 else True)]
 
 
 def _settings(args, data: DataDir) -> DartSettings:

@@ -26,7 +26,10 @@ def register(sub) -> None:
     p.add_argument("--tasks", type=task_list, help="only episodes of these tasks (comma separated)")
     p.add_argument("--dart-iterations", type=int_list,
                    help="only episodes of these DART iterations (e.g. 0,1,2)")
-    p.add_argument("--maps", help="only episodes recorded on these maps")
+    p.add_argument("--maps", help="only episodes recorded on these maps (names, by commas)")
+    p.add_argument("--floors", metavar="SPEC",
+                   help="only episodes recorded on these floors: map names, map files, "
+                        "generated:A-B (as smil collect --floors)")
     p.add_argument("--pretrained", help="'imagenet' or a ResNet-18 weights file (resnet18 only)")
     p.add_argument("--backbone", choices=("compact", "resnet18"))
     p.add_argument("--device", help="cpu, cuda, cuda:1 (default: cuda if there is one)")
@@ -54,6 +57,14 @@ def register(sub) -> None:
     x.set_defaults(run=export)
 
 
+def _maps(args) -> tuple[str, ...] | None:
+    """--maps and --floors together: the map names to select."""
+    from sim.floors import floor_names
+
+    names = (_names(args.maps, "maps") or ()) + (floor_names(args.floors) if args.floors else ())
+    return tuple(dict.fromkeys(names)) or None
+
+
 def _names(text: str | None, what: str):
     """A comma-separated list, or None when not given."""
     if text is None:
@@ -75,7 +86,7 @@ def train(args) -> int:
                       pretrained=args.pretrained, backbone=args.backbone, seed=args.seed)
     selection = Selection(tasks=args.tasks,
                           dart_iterations=args.dart_iterations,
-                          maps=_names(args.maps, "maps"))
+                          maps=_maps(args))
     data = DataDir(args.data)
     bar = tqdm(desc="training view", unit="frame", file=sys.stderr, disable=None)
 
