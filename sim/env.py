@@ -14,7 +14,7 @@ import numpy as np
 from sim.actions import Action
 from sim.dynamics import step_poses, wrap_angle
 from sim.mapfile import MapSpec, Region, load_map
-from sim.render import Renderer
+from sim.render import DEFAULT_LOOK, Look, Renderer
 from sim.rules import StepContext, TaskMonitor
 from sim.tasks import task_index
 from sim.world import World
@@ -93,6 +93,13 @@ class VecEnv:
         self._last_env: list[str | None] = [None] * n
         self._trails: list[list[tuple[float, float, float]]] = [[] for _ in range(n)]
         self._last_info: list[StepInfo | None] = [None] * n
+
+    def set_look(self, spec: MapSpec | None = None, look: Look = DEFAULT_LOOK) -> None:
+        """Render from now on with `spec`'s materials (the same floor: physics and task rules
+        keep this env's world) and `look`; no arguments: the floor as it is."""
+        if self.renderer is not None:
+            r = self.renderer
+            self.renderer = Renderer(spec or self.world.spec, r.width, r.height, look)
 
     # -- episodes ----------------------------------------------------------------------
     def reset_one(self, i: int, task: str | None, seed: int | None = None,
@@ -229,6 +236,9 @@ class SimEnv:
     @property
     def renderer(self) -> Renderer | None:
         return self._vec.renderer
+
+    def set_look(self, spec: MapSpec | None = None, look: Look = DEFAULT_LOOK) -> None:
+        self._vec.set_look(spec, look)
 
     def reset(self, task: str | None, seed: int | None = None,
               pose: tuple[float, float, float] | None = None):

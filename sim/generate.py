@@ -22,10 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.mapfile import parse_map
+from sim.mapfile import PATTERNS, parse_map
 from sim.tasks import TASKS
 
-PATTERNS = ("plain", "stripes", "bricks", "checker", "noise")
 FURNITURE = ("rows", "clusters", "columns", "empty")
 MIN_SUCCESS = 0.95
 DOOR_CLEAR = 1.6  # m kept free of furniture inside a door, and around the far corner

@@ -4,12 +4,14 @@ Every wall, box face and cylinder is projected once per frame onto the columns i
 each column keeps its hits sorted by depth and paints them back to front from the first
 full-height one, so a desk hides the floor behind it and the wall shows above it. Floors
 come from a pre-baked texture raster of the map, ceilings from the ceiling material.
-Shading: a fixed light per face orientation and a fog that darkens with distance.
+Shading: a light per face orientation and a fog that darkens with distance; `Look` sets
+them, the camera's height and field of view, and the image's colour grading.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -23,27 +25,54 @@ HFOV = math.pi / 2  # 90 degrees horizontal
 NEAR = 0.02
 MAX_HITS = 24  # per column; the farthest is dropped beyond that
 FOG_PER_METRE = 0.07
-FOG_COLOR = np.array([18.0, 18.0, 22.0])
-LIGHT = np.array([0.6, 0.8])
 FLOOR_RASTER_RES = 0.04  # m per texel of the baked floor
 VOID_COLOR = np.array([40, 40, 40], dtype=np.uint8)  # under walls, outside every region
+
+
+@dataclass(frozen=True)
+class Look:
+    """How the camera sees a floor: its mounting, the light, the fog and the image's colour.
+    The default is the contract's camera (0.35 m, 90°) under the fixed light; appearance
+    randomization (sim.appearance) draws others for collection."""
+
+    camera_height: float = CAMERA_HEIGHT
+    hfov: float = HFOV
+    fog_per_metre: float = FOG_PER_METRE
+    fog_color: tuple[float, float, float] = (18.0, 18.0, 22.0)
+    light: tuple[float, float] = (0.6, 0.8)  # direction in the map's x-y plane
+    brightness: float = 1.0
+    contrast: float = 1.0
+    tint: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+    @property
+    def graded(self) -> bool:
+        return (self.brightness, self.contrast, self.tint) != (1.0, 1.0, (1.0, 1.0, 1.0))
+
+
+DEFAULT_LOOK = Look()
 
 
 class Renderer:
     """Renders the view from a pose: `render((x, y, yaw)) -> (H, W, 3) uint8`."""
 
-    def __init__(self, world: World | MapSpec, width: int = 320, height: int = 240):
+    def __init__(self, world: World | MapSpec, width: int = 320, height: int = 240,
+                 look: Look = DEFAULT_LOOK):
         if width < 8 or height < 8:
             raise ValueError(f"image size must be at least 8x8, got {width}x{height}")
         self.world = world if isinstance(world, World) else World(world)
         self.width, self.height = width, height
-        self.focal = (width / 2) / math.tan(HFOV / 2)
+        self.look = look
+        self.focal = (width / 2) / math.tan(look.hfov / 2)
+        light = np.asarray(look.light, dtype=np.float64)
+        self._light = light / (np.linalg.norm(light) or 1.0)
+        self._fog_color = np.asarray(look.fog_color, dtype=np.float64)
         spec = self.world.spec
         self._tex, index = texture_atlas(spec.materials)
         self._build_primitives(spec, index)
         self._ceiling = index[spec.ceiling] if spec.ceiling else -1
         self._floor, self._floor_origin = _bake_floor(self.world, self._tex, index)
-        self._rows = _row_tables(height, self.focal, spec.wall_height)
+        self._rows = _row_tables(height, self.focal, spec.wall_height, look.camera_height,
+                                 look.fog_per_metre)
         self._hits_s = np.empty((width, MAX_HITS))
         self._hits_u = np.empty((width, MAX_HITS))
         self._hits_p = np.empty((width, MAX_HITS), dtype=np.int64)
@@ -74,7 +103,7 @@ class Renderer:
         self._seg_h = np.asarray(heights, dtype=np.float64)
         self._seg_mat = np.asarray(mats, dtype=np.int64)
         self._seg_onesided = np.asarray(onesided, dtype=np.bool_)
-        self._seg_shade = 0.72 + 0.28 * np.abs(normal @ LIGHT)
+        self._seg_shade = 0.72 + 0.28 * np.abs(normal @ self._light)
         c = np.asarray(circles, dtype=np.float64).reshape(-1, 5)
         self._circ = np.ascontiguousarray(c[:, :4])
         self._circ_mat = c[:, 4].astype(np.int64)
@@ -83,13 +112,26 @@ class Renderer:
         if out is None:
             out = np.empty((self.height, self.width, 3), dtype=np.uint8)
         x, y, yaw = (float(v) for v in pose)
-        _render(out, x, y, yaw, self.focal, CAMERA_HEIGHT, self.world.spec.wall_height,
+        look = self.look
+        _render(out, x, y, yaw, self.focal, look.camera_height, self.world.spec.wall_height,
                 self._segs, self._seg_h, self._seg_mat, self._seg_onesided, self._seg_shade,
                 self._circ, self._circ_mat, self._tex, TEXELS_PER_METRE, self._ceiling,
                 self._floor, self._floor_origin[0], self._floor_origin[1], 1.0 / FLOOR_RASTER_RES,
-                *self._rows, FOG_PER_METRE, FOG_COLOR,
+                *self._rows, look.fog_per_metre, self._fog_color, self._light[0], self._light[1],
                 self._hits_s, self._hits_u, self._hits_p, self._hits_n)
+        if look.graded:
+            _grade(out, look)
         return out
+
+
+def _grade(img: np.ndarray, look: Look) -> None:
+    """Brightness, contrast (about the image's mean) and tint, in place."""
+    f = img.astype(np.float32)
+    mean = f.mean()
+    f = (f - mean) * look.contrast + mean
+    f *= look.brightness * np.asarray(look.tint, dtype=np.float32)
+    np.clip(f, 0, 255, out=f)
+    img[...] = f
 
 
 def _bake_floor(world: World, tex: np.ndarray, index: dict[str, int]):
@@ -110,14 +152,15 @@ def _bake_floor(world: World, tex: np.ndarray, index: dict[str, int]):
     return img, (xmin, ymin)
 
 
-def _row_tables(height: int, focal: float, wall_height: float):
+def _row_tables(height: int, focal: float, wall_height: float, cam_h: float = CAMERA_HEIGHT,
+                fog_k: float = FOG_PER_METRE):
     """Per image row: distance along the view axis to the floor / ceiling and its fog."""
     cy = height / 2
     dy = np.arange(height) + 0.5 - cy
     with np.errstate(divide="ignore"):
-        floor_z = np.where(dy > 0, focal * CAMERA_HEIGHT / dy, np.inf)
-        ceil_z = np.where(dy < 0, focal * (wall_height - CAMERA_HEIGHT) / -dy, np.inf)
-    fog = lambda z: 1.0 - np.exp(-FOG_PER_METRE * np.where(np.isfinite(z), z, 1e3))  # noqa: E731
+        floor_z = np.where(dy > 0, focal * cam_h / dy, np.inf)
+        ceil_z = np.where(dy < 0, focal * (wall_height - cam_h) / -dy, np.inf)
+    fog = lambda z: 1.0 - np.exp(-fog_k * np.where(np.isfinite(z), z, 1e3))  # noqa: E731
     return floor_z, fog(floor_z), ceil_z, fog(ceil_z)
 
 
@@ -139,7 +182,7 @@ def _insert_hit(c, s, u, prim, hs, hu, hp, hn):
 @numba.njit(cache=True, fastmath=True)
 def _render(out, x, y, yaw, f, cam_h, wall_h, segs, seg_h, seg_mat, seg_onesided, seg_shade,
             circ, circ_mat, tex, tex_ppm, ceil_mat, floor_img, fx0, fy0, f_ppm,
-            floor_z, floor_fog, ceil_z, ceil_fog, fog_k, fog_color, hs, hu, hp, hn):
+            floor_z, floor_fog, ceil_z, ceil_fog, fog_k, fog_color, lx, ly, hs, hu, hp, hn):
     H, W = out.shape[0], out.shape[1]
     T = tex.shape[1]
     cxp, cyp = W / 2.0, H / 2.0
@@ -281,7 +324,7 @@ def _render(out, x, y, yaw, f, cam_h, wall_h, segs, seg_h, seg_mat, seg_onesided
                 hx = x + s * dx - circ[q, 0]
                 hy = y + s * dy - circ[q, 1]
                 nrm = math.sqrt(hx * hx + hy * hy) + 1e-12
-                shade = 0.72 + 0.28 * abs((hx * 0.6 + hy * 0.8) / nrm)
+                shade = 0.72 + 0.28 * abs((hx * lx + hy * ly) / nrm)
             g = 1.0 - math.exp(-fog_k * s)
             k_tex = shade * (1.0 - g)
             r0 = max(0, int(math.ceil(cyp - f * (h - cam_h) / s - 0.5)))

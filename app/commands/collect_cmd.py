@@ -11,6 +11,7 @@ from tqdm import tqdm
 
 from app.commands.common import add_data_arg, image_size, positive_int, task_list
 from app.dart_noise import DartNoiser, DartSettings
+from sim.appearance import randomized
 from sim.env import SimEnv, as_world
 from sim.expert import make_expert
 from sim.floors import parse_floor_spec
@@ -38,6 +39,9 @@ def register(sub) -> None:
     p.add_argument("--dart-iteration", type=int, metavar="K",
                    help="collect DART iteration K: with the Σ_α the catalog holds for it "
                         "(K = 0: no noise); every episode records K")
+    p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
+                   help="random: each episode sees the floor with other materials, light, fog, "
+                        "colour and camera mounting (sim/appearance.py); evaluation never does")
     add_data_arg(p)
     p.set_defaults(run=run)
 
@@ -65,7 +69,10 @@ def run(args) -> int:
                 env = envs[k % len(envs)]  # each task's episodes spread over the floors
                 noiser = DartNoiser()
                 noiser.configure(settings, seed=seed)
-                ep = record_expert_episode(data, env, task, seed, env.world.spec.name, noiser)
+                if args.appearance == "random":
+                    env.set_look(*randomized(env.world.spec, seed))
+                ep = record_expert_episode(data, env, task, seed, env.world.spec.name, noiser,
+                                           extra={"appearance": args.appearance})
                 outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
                 bar.set_postfix_str(f"{task} {ep.outcome} {ep.frames} frames")
                 bar.update()
@@ -104,7 +111,7 @@ def _settings(args, data: DataDir) -> DartSettings:
 
 
 def record_expert_episode(data: DataDir, env: SimEnv, task: str, seed: int, map_name: str,
-                          noiser: DartNoiser | None = None):
+                          noiser: DartNoiser | None = None, extra: dict[str, str] | None = None):
     """One expert episode on the simulated robot, recorded and catalogued. With DART noise
     the robot executes clip(label + n) and the clean label is recorded beside it."""
     noiser = noiser or DartNoiser()
@@ -116,7 +123,8 @@ def record_expert_episode(data: DataDir, env: SimEnv, task: str, seed: int, map_
     period_ns = int(round(env.dt * 1e9))
     meta = EpisodeMeta(id=data.new_episode_id(task), task=task, task_index=TASK_INDEX[task],
                        mode="expert", robot="sim", map=map_name, start_time_ns=start_ns,
-                       dart_iteration=settings.iteration, extra={"seed": str(seed)})
+                       dart_iteration=settings.iteration,
+                       extra={"seed": str(seed), **(extra or {})})
     rec = data.start_recording(meta, period_s=env.dt)
     k = 0
     while True:
