@@ -7,7 +7,7 @@ from __future__ import annotations
 import logging
 import secrets
 import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -170,10 +170,13 @@ class DataDir:
         return EpisodeView(ep, EpisodeReader(self.path_of(ep)), edits_of(ep))
 
     # -- edits: all non-destructive ----------------------------------------------------------
-    def _edit(self, episode_id: str, change) -> Episode:
+    def edit(self, episode_id: str, *changes: Change) -> Episode:
+        """Apply the changes (from `trim_change`, `relabel_change`, ...) together: all are
+        checked before anything is saved, so one that does not fit changes nothing."""
         ep = self.catalog.episode(episode_id)
         edits = edits_of(ep)
-        change(ep, edits)
+        for change in changes:
+            change(ep, edits)
         if edits.deleted != ep.deleted:
             edits.deleted_at = utcnow().isoformat() if edits.deleted else None
         save_edits(self.path_of(ep), edits)
@@ -184,43 +187,22 @@ class DataDir:
         return self.catalog.put_episode(ep)
 
     def trim(self, episode_id: str, start: int, end: int | None) -> Episode:
-        def change(ep: Episode, e: Edits) -> None:
-            stop = ep.frames if end is None else end
-            if not 0 <= start < stop <= ep.frames:
-                raise EditError(f"trim {start}..{end} does not fit episode {ep.id} "
-                                f"({ep.frames} frames): need 0 <= start < end <= {ep.frames}")
-            e.trim_start, e.trim_end = start, (None if stop == ep.frames else stop)
-        return self._edit(episode_id, change)
+        return self.edit(episode_id, trim_change(start, end))
 
     def relabel(self, episode_id: str, task: str, task_index: int, from_frame: int = 0) -> Episode:
         """The task from `from_frame` on (0: the whole episode)."""
-        def change(ep: Episode, e: Edits) -> None:
-            if not 0 <= from_frame < max(ep.frames, 1):
-                raise EditError(f"frame {from_frame} is not in episode {ep.id} ({ep.frames} frames)")
-            e.relabels = [r for r in e.relabels if r[0] < from_frame] + [[from_frame, task, task_index]]
-            if from_frame == 0:
-                ep.task, ep.task_index = task, task_index
-        return self._edit(episode_id, change)
+        return self.edit(episode_id, relabel_change(task, task_index, from_frame))
 
     def mark_environment(self, episode_id: str, frame: int | None, before: str = "hallway",
                          after: str = "classroom") -> Episode:
         """Frames from `frame` on are `after`, earlier ones `before`; None clears the mark."""
-        def change(ep: Episode, e: Edits) -> None:
-            if frame is not None and not 0 <= frame < ep.frames:
-                raise EditError(f"frame {frame} is not in episode {ep.id} ({ep.frames} frames)")
-            e.env_change = None if frame is None else {"frame": frame, "before": before,
-                                                       "after": after}
-        return self._edit(episode_id, change)
+        return self.edit(episode_id, environment_change(frame, before, after))
 
     def set_deleted(self, episode_id: str, deleted: bool) -> Episode:
-        def change(_ep: Episode, e: Edits) -> None:
-            e.deleted = deleted
-        return self._edit(episode_id, change)
+        return self.edit(episode_id, deleted_change(deleted))
 
     def set_notes(self, episode_id: str, notes: str) -> Episode:
-        def change(_ep: Episode, e: Edits) -> None:
-            e.notes = notes
-        return self._edit(episode_id, change)
+        return self.edit(episode_id, notes_change(notes))
 
     # -- whole-folder operations -----------------------------------------------------------
     def rebuild_catalog(self) -> Rebuilt:
@@ -274,6 +256,49 @@ class DataDir:
                 w.write(fr)
             w.finish(EpisodeEnd(len(frames), 0, w.duration_s(), ep.outcome))
         return out
+
+
+Change = Callable[[Episode, Edits], None]  # checks, then changes the episode's edits
+
+
+def trim_change(start: int, end: int | None) -> Change:
+    def change(ep: Episode, e: Edits) -> None:
+        stop = ep.frames if end is None else end
+        if not 0 <= start < stop <= ep.frames:
+            raise EditError(f"trim {start}..{end} does not fit episode {ep.id} "
+                            f"({ep.frames} frames): need 0 <= start < end <= {ep.frames}")
+        e.trim_start, e.trim_end = start, (None if stop == ep.frames else stop)
+    return change
+
+
+def relabel_change(task: str, task_index: int, from_frame: int = 0) -> Change:
+    def change(ep: Episode, e: Edits) -> None:
+        if not 0 <= from_frame < max(ep.frames, 1):
+            raise EditError(f"frame {from_frame} is not in episode {ep.id} ({ep.frames} frames)")
+        e.relabels = [r for r in e.relabels if r[0] < from_frame] + [[from_frame, task, task_index]]
+        if from_frame == 0:
+            ep.task, ep.task_index = task, task_index
+    return change
+
+
+def environment_change(frame: int | None, before: str = "hallway", after: str = "classroom") -> Change:
+    def change(ep: Episode, e: Edits) -> None:
+        if frame is not None and not 0 <= frame < ep.frames:
+            raise EditError(f"frame {frame} is not in episode {ep.id} ({ep.frames} frames)")
+        e.env_change = None if frame is None else {"frame": frame, "before": before, "after": after}
+    return change
+
+
+def deleted_change(deleted: bool) -> Change:
+    def change(_ep: Episode, e: Edits) -> None:
+        e.deleted = deleted
+    return change
+
+
+def notes_change(notes: str) -> Change:
+    def change(_ep: Episode, e: Edits) -> None:
+        e.notes = notes
+    return change
 
 
 def edits_of(ep: Episode) -> Edits:

@@ -13,7 +13,15 @@ from pydantic import Field
 from app.http_edge import FrameIndex, Name, StrictBody
 from app.routes.common import check_task
 from sim.tasks import ENVIRONMENTS, TASK_INDEX
-from storage.datadir import DataDir, edits_of
+from storage.datadir import (
+    DataDir,
+    deleted_change,
+    edits_of,
+    environment_change,
+    notes_change,
+    relabel_change,
+    trim_change,
+)
 from storage.reader import EpisodeFileError, EpisodeReader
 from storage.schema import MAX_DART_ITERATION
 from storage.training_view import Selection, selection_summary
@@ -103,23 +111,26 @@ def router(data: DataDir, auth) -> APIRouter:
 
     @r.patch("/api/episodes/{episode_id}")
     def patch_episode(episode_id: str, body: EpisodePatch):
+        """Every edit in the body is checked before any is saved: one that does not fit the
+        episode is a 422 that changes nothing."""
         ep = data.catalog.episode(episode_id)
         if body.task is not None:
             check_task(body.task)
+        changes = []
         if body.trim_start is not None or body.trim_end is not None:
             start = ep.trim_start if body.trim_start is None else body.trim_start
             end = ep.trim_end if body.trim_end is None else body.trim_end
-            ep = data.trim(episode_id, start, end)
+            changes.append(trim_change(start, end))
         if body.task is not None:
-            ep = data.relabel(episode_id, body.task, TASK_INDEX[body.task], body.relabel_from)
+            changes.append(relabel_change(body.task, TASK_INDEX[body.task], body.relabel_from))
         if body.environment_frame is not None or body.clear_environment:
-            ep = data.mark_environment(episode_id, None if body.clear_environment
-                                       else body.environment_frame, *ENVIRONMENTS)
+            changes.append(environment_change(None if body.clear_environment
+                                              else body.environment_frame, *ENVIRONMENTS))
         if body.deleted is not None:
-            ep = data.set_deleted(episode_id, body.deleted)
+            changes.append(deleted_change(body.deleted))
         if body.notes is not None:
-            ep = data.set_notes(episode_id, body.notes)
-        return ep.to_json()
+            changes.append(notes_change(body.notes))
+        return (data.edit(episode_id, *changes) if changes else ep).to_json()
 
     @r.get("/api/episodes/{episode_id}/frames/{index}.jpg")
     def frame_jpeg(episode_id: str, index: FrameIndex):

@@ -90,15 +90,16 @@ def operations(schema):
             yield op
 
 
-def fuzz_operation(live, client, op, gen, path_parameters=None) -> int:
-    """Send generated requests for one operation; how many were sent."""
+def fuzz_operation(live, client, op, gen, path_parameters=None, state=lambda: None) -> int:
+    """Send generated requests for one operation; how many were sent. After a refusal the
+    robot's pose, and `state()` (what else must not change), are as they were."""
     sent = 0
 
     @FUZZ
     @given(case=op.as_strategy(generation_mode=gen, path_parameters=path_parameters))
     def run(case):
         nonlocal sent
-        before = pose(live)
+        before, state_before = pose(live), state()
         kw = case.as_transport_kwargs(base_url=live.url, headers=HEADERS)
         headers = {k: v for k, v in (kw.get("headers") or {}).items() if k.lower() != "authorization"}
         r = client.request(kw["method"], kw["url"], params=kw.get("params"), json=kw.get("json"),
@@ -108,6 +109,7 @@ def fuzz_operation(live, client, op, gen, path_parameters=None) -> int:
         check_answer(r, f"{op.method.upper()} {op.path} {kw.get('params')} {str(kw.get('json'))[:200]}")
         if r.status_code >= 400:
             assert pose(live) == before, f"{op.path}: refused, yet the robot moved"
+            assert state() == state_before, f"{op.path}: refused, yet it changed something"
 
     try:
         run()
@@ -130,21 +132,25 @@ def test_every_operation_answers_bad_and_good_input_without_a_500(live, schema, 
 
 def test_episode_routes_of_a_real_episode_refuse_what_does_not_fit_and_keep_it(live, schema):
     """The same with a recorded episode's id, so bodies and frame numbers reach the checks
-    behind the model (a trim past the end, a frame that is not there)."""
+    behind the model (a trim past the end, a frame that is not there): a refused edit leaves
+    the episode as it was, an accepted one leaves it readable."""
     from tests.storage.helpers import record
 
     ep = record(live.state.data, n=20, task="to_classroom")
-    before = live.state.data.catalog.episode(ep.id).model_dump(exclude={"updated_at"})
+
+    def row():
+        return live.state.data.catalog.episode(ep.id).model_dump(exclude={"updated_at"})
+
     with httpx.Client(base_url=live.url, headers=HEADERS, timeout=10) as client:
         for op in operations(schema):
-            if "{episode_id}" in op.path and op.method.upper() != "PATCH":
-                fuzz_operation(live, client, op, schemathesis.GenerationMode.POSITIVE,
-                               {"episode_id": ep.id})
-            elif "{episode_id}" in op.path:  # edits: only invalid ones, so the row must stay
-                fuzz_operation(live, client, op, schemathesis.GenerationMode.NEGATIVE,
-                               {"episode_id": ep.id})
-    after = live.state.data.catalog.episode(ep.id).model_dump(exclude={"updated_at"})
-    assert after == before
+            if "{episode_id}" in op.path:
+                for gen in (schemathesis.GenerationMode.POSITIVE, schemathesis.GenerationMode.NEGATIVE):
+                    fuzz_operation(live, client, op, gen, {"episode_id": ep.id}, state=row)
+        client.patch(f"/api/episodes/{ep.id}", json={"deleted": False})
+        assert client.get(f"/api/episodes/{ep.id}/series").status_code == 200
+        used = client.get(f"/api/episodes/{ep.id}").json()["used_frames"]
+        assert 0 <= used[0] < used[1] <= 20
+        assert client.get(f"/api/episodes/{ep.id}/frames/{used[0]}.jpg").status_code == 200
 
 
 JSON_ATOMS = (st.none() | st.booleans() | st.integers() | st.floats()
@@ -239,3 +245,15 @@ def test_teleop_socket_answers_every_bad_message_and_stays_open(live):
         run()
         sock.send(json.dumps({"steering": 0.0, "throttle": 0.0}))  # still a working socket
         assert json.loads(sock.recv(timeout=5))["type"] == "status"
+
+
+def test_a_patch_with_one_edit_that_does_not_fit_changes_nothing(live):
+    from tests.storage.helpers import record
+
+    ep = record(live.state.data, n=20, task="to_hallway")
+    with httpx.Client(base_url=live.url, headers=HEADERS) as c:
+        r = c.patch(f"/api/episodes/{ep.id}", json={"trim_start": 2, "notes": "kept?",
+                                                    "environment_frame": 999})
+        assert r.status_code == 422 and "999" in r.json()["detail"]
+        after = c.get(f"/api/episodes/{ep.id}").json()
+    assert (after["trim_start"], after["notes"], after["env_change"]) == (0, "", None)

@@ -66,7 +66,8 @@ def test_frames_step_by_key_and_the_chart_cursor_follows(page, server):
     for _ in range(3):
         page.keyboard.press("ArrowRight")
     page.wait_for_function(f"document.getElementById('ep-frame').dataset.index === '{start + 3}'")
-    assert page.evaluate("() => review.chart.cursor.idx") == start + 3
+    # the chart follows the frame (its series may arrive after the keys: wait for it)
+    page.wait_for_function(f"review.chart && review.chart.cursor.idx === {start + 3}")
     page.locator("#ep-play").click()
     page.wait_for_function(f"Number(document.getElementById('ep-index').textContent) === {N - 1}",
                            timeout=10000)  # 40 frames at 20 fps: about 2 s of playback

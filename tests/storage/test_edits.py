@@ -102,3 +102,15 @@ def test_the_review_series_matches_the_frames_with_the_edits_applied(data):
     assert series["task_index"] == [f.task_index for f in frames] == [0] * 25 + [2] * 15
     assert series["environment"] == [f.environment for f in frames]
     assert series["environment"][11:13] == ["hallway", "classroom"]
+
+
+def test_edits_applied_together_change_nothing_when_one_does_not_fit(data):
+    from storage.datadir import environment_change, notes_change, trim_change
+
+    ep = record(data, n=20)
+    with pytest.raises(EditError):
+        data.edit(ep.id, trim_change(2, 10), notes_change("x"), environment_change(999))
+    again = data.catalog.episode(ep.id)
+    assert (again.trim_start, again.trim_end, again.notes, again.env_change) == (0, None, "", None)
+    done = data.edit(ep.id, trim_change(2, 10), notes_change("x"))
+    assert (done.trim_start, done.trim_end, done.notes) == (2, 10, "x")
