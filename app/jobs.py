@@ -80,6 +80,7 @@ class TrainParams(Params):
     max_steps: int | None = Field(default=None, ge=1, le=10_000_000)
     tasks: list[str] | None = Field(default=None, max_length=len(TASKS))
     dart_iterations: Iterations | None = None
+    maps: list[Annotated[str, Field(pattern=MAP_NAME)]] | None = Field(default=None, max_length=1000)
     seed: Seed | None = None
     deploy: bool = False  # "train and deploy": deploy the checkpoint when the job ends well
 
@@ -145,6 +146,8 @@ class TrainJob:
             argv += ["--tasks", ",".join(p.tasks)]
         if p.dart_iterations:
             argv += ["--dart-iterations", ",".join(map(str, p.dart_iterations))]
+        if p.maps:  # names the episodes carry: nothing is loaded from them
+            argv += ["--maps", ",".join(p.maps)]
         return argv
 
     def finish(self, job: TrainingJob, p: TrainParams, paths: JobPaths, runner: JobRunner) -> dict:

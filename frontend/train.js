@@ -11,17 +11,38 @@ for (const t of TASKS) {
   $("t-tasks").append(label);
 }
 
+// the floors episodes were recorded on, all ticked: untick one to train without it
+async function refreshFloors() {
+  const floors = await api("GET", "/api/training/floors", undefined, { quiet: true }).catch(() => []);
+  const known = new Set([...$("t-floors").querySelectorAll("input")].map((i) => i.value));
+  for (const f of floors) {
+    if (known.has(f.name)) continue;
+    const label = document.createElement("label");
+    label.innerHTML = `<input type="checkbox" value="${esc(f.name)}" checked> ${esc(f.name)} (${f.episodes}) `;
+    $("t-floors").append(label);
+  }
+}
+
 function selectionQuery() {
   const tasks = [...$("t-tasks").querySelectorAll("input:checked")].map((i) => i.value);
   const its = $("t-iterations").value.trim();
   const iterations = its && its !== "all" ? its.split(",").map((v) => parseInt(v, 10)).filter((v) => !Number.isNaN(v)) : null;
-  return { tasks, iterations };
+  const boxes = [...$("t-floors").querySelectorAll("input")];
+  const ticked = boxes.filter((i) => i.checked).map((i) => i.value);
+  const maps = ticked.length === boxes.length ? null : ticked; // null: every floor
+  return { tasks, iterations, maps };
 }
 
 async function refreshSelection() {
-  const { tasks, iterations } = selectionQuery();
+  const { tasks, iterations, maps } = selectionQuery();
+  if (maps && !maps.length) { // no floor ticked: nothing to train on
+    $("t-selection").textContent = "no floor ticked: nothing will be used";
+    $("t-selection").dataset.frames = "0";
+    return;
+  }
   const q = new URLSearchParams({ tasks: tasks.join(",") });
   if (iterations) q.set("dart_iterations", iterations.join(","));
+  if (maps) q.set("maps", maps.join(","));
   const s = await api("GET", `/api/training/selection?${q}`, undefined, { quiet: true }).catch(() => null);
   $("t-selection").textContent = s
     ? `${s.episodes} episodes, ${s.frames} frames will be used (` +
@@ -33,11 +54,13 @@ async function refreshSelection() {
 $("train-form").onchange = refreshSelection;
 
 async function startTraining(deploy) {
-  const { tasks, iterations } = selectionQuery();
+  const { tasks, iterations, maps } = selectionQuery();
   if (!tasks.length) { say("pick at least one task"); return; }
+  if (maps && !maps.length) { say("pick at least one floor"); return; }
   const body = { kind: "train", variant: $("t-variant").value, preset: $("t-preset").value, tasks, deploy };
   if ($("t-epochs").value) body.epochs = parseInt($("t-epochs").value, 10);
   if (iterations) body.dart_iterations = iterations;
+  if (maps) body.maps = maps;
   const job = await api("POST", "/api/jobs", body).catch(() => null);
   if (job) { say(`job ${job.id} ${job.status}${deploy ? "; it deploys when it ends well" : ""}`); refreshJobs(); showJob(job.id); }
 }
@@ -185,6 +208,6 @@ let trainTimer = null;
 window.addEventListener(VIEW_CHANGED, (e) => {
   clearInterval(trainTimer);
   if (e.detail !== "train") return;
-  refreshSelection(); refreshJobs(); refreshCheckpoints();
+  refreshFloors().then(refreshSelection); refreshJobs(); refreshCheckpoints();
   trainTimer = setInterval(refreshJobs, 3000);
 });

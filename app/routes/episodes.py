@@ -97,12 +97,13 @@ def router(data: DataDir, auth) -> APIRouter:
     @r.get("/api/episodes")
     def episodes(task: str | None = Query(None, max_length=200),
                  mode: str | None = Query(None, max_length=200),
+                 map: str | None = Query(None, max_length=200),  # noqa: A002 - the API's name
                  dart_iteration: int | None = Query(None, ge=0, le=MAX_DART_ITERATION),
                  deleted: bool = False,
                  include_deleted: bool = False):
         """deleted=true lists only deleted episodes; include_deleted=true lists all."""
         return [e.to_json() for e in data.catalog.episodes(
-            task=task, mode=mode, dart_iteration=dart_iteration,
+            task=task, mode=mode, dart_iteration=dart_iteration, map_name=map,
             deleted=None if include_deleted else deleted)]
 
     @r.get("/api/episodes/{episode_id}")
@@ -163,12 +164,24 @@ def router(data: DataDir, auth) -> APIRouter:
                             filename=f"{ep.id}.mcap")
 
     @r.get("/api/training/selection")
-    def training_selection(tasks: str | None = None, dart_iterations: str | None = None):
+    def training_selection(tasks: str | None = Query(None, max_length=1000),
+                           dart_iterations: str | None = Query(None, max_length=1000),
+                           maps: str | None = Query(None, max_length=10_000)):
         """What training on this selection would use: episodes and frames, trims applied."""
         names = tuple(t for t in (tasks or "").split(",") if t) or None
         for t in names or ():
             check_task(t)
-        sel = Selection(tasks=names, dart_iterations=_int_list(dart_iterations, "dart_iterations"))
+        floors = tuple(m for m in (maps or "").split(",") if m) or None
+        sel = Selection(tasks=names, dart_iterations=_int_list(dart_iterations, "dart_iterations"),
+                        maps=floors)
         return selection_summary(data, sel)
+
+    @r.get("/api/training/floors")
+    def training_floors():
+        """The floors episodes were recorded on, with how many (not deleted) each."""
+        counts: dict[str, int] = {}
+        for ep in data.catalog.episodes():
+            counts[ep.map] = counts.get(ep.map, 0) + 1
+        return [{"name": name, "episodes": n} for name, n in sorted(counts.items())]
 
     return r

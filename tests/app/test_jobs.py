@@ -335,3 +335,17 @@ def test_an_eval_job_can_use_a_map_the_user_put_in_the_data_folder(server, train
         c.delete(f"/api/jobs/{r.json()['id']}")
     argv = json.loads((server.state.data.root / "jobs" / r.json()["id"] / "argv.json").read_text())
     assert str(maps / "my-floor.json") in argv
+
+
+def test_training_selects_by_floor_as_by_task(server):
+    with server.client() as c:
+        floors = c.get("/api/training/floors").json()
+        assert floors == [{"name": "floor3", "episodes": len(server.episodes)}]
+        assert c.get("/api/training/selection?maps=floor1").json()["episodes"] == 0
+        assert c.get("/api/training/selection?maps=floor3,floor1").json()["episodes"] == len(server.episodes)
+        assert c.get("/api/episodes?map=floor1").json() == []
+        assert c.post("/api/jobs", json={"kind": "train", "maps": ["../etc"]}).status_code == 422
+        job = c.post("/api/jobs", json={"kind": "train", "maps": ["floor3"], "epochs": 1}).json()
+        c.delete(f"/api/jobs/{job['id']}")
+    argv = json.loads((server.state.data.root / "jobs" / job["id"] / "argv.json").read_text())
+    assert argv[argv.index("--maps") + 1] == "floor3"

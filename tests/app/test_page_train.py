@@ -109,3 +109,12 @@ def test_train_and_deploy_in_one_click(page, server):
     page.wait_for_function(f"!document.getElementById('c-driving').textContent.startsWith('{job_id}')")
     with server.client() as c:
         c.post("/api/mode", json={"mode": "manual"})
+
+
+def test_the_form_selects_floors(page, server):
+    page.wait_for_selector("#t-floors input[value='floor3']")
+    page.wait_for_function("document.getElementById('t-selection').dataset.frames === '480'")
+    page.locator("#t-floors input[value='floor3']").uncheck()
+    page.wait_for_function("document.getElementById('t-selection').dataset.frames === '0'")
+    page.locator("#t-floors input[value='floor3']").check()
+    page.wait_for_function("document.getElementById('t-selection').dataset.frames === '480'")
