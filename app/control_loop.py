@@ -185,10 +185,12 @@ class ControlLoop:
             self.set_task(task)
         if self._recorder is not None:
             raise ModeError(f"already recording {self._recorder.meta.id}")
+        start_ns = time.time_ns()
+        noted = self.robot.new_episode(seed=start_ns % 2**32)  # e.g. a new look in the simulator
         meta = EpisodeMeta(id=self.data.new_episode_id(self.task), task=self.task,
                            task_index=TASK_INDEX[self.task], mode=self.mode, robot=self.robot.kind,
-                           map=self.robot.map_name, start_time_ns=time.time_ns(),
-                           dart_iteration=self.dart.settings.iteration)
+                           map=self.robot.map_name, start_time_ns=start_ns,
+                           dart_iteration=self.dart.settings.iteration, extra=noted)
         try:
             rec = self.data.start_recording(meta, period_s=self.period)
         except OSError as e:

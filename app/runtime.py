@@ -34,6 +34,7 @@ class ServeConfig:
     height: int = 240
     serial: str = "/dev/ttyUSB0"  # create2
     camera: str = "0"  # create2
+    appearance: str = "fixed"  # sim: "random", a new look for every recording
 
 
 def build(config: ServeConfig, token: str | None = None):
@@ -49,7 +50,7 @@ def build(config: ServeConfig, token: str | None = None):
                     data.rebuilt.episodes, rebuild_checkpoints(data)[0])
     robot = ROBOTS[config.robot].from_options(RobotOptions(
         map=config.map, width=config.width, height=config.height, dt=1.0 / config.rate_hz,
-        serial=config.serial, camera=config.camera))
+        serial=config.serial, camera=config.camera, appearance=config.appearance))
     robot.connect()
     teleop = Teleop(max_throttle=config.max_throttle)
     hub = CameraHub()

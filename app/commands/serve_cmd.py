@@ -18,6 +18,9 @@ def register(sub) -> None:
                         "Create 2 on --map (default: /dev/ttyUSB0)")
     p.add_argument("--camera", default="0",
                    help="create2: the USB camera's OpenCV index or device path (default: 0)")
+    p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
+                   help="sim: random gives every recording another look of the floor "
+                        "(materials, light, fog, colour, camera mounting), for human driving")
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8000)
     p.add_argument("--rate", type=float, default=20.0, help="control loop rate, Hz")
@@ -46,7 +49,7 @@ def run(args) -> int:
     config = ServeConfig(robot=args.robot, map=args.map, host=args.host, port=args.port,
                          data=args.data, rate_hz=args.rate, viser=not args.no_viser,
                          viser_port=args.viser_port, max_throttle=args.max_throttle,
-                         serial=args.serial, camera=args.camera)
+                         serial=args.serial, camera=args.camera, appearance=args.appearance)
     app, state, token = build(config, token)
     url = page_url(config, token)
     where = state.robot.map_name or state.robot.details().get("port", "")

@@ -20,6 +20,7 @@ class RobotOptions:
     dt: float = 0.05  # control period, s
     serial: str = "/dev/ttyUSB0"  # create2: the serial port (any pyserial URL) or "emulator"
     camera: str = "0"  # create2: an OpenCV camera index or device path
+    appearance: str = "fixed"  # sim: "random" draws a new look for every recording
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,11 @@ class Robot(ABC):
     @property
     def map_name(self) -> str:
         return ""
+
+    def new_episode(self, seed: int) -> dict[str, str]:
+        """A recording starts: a backend may change what it can per episode (the simulator
+        its appearance). Returns what to note in the episode's metadata."""
+        return {}
 
     def details(self) -> dict[str, object]:
         """What else the page shows about this robot (name -> value)."""

@@ -8,6 +8,7 @@ from collections import deque
 
 from app.robots.base import CameraFrame, Robot, RobotOptions
 from sim.actions import Action
+from sim.appearance import randomized
 from sim.env import SimEnv, as_world, start_pose
 from sim.mapfile import load_map
 from sim.world import World
@@ -18,7 +19,10 @@ class SimRobot(Robot):
     supports_expert = True
 
     def __init__(self, map_name: str = "floor3", width: int = 320, height: int = 240,
-                 dt: float = 0.05):
+                 dt: float = 0.05, appearance: str = "fixed"):
+        if appearance not in ("fixed", "random"):
+            raise ValueError(f"appearance must be 'fixed' or 'random', got {appearance!r}")
+        self.appearance = appearance
         self.world: World = as_world(load_map(map_name))
         self._env = SimEnv(self.world, width, height, dt=dt)
         self._lock = threading.Lock()  # the loop steps it, the API may reset it
@@ -29,7 +33,7 @@ class SimRobot(Robot):
 
     @classmethod
     def from_options(cls, options: RobotOptions) -> SimRobot:
-        return cls(options.map, options.width, options.height, options.dt)
+        return cls(options.map, options.width, options.height, options.dt, options.appearance)
 
     @property
     def map_name(self) -> str:
@@ -61,6 +65,15 @@ class SimRobot(Robot):
         with self._lock:
             _, info = self._env.step(self.command)
         self.collisions = info.collisions
+
+    def new_episode(self, seed: int) -> dict[str, str]:
+        """With appearance "random", every recording sees the floor anew (sim.appearance):
+        other materials, light, fog, colour and camera mounting; the floor itself is the same."""
+        if self.appearance == "random":
+            look = randomized(self.world.spec, seed)
+            with self._lock:
+                self._env.set_look(*look)
+        return {"appearance": self.appearance, "appearance_seed": str(seed)}
 
     def pose(self) -> tuple[float, float, float]:
         return self._env.pose

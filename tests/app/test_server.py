@@ -228,3 +228,28 @@ def test_binding_beyond_loopback_without_a_token_is_refused(tmp_path):
                        timeout=60, env=env)
     assert p.returncode == 2
     assert "SMIL_TOKEN" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_with_random_appearance_every_recording_sees_the_floor_anew(tmp_path):
+    import numpy as np
+    import simplejpeg
+
+    from storage.datadir import DataDir
+    from tests.app.conftest import start_server
+
+    live, server, thread = start_server(tmp_path, appearance="random")
+    try:
+        firsts = []
+        with live.client() as c:
+            for _ in range(2):
+                c.post("/api/robot/reset", json={"task": "traverse_hallway"})
+                eid = c.post("/api/recording/start").json()["episode_id"]
+                time.sleep(0.5)
+                c.post("/api/recording/stop")
+                with DataDir(live.state.data.root).open_episode(eid) as view:
+                    assert view.reader.meta.extra["appearance"] == "random"
+                    firsts.append(simplejpeg.decode_jpeg(view.frame(0).jpeg).astype(int))
+        assert np.abs(firsts[0] - firsts[1]).mean() > 3  # the same start, another look
+    finally:
+        server.should_exit = True
+        thread.join(timeout=20)
