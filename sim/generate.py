@@ -1,6 +1,7 @@
 """Generated floors: `smil-map/1` documents that vary what differs between real buildings.
 
-A floor is one straight hallway with classrooms on one or both sides; hallway widths (1.8
+A floor is a hallway (straight, L-shaped with a second leg at its far end, or T-shaped
+with a side branch) with classrooms along its main leg on one or both sides; widths (1.8
 to 3.5 m), door positions and widths, room sizes, furniture layouts (rows, clusters,
 columns of pillars, empty rooms), hallway clutter and every material come from the seed.
 Colours and patterns are drawn independently for each surface from one wide palette, so
@@ -11,7 +12,6 @@ traverse_hallway at a hallway end, traverse_classroom at each door, to_classroom
 `floor_for_seed(seed)` is a pure function of the seed: the same seed gives the same floor.
 `generate(seed)` keeps drawing from the seed's own stream until the scripted expert drives
 a draw at MIN_SUCCESS or better on every task (`check_floor`), and rejects the others.
-L- and T-shaped hallways and side branches are not generated yet.
 """
 
 from __future__ import annotations
@@ -69,7 +69,10 @@ class _Builder:
         self.height = round(float(rng.uniform(2.5, 3.2)), 2)  # walls; pillars reach it
         sides = ([1], [-1], [1, -1])[int(rng.integers(3))]
         rooms = self.place_rooms(sides)
-        self.L = L = round(max(r.x1 for r in rooms) + float(rng.uniform(3.0, 8.0)), 2)
+        self.L = round(max(r.x1 for r in rooms) + float(rng.uniform(3.0, 8.0)), 2)
+        shape = ("straight", "L", "T")[int(rng.integers(3))]
+        branch = self.place_branch(shape, rooms)  # may lengthen the hallway (an L's corner)
+        L = self.L
         for name in ("hall_wall", "room_wall", "hall_floor", "room_floor", "ceiling", "desk",
                      "chair", "pillar", "bin", "person", "cabinet", "office_door"):
             self.material(name)
@@ -78,14 +81,18 @@ class _Builder:
         self.walls += _vwall(0, 0, W, "hall_wall") + _vwall(L, 0, W, "hall_wall")
         for side, y in ((-1, 0.0), (1, W)):
             gaps = [r.door for r in rooms if r.side == side]
+            if branch is not None and branch[2] == side:
+                gaps.append((branch[0], branch[0] + branch[1]))
             self.walls += _hwall(y, 0, L, "hall_wall", gaps)
+        if branch is not None:
+            regions.append(self.branch_hallway(*branch))
         starts = {t: [] for t in TASKS}
         for room in rooms:
             regions.append(self.classroom(room))
             at_door, corner = self.room_starts(room)
             starts["traverse_classroom"].append(at_door)
             starts["to_hallway"].append(corner)
-        self.hallway_clutter(rooms)
+        self.hallway_clutter(rooms, [] if branch is None else [(branch[0], branch[0] + branch[1])])
         mid = W / 2
         starts["traverse_hallway"] = [[1.0, _r1(mid), 0.0], [_r1(L - 1.0), _r1(mid), round(math.pi, 3)]]
         first_door = min(r.door[0] for r in rooms)
@@ -94,7 +101,8 @@ class _Builder:
                                   [_r1(x), _r1(mid + 0.25 * (W - 0.8) / 2), 0.0],
                                   [_r1(x + 0.8), _r1(mid - 0.25 * (W - 0.8) / 2), 0.05]]
         return {"format": "smil-map/1", "name": self.name,
-                "description": f"Generated floor: a {L:.0f} m hallway {W:.2f} m wide, {len(rooms)} "
+                "description": f"Generated floor: a {L:.0f} m hallway {W:.2f} m wide"
+                               f"{'' if branch is None else f' ({shape}-shaped)'}, {len(rooms)} "
                                f"classrooms ({'both sides' if len(sides) == 2 else 'one side'}).",
                 "wall_height": self.height, "materials": self.materials,
                 "ceiling": "ceiling", "walls": self.walls, "regions": regions,
@@ -112,6 +120,34 @@ class _Builder:
                                   _r1(float(rng.uniform(6.0, 9.0))), (_r1(a), _r1(a + door_w))))
                 x += width + float(rng.uniform(0.5, 5.0))
         return rooms
+
+    def place_branch(self, shape: str, rooms: list[Room]):
+        """A second hallway leg, (x, width, side, length): at the far end for an L, before
+        the side's first classroom for a T; None for a straight hallway."""
+        if shape == "straight":
+            return None
+        rng = self.rng
+        width = _r1(float(rng.uniform(1.8, 3.0)))
+        length = _r1(float(rng.uniform(6.0, 14.0)))
+        side = int(rng.choice([-1, 1]))
+        on_side = [r for r in rooms if r.side == side]
+        if shape == "L":
+            end = max((r.x1 for r in on_side), default=0.0)
+            self.L = round(max(self.L, end + 0.8 + width), 2)
+            return (_r1(self.L - width), width, side, length)
+        first = min((r.x0 for r in on_side), default=self.L - 2.0)
+        if first - width - 1.0 < 4.0:
+            return None
+        return (_r1(float(rng.uniform(4.0, first - width - 1.0))), width, side, length)
+
+    def branch_hallway(self, x: float, width: float, side: int, length: float) -> dict:
+        edge = self.W if side > 0 else 0.0
+        far = edge + side * length
+        y0, y1 = sorted((edge, far))
+        self.walls += _vwall(x, y0, y1, "hall_wall") + _vwall(x + width, y0, y1, "hall_wall")
+        self.walls += _hwall(far, x, x + width, "hall_wall")
+        return {"id": "branch", "kind": "hallway", "floor": "hall_floor",
+                "polygon": [[x, y0], [_r1(x + width), y0], [_r1(x + width), _r1(y1)], [x, _r1(y1)]]}
 
     def classroom(self, room: Room) -> dict:
         hall_y = self.W if room.side > 0 else 0.0
@@ -176,11 +212,12 @@ class _Builder:
             y = hall_y + s * (room.depth - 0.4)
             put(_cyl(x, y, 0.2, 0.6, "bin"), x, y, 0.2)
 
-    def hallway_clutter(self, rooms: list[Room]) -> None:
-        """Bins, cabinets, pillars along the walls and people, never in front of a door and
-        never leaving less than 1.1 m to pass."""
+    def hallway_clutter(self, rooms: list[Room], openings: list[tuple[float, float]]) -> None:
+        """Bins, cabinets, pillars along the walls and people, never in front of a door or a
+        branch and never leaving less than 1.1 m to pass."""
         rng, W, L = self.rng, self.W, self.L
         doors = [(r.door[0] - 0.8, r.door[1] + 0.8) for r in rooms]
+        doors += [(a - 0.8, b + 0.8) for a, b in openings]
         for x in np.arange(4.0, L - 3.0, float(rng.uniform(4.0, 9.0))):
             x = float(x + rng.uniform(-1.0, 1.0))
             if any(a <= x <= b for a, b in doors) or x < 3.0:

@@ -38,6 +38,11 @@ def test_generated_floors_load_and_vary_what_buildings_vary(floors):
         sides.add(tuple(sorted({int(math.copysign(1, r.door.start[1] - 0.01)) for r in spec.regions
                                 if r.kind == "classroom"})))
     assert len(widths) >= 6 and len(sides) >= 2
+    shapes = {d["description"].split("(")[1].split("-")[0] if "shaped" in d["description"] else "straight"
+              for d in floors.values()}
+    assert shapes == {"straight", "L", "T"}
+    branched = [d for d in floors.values() if "shaped" in d["description"]]
+    assert all(sum(r["kind"] == "hallway" for r in d["regions"]) == 2 for d in branched)
     assert len(hall_patterns) >= 3 and len(room_patterns) >= 3  # no pattern marks a kind
 
 
