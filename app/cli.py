@@ -11,6 +11,7 @@ from app.commands import (
     collect_cmd,
     dart_cmd,
     episodes_cmd,
+    experiment_cmd,
     repair_cmd,
     serve_cmd,
     sim_cmd,
@@ -20,7 +21,7 @@ from sim.mapfile import MapError
 from storage.catalog import CatalogDamaged
 
 COMMANDS = (serve_cmd, sim_cmd, collect_cmd, episodes_cmd, repair_cmd, train_cmd, dart_cmd,
-            bench_cmd)
+            experiment_cmd, bench_cmd)
 
 
 class UserError(Exception):

@@ -58,26 +58,41 @@ def _noise(text: str) -> tuple[float, float]:
 
 def run(args) -> int:
     data = DataDir(args.data)
-    envs = [SimEnv(as_world(spec), *args.size) for spec in _floors(args, data)]
-    settings = _settings(args, data)
-    total = args.episodes * len(args.tasks)
+    outcomes = collect_episodes(data, _floors(args, data), args.episodes, args.tasks,
+                                _settings(args, data), args.seed, args.size, args.appearance)
+    total = sum(outcomes.values())
+    print(f"recorded {total} episodes in {args.data}: {outcomes}", file=sys.stderr)
+    return 0
+
+
+def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,
+                     seed: int = 0, size: tuple[int, int] = (320, 240), appearance: str = "fixed",
+                     log=sys.stderr) -> dict[str, int]:
+    """`episodes` expert episodes per task, spread over the floors; their outcomes counted."""
+    envs = [SimEnv(as_world(spec), *size) for spec in floors]
     outcomes: dict[str, int] = {}
-    with tqdm(total=total, desc="collect", unit="episode", file=sys.stderr, disable=None) as bar:
-        for task in args.tasks:
-            for k in range(args.episodes):
-                seed = args.seed + 1000 * TASK_INDEX[task] + k
+    with tqdm(total=episodes * len(tasks), desc="collect", unit="episode", file=log,
+              disable=None) as bar:
+        for task in tasks:
+            for k in range(episodes):
+                episode_seed = seed + 1000 * TASK_INDEX[task] + k
                 env = envs[k % len(envs)]  # each task's episodes spread over the floors
                 noiser = DartNoiser()
-                noiser.configure(settings, seed=seed)
-                if args.appearance == "random":
-                    env.set_look(*randomized(env.world.spec, seed))
-                ep = record_expert_episode(data, env, task, seed, env.world.spec.name, noiser,
-                                           extra={"appearance": args.appearance})
+                noiser.configure(settings, seed=episode_seed)
+                if appearance == "random":
+                    env.set_look(*randomized(env.world.spec, episode_seed))
+                ep = record_expert_episode(data, env, task, episode_seed, env.world.spec.name,
+                                           noiser, extra={"appearance": appearance})
                 outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
                 bar.set_postfix_str(f"{task} {ep.outcome} {ep.frames} frames")
                 bar.update()
-    print(f"recorded {total} episodes in {args.data}: {outcomes}", file=sys.stderr)
-    return 0
+    return outcomes
+
+
+def noise_settings(noise: tuple[float, float]) -> DartSettings:
+    """Executed-noise standard deviations (steering, throttle) as DART settings."""
+    sx, sy = noise
+    return DartSettings(enabled=any(noise), sigma=((sx * sx, 0.0), (0.0, sy * sy)))
 
 
 def _floors(args, data: DataDir):
@@ -91,8 +106,7 @@ def _floors(args, data: DataDir):
 def _settings(args, data: DataDir) -> DartSettings:
     """The noise to collect with: --noise's standard deviations, or DART iteration K's Σ_α."""
     if args.dart_iteration is None:
-        sx, sy = args.noise
-        return DartSettings(enabled=any(args.noise), sigma=((sx * sx, 0.0), (0.0, sy * sy)))
+        return noise_settings(args.noise)
     k = args.dart_iteration
     if any(args.noise):
         raise ValueError("--noise and --dart-iteration both set the noise: give one of them")

@@ -1,0 +1,70 @@
+"""`smil experiment table2`: the paper's Table II in one resumable command (app/experiment.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from app.commands.collect_cmd import _noise
+from app.commands.common import image_size, positive_int, task_list
+
+
+def register(sub) -> None:
+    from app.experiment import PAPER, PROTOCOLS
+    from trainer.config import PRESETS
+
+    p = sub.add_parser("experiment", help="the paper's experiments")
+    s = p.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
+    t = s.add_parser("table2", help="collect, train every variant, drive on floors never seen, "
+                                    "and write table2.json and table2.md (resumable)")
+    t.add_argument("--protocol", choices=list(PROTOCOLS), default="paper",
+                   help="paper: train on floor3, test on floor1; generated: train on generated "
+                        "floors, test on floor1, floor3 and generated floors never trained on")
+    t.add_argument("--preset", choices=list(PRESETS), default="cpu-quick")
+    t.add_argument("--variants", type=_variants, default=tuple(PAPER),
+                   help="comma-separated (default: all six)")
+    t.add_argument("--train-floors", metavar="SPEC", help="instead of the protocol's")
+    t.add_argument("--test-floors", metavar="SPEC", help="instead of the protocol's (any map file)")
+    t.add_argument("--train-seeds", type=positive_int, default=3,
+                   help="training runs of smil, multihead and plain (ablations: one)")
+    t.add_argument("--trials", type=positive_int, default=50, help="per task and test floor")
+    t.add_argument("--episodes", type=positive_int, default=16, help="demonstrations per task")
+    t.add_argument("--noise", type=_noise, default=(0.25, 0.05), metavar="STEER[,THROTTLE]")
+    t.add_argument("--appearance", choices=("fixed", "random"), default="random")
+    t.add_argument("--epochs", type=positive_int, help="instead of the preset's")
+    t.add_argument("--tasks", type=task_list, default=None, help="tasks to evaluate: all (default), or some")
+    t.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
+    t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")
+    t.add_argument("--out", type=Path, required=True, help="where the steps and tables go")
+    t.add_argument("--json", action="store_true", help="print table2.json on stdout")
+    t.set_defaults(run=run)
+
+
+def _variants(text: str) -> tuple[str, ...]:
+    import argparse
+
+    from trainer.config import VARIANTS
+
+    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    bad = [v for v in names if v not in VARIANTS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown variant {', '.join(bad) or text!r}; expected "
+                                         f"some of {', '.join(VARIANTS)}")
+    return names
+
+
+def run(args) -> int:
+    from app.experiment import Plan, run_table2
+    from sim.tasks import TASKS
+
+    plan = Plan(protocol=args.protocol, preset=args.preset, variants=args.variants,
+                train_floors=args.train_floors, test_floors=args.test_floors,
+                train_seeds=args.train_seeds, trials=args.trials, episodes=args.episodes,
+                noise=args.noise, appearance=args.appearance, epochs=args.epochs,
+                tasks=args.tasks or TASKS, size=args.size)
+    table = run_table2(plan, args.data, args.out)
+    if args.json:
+        print(json.dumps(table))
+    else:
+        print((args.out / "table2.md").read_text())
+    return 0

@@ -1,0 +1,229 @@
+"""`smil experiment table2`: the paper's Table II as one resumable run.
+
+Steps, each recorded in `<out>/steps/<name>.json` when it finishes so an interrupted run
+goes on from there: collect the demonstrations once on the training floors (the same for
+every variant), train every variant with its training seeds, drive every checkpoint on
+every test floor, then write `table2.json` and `table2.md`: per variant and task the success
+rate over trials and training seeds with a 95 % Wilson interval, pooled over the test floors
+and per floor, beside the paper's numbers.
+
+Not yet here (issue 13): the DART iterations (collection uses a fixed executed-noise Σ,
+`--noise`), the duration figure (Fig. 4) and the page's view of the table.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from sim.tasks import TASKS
+
+PROTOCOLS = {  # train floors, test floors
+    "paper": ("floor3", "floor1"),
+    "generated": ("generated:0-39", "floor1,floor3,generated:1000-1004"),
+}
+HEADLINE = ("smil", "multihead", "plain")  # trained with --train-seeds seeds; ablations once
+PAPER = {  # Table II of the paper: traverse hallway, traverse classroom, to classroom, to hallway
+    "smil": (0.8, 0.6, 0.7, 0.6), "multihead": (0.5, 0.3, 0.5, 0.4), "plain": (0.5, 0.3, 0.2, 0.0),
+    "no_aug": (0.4, 0.3, 0.4, 0.3), "no_dropout": (0.3, 0.3, 0.5, 0.4),
+    "no_env": (0.7, 0.5, 0.5, 0.5),
+}
+EVAL_SEED = 100_000  # every checkpoint meets the same starts: the comparison is paired
+
+
+@dataclass(frozen=True)
+class Plan:
+    protocol: str = "paper"
+    preset: str = "cpu-quick"
+    variants: tuple[str, ...] = tuple(PAPER)
+    train_floors: str | None = None  # a floor SPEC; None: the protocol's
+    test_floors: str | None = None
+    train_seeds: int = 3
+    trials: int = 50
+    episodes: int = 16  # per task
+    noise: tuple[float, float] = (0.25, 0.05)  # executed-noise standard deviations
+    appearance: str = "random"
+    epochs: int | None = None
+    tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
+    size: tuple[int, int] = (320, 240)
+
+    @property
+    def floors(self) -> tuple[str, str]:
+        train, test = PROTOCOLS[self.protocol]
+        return self.train_floors or train, self.test_floors or test
+
+    def seeds_of(self, variant: str) -> list[int]:
+        return list(range(self.train_seeds if variant in HEADLINE else 1))
+
+
+@dataclass
+class Steps:
+    """Finished steps as JSON files; `run(name, fn)` does fn only if `name` is not done."""
+
+    folder: Path
+    spent: dict[str, float] = field(default_factory=dict)  # step kind -> seconds this run
+    resumed: int = 0
+
+    def run(self, name: str, fn: Callable[[], dict]) -> dict:
+        path = self.folder / f"{name}.json"
+        if path.is_file():
+            self.resumed += 1
+            return json.loads(path.read_text())
+        t = time.perf_counter()
+        result = fn()
+        kind = name.split("-")[0]
+        self.spent[kind] = self.spent.get(kind, 0.0) + time.perf_counter() - t
+        self.folder.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(result))
+        tmp.replace(path)  # a step is done only once its whole result is on disk
+        return result
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a success rate."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (round(max(0.0, centre - half), 4), round(min(1.0, centre + half), 4))
+
+
+def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
+    from sim.floors import parse_floor_spec
+
+    _same_plan(plan, out)
+    steps = Steps(out / "steps")
+    train_spec, test_spec = plan.floors
+    test_floors = parse_floor_spec(test_spec)
+    steps.run("collect", lambda: _collect(plan, data_dir, train_spec, log))
+    checkpoints = {}
+    for variant in plan.variants:
+        for seed in plan.seeds_of(variant):
+            name = f"train-{variant}-{seed}"
+            ckpt = out / "checkpoints" / f"{variant}-{seed}.safetensors"
+            checkpoints[(variant, seed)] = ckpt
+            steps.run(name, lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c))
+    trials: list[dict] = []
+    for (variant, seed), ckpt in checkpoints.items():
+        for floor in test_floors:
+            name = f"eval-{variant}-{seed}-{floor.name}"
+            r = steps.run(name, lambda c=ckpt, f=floor: _evaluate(plan, data_dir, c, f, log))
+            trials += [t | {"variant": variant, "train_seed": seed, "floor": floor.name}
+                       for t in r["trials"]]
+    table = summarize_table(plan, train_spec, [f.name for f in test_floors], trials)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table2.json").write_text(json.dumps(table, indent=1) + "\n")
+    (out / "table2.md").write_text(table_markdown(table))
+    spent = ", ".join(f"{k} {v:.0f} s" for k, v in sorted(steps.spent.items())) or "nothing"
+    print(f"table2: {steps.resumed} steps were already done; this run spent {spent}", file=log)
+    return table
+
+
+def _same_plan(plan: Plan, out: Path) -> None:
+    """Finished steps belong to one plan: resuming with another would mix two runs."""
+    path = out / "plan.json"
+    mine = json.loads(json.dumps(asdict(plan)))
+    if path.is_file():
+        theirs = json.loads(path.read_text())
+        if theirs != mine:
+            changed = sorted(k for k in mine if mine.get(k) != theirs.get(k))
+            raise ValueError(f"{out} holds a run of another plan (it differs in "
+                             f"{', '.join(changed)}); give a new --out, or the same arguments to "
+                             "resume it")
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(mine, indent=1) + "\n")
+
+
+def _collect(plan: Plan, data_dir: Path, spec: str, log) -> dict:
+    from app.commands.collect_cmd import collect_episodes, noise_settings
+    from sim.floors import parse_floor_spec
+    from storage.datadir import DataDir
+
+    data = DataDir(data_dir)
+    before = {e.id for e in data.catalog.episodes(deleted=None)}
+    if before:  # a collection cut short: start it again on a clean slate of its own
+        for eid in before:
+            data.set_deleted(eid, True)
+        print(f"table2: {len(before)} episodes of an unfinished collection set aside (deleted, "
+              "restorable)", file=log)
+    floors = [f.load(cache=data.root / "maps") for f in parse_floor_spec(spec)]
+    counts = collect_episodes(data, floors, plan.episodes, TASKS, noise_settings(plan.noise),
+                              seed=0, size=plan.size, appearance=plan.appearance, log=log)
+    return {"episodes": sum(counts.values()), "outcomes": counts}
+
+
+def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt: Path) -> dict:
+    from sim.floors import floor_names
+    from sim.tasks import ENVIRONMENTS
+    from storage.datadir import DataDir
+    from storage.training_view import Selection, training_view
+    from trainer.config import make_config
+    from trainer.train import train
+
+    cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed)
+    data = DataDir(data_dir)
+    view = training_view(data, Selection(maps=floor_names(spec)), cfg.input_size,
+                         ENVIRONMENTS, cfg.val_fraction, cfg.seed)
+    result = train(view, cfg, ckpt, progress=False)
+    return {"checkpoint": str(result.checkpoint), "metrics": result.metrics}
+
+
+def _evaluate(plan: Plan, data_dir: Path, ckpt: Path, floor, log) -> dict:
+    from sim.env import as_world
+    from trainer.evaluate import evaluate
+    from trainer.runtime import PolicyRuntime
+
+    world = as_world(floor.load(cache=data_dir / "maps"))
+    results = evaluate(PolicyRuntime.load(ckpt), world, plan.trials, EVAL_SEED, plan.tasks)
+    return {"trials": [{"task": r.task, "seed": r.seed, "success": r.success,
+                        "duration_s": round(r.duration_s, 3), "failure": r.failure_reason}
+                       for r in results]}
+
+
+def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials: list[dict]) -> dict:
+    """DESIGN.md's table2.json: `variants` pools the test floors; `per_floor` keeps them."""
+
+    def cell(rows: list[dict]) -> dict:
+        n, k = len(rows), sum(r["success"] for r in rows)
+        d = [r["duration_s"] for r in rows]
+        mean = sum(d) / n if n else 0.0
+        std = math.sqrt(sum((x - mean) ** 2 for x in d) / n) if n else 0.0
+        return {"rate": round(k / n, 4) if n else 0.0, "ci95": list(wilson(k, n)), "trials": n,
+                "mean_duration_s": round(mean, 2), "std_duration_s": round(std, 2)}
+
+    variants = {v: {t: cell([r for r in trials if r["variant"] == v and r["task"] == t])
+                    for t in plan.tasks} for v in plan.variants}
+    per_floor = {f: {v: {t: cell([r for r in trials if r["variant"] == v and r["task"] == t
+                                  and r["floor"] == f]) for t in plan.tasks}
+                     for v in plan.variants} for f in test_floors}
+    return {"protocol": plan.protocol, "preset": plan.preset, "trials_per_floor": plan.trials,
+            "train_seeds": plan.train_seeds, "train_floors": [train_spec], "test_floors": test_floors,
+            "variants": variants, "per_floor": per_floor,
+            "paper": {v: dict(zip(TASKS, PAPER[v])) for v in plan.variants if v in PAPER},
+            "plan": asdict(plan)}
+
+
+def table_markdown(table: dict) -> str:
+    tasks = list(next(iter(table["variants"].values())))
+    head = "| variant | " + " | ".join(tasks) + " |\n|---|" + "---|" * len(tasks) + "\n"
+    rows = []
+    for v, cells in table["variants"].items():
+        paper = table["paper"].get(v, {})
+        rows.append(f"| {v} | " + " | ".join(
+            f"{100 * c['rate']:.0f} % [{100 * c['ci95'][0]:.0f}, {100 * c['ci95'][1]:.0f}] "
+            f"(paper {100 * paper[t]:.0f} %)" if t in paper else f"{100 * c['rate']:.0f} %"
+            for t, c in cells.items()) + " |")
+    return (f"# Table II, protocol {table['protocol']} ({table['preset']})\n\n"
+            f"Trained on {', '.join(table['train_floors'])}; tested on "
+            f"{', '.join(table['test_floors'])}; {table['trials_per_floor']} trials per task and "
+            f"floor, training seeds: {table['train_seeds']} for smil, multihead and plain.\n"
+            f"Success rate over trials and training seeds [95 % Wilson interval].\n\n"
+            + head + "\n".join(rows) + "\n")

@@ -1,0 +1,58 @@
+"""`smil experiment table2` end to end on a tiny configuration (one variant, one epoch, one
+trial of one task), and resumed from its finished steps."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from app.experiment import wilson
+
+TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "1",
+        "--epochs", "1", "--tasks", "to_hallway", "--size", "64x48"]
+
+
+def smil(*args):
+    env = {k: v for k, v in os.environ.items() if k != "SMIL_DATABASE_URL"}
+    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True,
+                          text=True, timeout=600, env=env)
+
+
+def test_wilson_intervals():
+    assert wilson(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson(50, 50)[1] == 1.0 and wilson(0, 0) == (0.0, 1.0)
+
+
+def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
+    from storage.datadir import DataDir
+    from tests.storage.helpers import record
+
+    data, out = tmp_path / "data", tmp_path / "out"
+    leftover = record(DataDir(data), n=10)  # a collection that was cut short
+    p = smil("experiment", "table2", *TINY, "--data", str(data), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert "1 episodes of an unfinished collection set aside" in p.stderr
+    assert DataDir(data).catalog.episode(leftover.id).deleted  # restorable, never trained on
+    table = json.loads((out / "table2.json").read_text())
+    assert table["protocol"] == "paper" and table["test_floors"] == ["floor1"]
+    assert table["train_floors"] == ["floor3"] and table["trials_per_floor"] == 1
+    cell = table["variants"]["smil"]["to_hallway"]
+    assert set(cell) == {"rate", "ci95", "trials", "mean_duration_s", "std_duration_s"}
+    assert cell["trials"] == 1 and 0 <= cell["ci95"][0] <= cell["rate"] <= cell["ci95"][1] <= 1
+    assert table["per_floor"]["floor1"]["smil"]["to_hallway"]["trials"] == 1
+    assert table["paper"]["smil"]["to_hallway"] == 0.6
+    assert "| smil |" in (out / "table2.md").read_text()
+
+    (out / "steps" / "eval-smil-0-floor1.json").unlink()  # as if it was stopped while driving
+    again = smil("experiment", "table2", *TINY, "--data", str(data), "--out", str(out), "--json")
+    assert again.returncode == 0, again.stderr
+    assert "2 steps were already done; this run spent eval" in again.stderr
+    assert "collect" not in again.stderr.split("this run spent")[1]
+    assert json.loads(again.stdout)["variants"] == table["variants"]  # the same starts, same policy
+
+    other = smil("experiment", "table2", *TINY[:-6], "--trials", "2", "--data", str(data),
+                 "--out", str(out))
+    assert other.returncode == 2 and "another plan" in other.stderr and "trials" in other.stderr
