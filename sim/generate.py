@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.layout import hwall, r3, vwall
 from sim.mapfile import PATTERNS, parse_map
 from sim.tasks import TASKS
 
@@ -78,12 +79,12 @@ class _Builder:
             self.material(name)
         regions = [{"id": "hall", "kind": "hallway", "floor": "hall_floor",
                     "polygon": [[0, 0], [L, 0], [L, W], [0, W]]}]
-        self.walls += _vwall(0, 0, W, "hall_wall") + _vwall(L, 0, W, "hall_wall")
+        self.walls += vwall(0, 0, W, "hall_wall") + vwall(L, 0, W, "hall_wall")
         for side, y in ((-1, 0.0), (1, W)):
             gaps = [r.door for r in rooms if r.side == side]
             if branch is not None and branch[2] == side:
                 gaps.append((branch[0], branch[0] + branch[1]))
-            self.walls += _hwall(y, 0, L, "hall_wall", gaps)
+            self.walls += hwall(y, 0, L, "hall_wall", gaps)
         if branch is not None:
             regions.append(self.branch_hallway(*branch))
         starts = {t: [] for t in TASKS}
@@ -94,12 +95,12 @@ class _Builder:
             starts["to_hallway"].append(corner)
         self.hallway_clutter(rooms, [] if branch is None else [(branch[0], branch[0] + branch[1])])
         mid = W / 2
-        starts["traverse_hallway"] = [[1.0, _r1(mid), 0.0], [_r1(L - 1.0), _r1(mid), round(math.pi, 3)]]
+        starts["traverse_hallway"] = [[1.0, r3(mid), 0.0], [r3(L - 1.0), r3(mid), round(math.pi, 3)]]
         first_door = min(r.door[0] for r in rooms)
         x = max(1.0, first_door - 15.0)  # about 15 m before the first classroom
-        starts["to_classroom"] = [[_r1(x), _r1(mid), 0.0],
-                                  [_r1(x), _r1(mid + 0.25 * (W - 0.8) / 2), 0.0],
-                                  [_r1(x + 0.8), _r1(mid - 0.25 * (W - 0.8) / 2), 0.05]]
+        starts["to_classroom"] = [[r3(x), r3(mid), 0.0],
+                                  [r3(x), r3(mid + 0.25 * (W - 0.8) / 2), 0.0],
+                                  [r3(x + 0.8), r3(mid - 0.25 * (W - 0.8) / 2), 0.05]]
         return {"format": "smil-map/1", "name": self.name,
                 "description": f"Generated floor: a {L:.0f} m hallway {W:.2f} m wide"
                                f"{'' if branch is None else f' ({shape}-shaped)'}, {len(rooms)} "
@@ -116,8 +117,8 @@ class _Builder:
                 width = float(rng.uniform(6.0, 9.5))
                 door_w = float(rng.uniform(1.0, 1.6))
                 a = x + float(rng.uniform(0.6, width - door_w - 0.6))
-                rooms.append(Room(f"C{len(rooms) + 1:02d}", _r1(x), _r1(x + width), side,
-                                  _r1(float(rng.uniform(6.0, 9.0))), (_r1(a), _r1(a + door_w))))
+                rooms.append(Room(f"C{len(rooms) + 1:02d}", r3(x), r3(x + width), side,
+                                  r3(float(rng.uniform(6.0, 9.0))), (r3(a), r3(a + door_w))))
                 x += width + float(rng.uniform(0.5, 5.0))
         return rooms
 
@@ -127,34 +128,34 @@ class _Builder:
         if shape == "straight":
             return None
         rng = self.rng
-        width = _r1(float(rng.uniform(1.8, 3.0)))
-        length = _r1(float(rng.uniform(6.0, 14.0)))
+        width = r3(float(rng.uniform(1.8, 3.0)))
+        length = r3(float(rng.uniform(6.0, 14.0)))
         side = int(rng.choice([-1, 1]))
         on_side = [r for r in rooms if r.side == side]
         if shape == "L":
             end = max((r.x1 for r in on_side), default=0.0)
             self.L = round(max(self.L, end + 0.8 + width), 2)
-            return (_r1(self.L - width), width, side, length)
+            return (r3(self.L - width), width, side, length)
         first = min((r.x0 for r in on_side), default=self.L - 2.0)
         if first - width - 1.0 < 4.0:
             return None
-        return (_r1(float(rng.uniform(4.0, first - width - 1.0))), width, side, length)
+        return (r3(float(rng.uniform(4.0, first - width - 1.0))), width, side, length)
 
     def branch_hallway(self, x: float, width: float, side: int, length: float) -> dict:
         edge = self.W if side > 0 else 0.0
         far = edge + side * length
         y0, y1 = sorted((edge, far))
-        self.walls += _vwall(x, y0, y1, "hall_wall") + _vwall(x + width, y0, y1, "hall_wall")
-        self.walls += _hwall(far, x, x + width, "hall_wall")
+        self.walls += vwall(x, y0, y1, "hall_wall") + vwall(x + width, y0, y1, "hall_wall")
+        self.walls += hwall(far, x, x + width, "hall_wall")
         return {"id": "branch", "kind": "hallway", "floor": "hall_floor",
-                "polygon": [[x, y0], [_r1(x + width), y0], [_r1(x + width), _r1(y1)], [x, _r1(y1)]]}
+                "polygon": [[x, y0], [r3(x + width), y0], [r3(x + width), r3(y1)], [x, r3(y1)]]}
 
     def classroom(self, room: Room) -> dict:
         hall_y = self.W if room.side > 0 else 0.0
         far_y = hall_y + room.side * room.depth
         y0, y1 = sorted((hall_y, far_y))
-        self.walls += _hwall(far_y, room.x0, room.x1, "room_wall")
-        self.walls += _vwall(room.x0, y0, y1, "room_wall") + _vwall(room.x1, y0, y1, "room_wall")
+        self.walls += hwall(far_y, room.x0, room.x1, "room_wall")
+        self.walls += vwall(room.x0, y0, y1, "room_wall") + vwall(room.x1, y0, y1, "room_wall")
         self.furnish(room, hall_y)
         return {"id": room.id, "kind": "classroom", "floor": "room_floor",
                 "polygon": [[room.x0, y0], [room.x1, y0], [room.x1, y1], [room.x0, y1]],
@@ -164,11 +165,11 @@ class _Builder:
         hall_y = self.W if room.side > 0 else 0.0
         s = room.side
         dx = (room.door[0] + room.door[1]) / 2
-        at_door = [_r1(dx), _r1(hall_y + 0.55 * s), round(math.pi / 2 * s, 3)]
+        at_door = [r3(dx), r3(hall_y + 0.55 * s), round(math.pi / 2 * s, 3)]
         far_x = room.x1 - 0.6 if abs(dx - room.x0) < abs(dx - room.x1) else room.x0 + 0.6
         far_y = hall_y + s * (room.depth - 0.6)
         cx, cy = (room.x0 + room.x1) / 2, hall_y + s * room.depth / 2
-        corner = [_r1(far_x), _r1(far_y), round(math.atan2(cy - far_y, cx - far_x), 3)]
+        corner = [r3(far_x), r3(far_y), round(math.atan2(cy - far_y, cx - far_x), 3)]
         return at_door, corner
 
     # -- furniture and clutter, kept off the paths the tasks need ----------------------------
@@ -240,7 +241,7 @@ class _Builder:
             y = 0.02 if rng.uniform() < 0.5 else W - 0.02
             near = [o for o in self.obstacles if abs(o["center"][1] - y) < 0.8]
             if not any(abs(x - o["center"][0]) < 1.2 for o in near):
-                self.walls.append({"from": [_r1(x), y], "to": [_r1(x + 0.9), y], "material": "office_door"})
+                self.walls.append({"from": [r3(x), y], "to": [r3(x + 0.9), y], "material": "office_door"})
 
 
 def check_floor(doc: dict, trials: int = 20, seed: int = 0) -> dict[str, float]:
@@ -269,42 +270,12 @@ def generate(seed: int, trials: int = 20, attempts: int = 20) -> tuple[dict, dic
     raise ValueError(f"no floor for seed {seed} passed the expert in {attempts} draws (last: {best})")
 
 
-# -- geometry helpers -----------------------------------------------------------------------------
-def _r1(v: float) -> float:
-    return round(float(v), 3)
-
-
-def _hwall(y, x0, x1, material, gaps=()):
-    return _split(((x0, y), (x1, y)), 0, gaps, material)
-
-
-def _vwall(x, y0, y1, material):
-    return _split(((x, y0), (x, y1)), 1, (), material)
-
-
-def _split(seg, axis, gaps, material):
-    lo, hi = sorted((seg[0][axis], seg[1][axis]))
-    cuts, cur = [], lo
-    for a, b in sorted(gaps):
-        if a > cur:
-            cuts.append((cur, a))
-        cur = max(cur, b)
-    if cur < hi:
-        cuts.append((cur, hi))
-    fixed = seg[0][1 - axis]
-    out = []
-    for a, b in cuts:
-        p0 = [a, fixed] if axis == 0 else [fixed, a]
-        p1 = [b, fixed] if axis == 0 else [fixed, b]
-        out.append({"from": [_r1(v) for v in p0], "to": [_r1(v) for v in p1], "material": material})
-    return out
-
-
+# -- obstacles ---------------------------------------------------------------------------------------
 def _box(x, y, sx, sy, h, material, yaw=0.0):
-    return {"shape": "box", "center": [_r1(x), _r1(y)], "size": [_r1(sx), _r1(sy)],
-            "yaw": _r1(yaw), "height": h, "material": material}
+    return {"shape": "box", "center": [r3(x), r3(y)], "size": [r3(sx), r3(sy)],
+            "yaw": r3(yaw), "height": h, "material": material}
 
 
 def _cyl(x, y, r, h, material):
-    return {"shape": "cylinder", "center": [_r1(x), _r1(y)], "radius": r, "height": h,
+    return {"shape": "cylinder", "center": [r3(x), r3(y)], "radius": r, "height": h,
             "material": material}

@@ -26,18 +26,26 @@ def positive_int(text: str) -> int:
     return v
 
 
+def names_from(known, what: str, everything: tuple[str, ...] | None = None):
+    """An argparse type: names of `known` separated by commas (or `all`, if `everything`)."""
+    def parse(text: str) -> tuple[str, ...]:
+        if everything is not None and text == "all":
+            return everything
+        names = tuple(t.strip() for t in text.split(",") if t.strip())
+        bad = [t for t in names if t not in known]
+        if bad or not names:
+            first = "'all' or " if everything is not None else ""
+            raise argparse.ArgumentTypeError(f"unknown {what} {', '.join(bad) or text!r}; expected "
+                                             f"{first}some of {', '.join(known)}")
+        return names
+    return parse
+
+
 def task_list(text: str) -> tuple[str, ...]:
     """`all`, or task names separated by commas (an argparse type)."""
-    from sim.tasks import TASK_INDEX, TASKS
+    from sim.tasks import TASKS
 
-    if text == "all":
-        return TASKS
-    names = tuple(t.strip() for t in text.split(",") if t.strip())
-    bad = [t for t in names if t not in TASK_INDEX]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown task {', '.join(bad) or text!r}; expected "
-                                         f"'all' or some of {', '.join(TASKS)}")
-    return names
+    return names_from(TASKS, "task", TASKS)(text)
 
 
 def int_list(text: str) -> tuple[int, ...]:

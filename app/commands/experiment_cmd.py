@@ -6,12 +6,12 @@ import json
 from pathlib import Path
 
 from app.commands.collect_cmd import _noise
-from app.commands.common import image_size, positive_int, task_list
+from app.commands.common import image_size, names_from, positive_int, task_list
 
 
 def register(sub) -> None:
     from app.experiment import PAPER, PROTOCOLS
-    from trainer.config import PRESETS
+    from trainer.config import PRESETS, VARIANTS
 
     p = sub.add_parser("experiment", help="the paper's experiments")
     s = p.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
@@ -21,7 +21,7 @@ def register(sub) -> None:
                    help="paper: train on floor3, test on floor1; generated: train on generated "
                         "floors, test on floor1, floor3 and generated floors never trained on")
     t.add_argument("--preset", choices=list(PRESETS), default="cpu-quick")
-    t.add_argument("--variants", type=_variants, default=tuple(PAPER),
+    t.add_argument("--variants", type=names_from(tuple(VARIANTS), "variant"), default=tuple(PAPER),
                    help="comma-separated (default: all six)")
     t.add_argument("--train-floors", metavar="SPEC", help="instead of the protocol's")
     t.add_argument("--test-floors", metavar="SPEC", help="instead of the protocol's (any map file)")
@@ -38,19 +38,6 @@ def register(sub) -> None:
     t.add_argument("--out", type=Path, required=True, help="where the steps and tables go")
     t.add_argument("--json", action="store_true", help="print table2.json on stdout")
     t.set_defaults(run=run)
-
-
-def _variants(text: str) -> tuple[str, ...]:
-    import argparse
-
-    from trainer.config import VARIANTS
-
-    names = tuple(v.strip() for v in text.split(",") if v.strip())
-    bad = [v for v in names if v not in VARIANTS]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown variant {', '.join(bad) or text!r}; expected "
-                                         f"some of {', '.join(VARIANTS)}")
-    return names
 
 
 def run(args) -> int:

@@ -1,7 +1,7 @@
 """Writes floor3.json (training floor) and floor1.json (test floor).
 
 A development script, not imported by the package: the JSON files are the data, this only
-keeps their walls, doors and furniture consistent. Run `python sim/maps/build_maps.py`
+keeps their walls, doors and furniture consistent. Run `python -m sim.maps.build_maps`
 after editing and commit both outputs.
 """
 
@@ -11,38 +11,13 @@ import json
 import math
 from pathlib import Path
 
+from sim.layout import hwall, r3, vwall
+
 HERE = Path(__file__).parent
 
 
-def hwall(y, x0, x1, material, gaps=()):
-    """Horizontal wall at y from x0 to x1 with door gaps [(a, b), ...]."""
-    return _split(((x0, y), (x1, y)), 0, gaps, material)
-
-
-def vwall(x, y0, y1, material, gaps=()):
-    return _split(((x, y0), (x, y1)), 1, gaps, material)
-
-
-def _split(seg, axis, gaps, material):
-    lo, hi = sorted((seg[0][axis], seg[1][axis]))
-    cuts, cur = [], lo
-    for a, b in sorted(gaps):
-        if a > cur:
-            cuts.append((cur, a))
-        cur = b
-    if cur < hi:
-        cuts.append((cur, hi))
-    fixed = seg[0][1 - axis]
-    out = []
-    for a, b in cuts:
-        p0 = [a, fixed] if axis == 0 else [fixed, a]
-        p1 = [b, fixed] if axis == 0 else [fixed, b]
-        out.append({"from": _r(p0), "to": _r(p1), "material": material})
-    return out
-
-
 def _r(p):
-    return [round(v, 3) for v in p]
+    return [r3(v) for v in p]
 
 
 def box(kind, x, y, sx, sy, h, material, yaw=0.0):
