@@ -166,7 +166,7 @@ def router(data: DataDir, auth) -> APIRouter:
     @r.get("/api/training/selection")
     def training_selection(tasks: str | None = Query(None, max_length=1000),
                            dart_iterations: str | None = Query(None, max_length=1000),
-                           maps: str | None = Query(None, max_length=10_000)):
+                           maps: str | None = Query(None, max_length=2000)):
         """What training on this selection would use: episodes and frames, trims applied."""
         names = tuple(t for t in (tasks or "").split(",") if t) or None
         for t in names or ():

@@ -102,8 +102,11 @@ def fuzz_operation(live, client, op, gen, path_parameters=None, state=lambda: No
         before, state_before = pose(live), state()
         kw = case.as_transport_kwargs(base_url=live.url, headers=HEADERS)
         headers = {k: v for k, v in (kw.get("headers") or {}).items() if k.lower() != "authorization"}
-        r = client.request(kw["method"], kw["url"], params=kw.get("params"), json=kw.get("json"),
-                           content=kw.get("data"), headers=headers)
+        try:
+            r = client.request(kw["method"], kw["url"], params=kw.get("params"), json=kw.get("json"),
+                               content=kw.get("data"), headers=headers)
+        except httpx.InvalidURL:  # longer than any client sends (httpx stops at 64 KiB)
+            return
         sent += 1
         ANSWERS[(f"{op.method.upper()} {op.path} ({gen.value})", r.status_code)] += 1
         check_answer(r, f"{op.method.upper()} {op.path} {kw.get('params')} {str(kw.get('json'))[:200]}")
