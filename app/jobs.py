@@ -25,6 +25,7 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
+from app.http_edge import Seed
 from sim.tasks import TASK_INDEX, TASKS
 from storage.datadir import DataDir
 from storage.models import Checkpoint, TrainingJob
@@ -61,7 +62,6 @@ class JobPaths:
 # -- what each kind of job takes and does ------------------------------------------------------
 Iterations = Annotated[list[Annotated[int, Field(ge=0, le=MAX_DART_ITERATION)]],
                        Field(max_length=1000)]
-Seed = Annotated[int, Field(ge=0, le=2**32 - 1)]
 MAP_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"  # a name, never a path
 
 

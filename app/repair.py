@@ -8,6 +8,7 @@ their own safetensors headers. Job records live only in the catalog and are not 
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 from dataclasses import dataclass, field
@@ -102,8 +103,6 @@ def move_aside(path: Path) -> Path:
 
 
 def _json(text: str | None) -> dict:
-    import json
-
     try:
         value = json.loads(text or "{}")
     except ValueError:

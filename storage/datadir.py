@@ -7,6 +7,7 @@ from __future__ import annotations
 import logging
 import secrets
 import shutil
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -78,6 +79,7 @@ class DataDir:
         self.episodes_dir = self.root / "episodes"
         self.cache_dir = self.root / "cache"
         self.episodes_dir.mkdir(parents=True, exist_ok=True)
+        self._space: tuple[float, dict] | None = None  # (when, storage()) cached
         self.catalog = Catalog(database or database_url(self.root))
         self.rebuilt: Rebuilt | None = None
         if self.catalog.created and any(self.episodes_dir.glob("*.mcap")):
@@ -86,18 +88,24 @@ class DataDir:
             log.warning("no catalog in %s: rebuilt %d episodes from their files (%d skipped)",
                         self.root, self.rebuilt.episodes, len(self.rebuilt.skipped))
         self.recovered = self.recover() + self.adopt_orphans()
-        if self.storage()["low"]:
+        space = self.storage()
+        if space["low"]:
             log.warning("only %s bytes free in %s: recordings will stop when it is full",
-                        self.storage()["free_bytes"], self.episodes_dir)
+                        space["free_bytes"], self.episodes_dir)
 
     # -- recording -----------------------------------------------------------------------
     def storage(self) -> dict:
-        """Free space where episodes are written; `low` below LOW_SPACE_BYTES."""
-        try:
-            free = shutil.disk_usage(self.episodes_dir).free
-        except OSError:
-            return {"free_bytes": None, "low": True}
-        return {"free_bytes": free, "low": free < LOW_SPACE_BYTES}
+        """Free space where episodes are written; `low` below LOW_SPACE_BYTES. Read at most
+        once a second: every status message (ten a second per client) asks."""
+        now = time.monotonic()
+        if self._space is None or now - self._space[0] >= 1.0:
+            try:
+                free = shutil.disk_usage(self.episodes_dir).free
+                space = {"free_bytes": free, "low": free < LOW_SPACE_BYTES}
+            except OSError:
+                space = {"free_bytes": None, "low": True}
+            self._space = (now, space)
+        return self._space[1]
 
     def new_episode_id(self, task: str) -> str:
         return f"{datetime.now(UTC):%Y%m%dT%H%M%S}-{task}-{secrets.token_hex(3)}"
@@ -141,6 +149,18 @@ class DataDir:
             out.append(self.catalog.put_episode(self._row(r.meta, r.end, r.path, r.file_size)))
         return out
 
+    def _read_row(self, path: Path, noise_unless=None):
+        """The catalog row a finished file makes (edits from its sidecar), checked to be
+        storable, and its first frame's DART noise unless its iteration is in
+        `noise_unless` (None: never read)."""
+        with EpisodeReader(path) as r:
+            end = r.end or EpisodeEnd(len(r), 0, 0.0, None)
+            row = self._row(r.meta, end, path, path.stat().st_size, load_edits(path))
+            _check_storable(row)
+            wanted = noise_unless is not None and row.dart_iteration not in noise_unless
+            dart = r.frame(0).dart if wanted and len(r) else None
+        return row, dart
+
     def adopt_orphans(self) -> list[Episode]:
         """Catalogue finished files the catalog does not list: a process killed between
         renaming a finished recording and cataloguing it leaves one."""
@@ -150,10 +170,7 @@ class DataDir:
             if path.name in listed:
                 continue
             try:
-                with EpisodeReader(path) as r:
-                    end = r.end or EpisodeEnd(len(r), 0, 0.0, None)
-                    row = self._row(r.meta, end, path, path.stat().st_size, load_edits(path))
-                _check_storable(row)
+                row, _ = self._read_row(path)
             except (EpisodeFileError, ValueError, OSError) as e:
                 log.warning("%s is not in the catalog and cannot be read: %s", path.name, e)
                 continue
@@ -213,12 +230,8 @@ class DataDir:
         rows, skipped, noise = [], [], {}
         for path in sorted(self.episodes_dir.glob("*.mcap")):
             try:
-                with EpisodeReader(path) as r:
-                    end = r.end or EpisodeEnd(len(r), 0, 0.0, None)
-                    row = self._row(r.meta, end, path, path.stat().st_size, load_edits(path))
-                    _check_storable(row)
-                    if row.dart_iteration not in noise and len(r):
-                        noise[row.dart_iteration] = r.frame(0).dart
+                row, dart = self._read_row(path, noise_unless=noise.keys())
+                noise.setdefault(row.dart_iteration, dart)
             except (EpisodeFileError, ValueError, OSError) as e:
                 log.warning("rebuild: skipped %s: %s", path.name, e)
                 skipped.append(f"{path.name}: {e}")
