@@ -7,8 +7,15 @@ every test floor, then write `table2.json` and `table2.md`: per variant and task
 rate over trials and training seeds with a 95 % Wilson interval, pooled over the test floors
 and per floor, beside the paper's numbers.
 
-Not yet here (issue 13): the DART iterations (collection uses a fixed executed-noise Σ,
-`--noise`), the duration figure (Fig. 4) and the page's view of the table.
+Collection is the paper's: DART iterations (app/dart_loop.py), each one its own step.
+Three iterations with α = 50: iteration 0 is noise-free; after it and after iteration 1 a
+short `smil` training (`dart_epochs`) estimates Σ̂ on held-out episodes and Σ_α sets the
+next iteration's noise. α = 50 rather than the paper's 2 because the paper's shrinkage
+makes tr Σ_α = α / T, and with T counted in 20 Hz control steps (about 800 a trajectory)
+α = 2 gives a steering deviation of 0.04, too little to take the expert off its path;
+α = 50 gives about 0.2, the size that taught recovery on floor 3 (docs/results.md,
+"DART against noise-free data"). `--dart-iterations 0` collects once with a fixed
+executed noise (`--noise`) instead.
 """
 
 from __future__ import annotations
@@ -45,12 +52,21 @@ class Plan:
     test_floors: str | None = None
     train_seeds: int = 3
     trials: int = 50
-    episodes: int = 16  # per task
+    episodes: int = 16  # per task, over all DART iterations
+    dart_iterations: int = 3  # 0: one collection with the fixed executed noise below
+    alpha: float = 50.0
+    dart_epochs: int = 3  # of the policy each iteration's Σ̂ is estimated with
     noise: tuple[float, float] = (0.25, 0.05)  # executed-noise standard deviations
     appearance: str = "random"
     epochs: int | None = None
     tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
     size: tuple[int, int] = (320, 240)
+
+    def __post_init__(self):
+        if self.dart_iterations and self.episodes < self.dart_iterations + 1:
+            raise ValueError(f"{self.dart_iterations} DART iterations need at least "
+                             f"{self.dart_iterations + 1} episodes per task (two in the first, "
+                             f"whose held-out episode gives Σ̂), got {self.episodes}")
 
     @property
     def floors(self) -> tuple[str, str]:
@@ -63,25 +79,34 @@ class Plan:
 
 @dataclass
 class Steps:
-    """Finished steps as JSON files; `run(name, fn)` does fn only if `name` is not done."""
+    """Finished steps as JSON files; `run(name, fn)` does fn only if `name` is not done.
+    Each finished step is a line on the log, so a run in the background can be followed."""
 
     folder: Path
+    total: int
+    log: object = sys.stderr
     spent: dict[str, float] = field(default_factory=dict)  # step kind -> seconds this run
     resumed: int = 0
+    done: int = 0
 
     def run(self, name: str, fn: Callable[[], dict]) -> dict:
         path = self.folder / f"{name}.json"
+        self.done += 1
         if path.is_file():
             self.resumed += 1
             return json.loads(path.read_text())
         t = time.perf_counter()
+        print(f"table2: step {self.done}/{self.total} {name} ...", file=self.log, flush=True)
         result = fn()
+        took = time.perf_counter() - t
         kind = name.split("-")[0]
-        self.spent[kind] = self.spent.get(kind, 0.0) + time.perf_counter() - t
+        self.spent[kind] = self.spent.get(kind, 0.0) + took
         self.folder.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(result))
         tmp.replace(path)  # a step is done only once its whole result is on disk
+        print(f"table2: step {self.done}/{self.total} {name} done in {took:.0f} s", file=self.log,
+              flush=True)
         return result
 
 
@@ -99,17 +124,20 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     from sim.floors import parse_floor_spec
 
     _same_plan(plan, out)
-    steps = Steps(out / "steps")
     train_spec, test_spec = plan.floors
     test_floors = parse_floor_spec(test_spec)
-    steps.run("collect", lambda: _collect(plan, data_dir, train_spec, log))
+    runs = [(v, s) for v in plan.variants for s in plan.seeds_of(v)]
+    collect = list(_collect_steps(plan, data_dir, train_spec, out, log))
+    steps = Steps(out / "steps", len(collect) + len(runs) * (1 + len(test_floors)), log)
+    started = time.perf_counter()
+    for name, fn in collect:
+        steps.run(name, fn)
     checkpoints = {}
-    for variant in plan.variants:
-        for seed in plan.seeds_of(variant):
-            name = f"train-{variant}-{seed}"
-            ckpt = out / "checkpoints" / f"{variant}-{seed}.safetensors"
-            checkpoints[(variant, seed)] = ckpt
-            steps.run(name, lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c))
+    for variant, seed in runs:
+        ckpt = out / "checkpoints" / f"{variant}-{seed}.safetensors"
+        checkpoints[(variant, seed)] = ckpt
+        steps.run(f"train-{variant}-{seed}",
+                  lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c))
     trials: list[dict] = []
     for (variant, seed), ckpt in checkpoints.items():
         for floor in test_floors:
@@ -118,11 +146,16 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
             trials += [t | {"variant": variant, "train_seed": seed, "floor": floor.name}
                        for t in r["trials"]]
     table = summarize_table(plan, train_spec, [f.name for f in test_floors], trials)
+    table["collection"] = [json.loads((out / "steps" / f"{n}.json").read_text()) for n, _ in collect]
     out.mkdir(parents=True, exist_ok=True)
     (out / "table2.json").write_text(json.dumps(table, indent=1) + "\n")
     (out / "table2.md").write_text(table_markdown(table))
+    from app.experiment_figure import duration_figure
+
+    duration_figure(table, out / "fig4-durations.png")
     spent = ", ".join(f"{k} {v:.0f} s" for k, v in sorted(steps.spent.items())) or "nothing"
-    print(f"table2: {steps.resumed} steps were already done; this run spent {spent}", file=log)
+    print(f"table2: {steps.resumed} steps were already done; this run spent {spent} "
+          f"({time.perf_counter() - started:.0f} s in all); tables in {out}", file=log)
     return table
 
 
@@ -142,9 +175,50 @@ def _same_plan(plan: Plan, out: Path) -> None:
     path.write_text(json.dumps(mine, indent=1) + "\n")
 
 
-def _collect(plan: Plan, data_dir: Path, spec: str, log) -> dict:
+def _collect_steps(plan: Plan, data_dir: Path, spec: str, out: Path, log):
+    """(name, fn) of the collection's steps: one per DART iteration, or one fixed-noise one."""
+    if plan.dart_iterations == 0:
+        yield "collect", lambda: _collect_fixed(plan, data_dir, spec, log)
+        return
+    from app.dart_loop import split_episodes
+
+    for k, n in enumerate(split_episodes(plan.episodes, plan.dart_iterations)):
+        yield f"collect-{k}", lambda k=k, n=n: _collect_dart(plan, data_dir, spec, out, k, n, log)
+
+
+def _train_floors(data_dir: Path, spec: str, log) -> list:
+    from tqdm import tqdm
+
+    from sim.floors import load_floors, parse_floor_spec
+
+    floors = parse_floor_spec(spec)
+    with tqdm(total=len(floors), desc="floors", unit="floor", file=log, disable=None) as bar:
+        return load_floors(floors, data_dir / "maps", on_loaded=lambda _f: bar.update())
+
+
+def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, episodes: int,
+                  log) -> dict:
+    """DART iteration k; for all but the last, Σ_α for the next from a short training."""
+    from app.dart_loop import DartPlan, collect_iteration, estimate_iteration
+    from storage.datadir import DataDir
+
+    data = DataDir(data_dir)
+    dart = DartPlan(iterations=plan.dart_iterations, episodes=episodes, alpha=plan.alpha,
+                    preset=plan.preset, epochs=plan.dart_epochs, size=plan.size,
+                    appearance=plan.appearance)
+    result = collect_iteration(data, _train_floors(data_dir, spec, log), dart, k, log)
+    if k + 1 < plan.dart_iterations:
+        ckpt = out / "checkpoints" / f"dart-{k}.safetensors"
+        est = estimate_iteration(data, dart, k, ckpt, progress=False)
+        result["estimate"] = {key: est[key] for key in ("val_loss", "horizon", "trace_hat",
+                                                        "trace_alpha", "sigma_alpha")}
+        print(f"table2: DART {k}: T {est['horizon']:.0f} steps, tr Σ̂ {est['trace_hat']:.4f}, "
+              f"tr Σ_α {est['trace_alpha']:.4f} for iteration {k + 1}", file=log)
+    return result
+
+
+def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
     from app.commands.collect_cmd import collect_episodes, noise_settings
-    from sim.floors import parse_floor_spec
     from storage.datadir import DataDir
 
     data = DataDir(data_dir)
@@ -154,9 +228,9 @@ def _collect(plan: Plan, data_dir: Path, spec: str, log) -> dict:
             data.set_deleted(eid, True)
         print(f"table2: {len(before)} episodes of an unfinished collection set aside (deleted, "
               "restorable)", file=log)
-    floors = [f.load(cache=data.root / "maps") for f in parse_floor_spec(spec)]
-    counts = collect_episodes(data, floors, plan.episodes, TASKS, noise_settings(plan.noise),
-                              seed=0, size=plan.size, appearance=plan.appearance, log=log)
+    counts = collect_episodes(data, _train_floors(data_dir, spec, log), plan.episodes, TASKS,
+                              noise_settings(plan.noise), seed=0, size=plan.size,
+                              appearance=plan.appearance, log=log)
     return {"episodes": sum(counts.values()), "outcomes": counts}
 
 
@@ -172,17 +246,22 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
     data = DataDir(data_dir)
     view = training_view(data, Selection(maps=floor_names(spec)), cfg.input_size,
                          ENVIRONMENTS, cfg.val_fraction, cfg.seed)
-    result = train(view, cfg, ckpt, progress=False)
+    result = train(view, cfg, ckpt)
     return {"checkpoint": str(result.checkpoint), "metrics": result.metrics}
 
 
 def _evaluate(plan: Plan, data_dir: Path, ckpt: Path, floor, log) -> dict:
+    from tqdm import tqdm
+
     from sim.env import as_world
     from trainer.evaluate import evaluate
     from trainer.runtime import PolicyRuntime
 
     world = as_world(floor.load(cache=data_dir / "maps"))
-    results = evaluate(PolicyRuntime.load(ckpt), world, plan.trials, EVAL_SEED, plan.tasks)
+    with tqdm(total=plan.trials * len(plan.tasks), desc=f"drive {floor.name}", unit="trial",
+              file=log, disable=None) as bar:
+        results = evaluate(PolicyRuntime.load(ckpt), world, plan.trials, EVAL_SEED, plan.tasks,
+                           on_done=lambda _r: bar.update())
     return {"trials": [{"task": r.task, "seed": r.seed, "success": r.success,
                         "duration_s": round(r.duration_s, 3), "failure": r.failure_reason}
                        for r in results]}

@@ -10,7 +10,10 @@ A generated floor is made (and checked with the expert) once, then kept as
 from __future__ import annotations
 
 import json
+import os
 import re
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,6 +52,32 @@ class Floor:
             tmp.write_text(json.dumps(doc, indent=1) + "\n")
             tmp.replace(path)
         return parse_map(doc, source=doc["name"])
+
+
+def load_floors(floors: list[Floor], cache: Path | None, workers: int | None = None,
+                on_loaded: Callable[[Floor], None] | None = None) -> list[MapSpec]:
+    """Every floor of a SPEC, in order. Floors not yet generated are made in `workers`
+    processes at once (each takes seconds: the expert drives it 80 times), then cached."""
+    todo = [f for f in floors if f.seed is not None and cache is not None
+            and not (cache / f"gen-{f.seed}.json").is_file()]
+    workers = min(workers or os.cpu_count() or 1, len(todo))
+    made: set[Floor] = set()
+    if workers > 1:  # without a cache the processes' floors would be lost
+        with ProcessPoolExecutor(workers) as pool:
+            for f, _ in zip(todo, pool.map(_make, todo, [cache] * len(todo))):
+                made.add(f)
+                if on_loaded:
+                    on_loaded(f)
+    out = []
+    for f in floors:
+        out.append(f.load(cache=cache))
+        if on_loaded and f not in made:
+            on_loaded(f)
+    return out
+
+
+def _make(floor: Floor, cache: Path | None) -> None:
+    floor.load(cache=cache)
 
 
 def parse_floor_spec(text: str) -> list[Floor]:

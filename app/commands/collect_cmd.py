@@ -67,11 +67,11 @@ def run(args) -> int:
 
 def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,
                      seed: int = 0, size: tuple[int, int] = (320, 240), appearance: str = "fixed",
-                     log=sys.stderr) -> dict[str, int]:
+                     log=sys.stderr, desc: str = "collect") -> dict[str, int]:
     """`episodes` expert episodes per task, spread over the floors; their outcomes counted."""
     envs = [SimEnv(as_world(spec), *size) for spec in floors]
     outcomes: dict[str, int] = {}
-    with tqdm(total=episodes * len(tasks), desc="collect", unit="episode", file=log,
+    with tqdm(total=episodes * len(tasks), desc=desc, unit="episode", file=log,
               disable=None) as bar:
         for task in tasks:
             for k in range(episodes):

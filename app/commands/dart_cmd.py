@@ -7,15 +7,12 @@ in the catalog, and the next iteration collects with n ~ N(0, Σ_α)."""
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
-from app.commands.collect_cmd import record_expert_episode
 from app.commands.common import add_data_arg, int_list, positive_int
-from app.dart_noise import MAX_ALPHA, DartNoiser, DartSettings
+from app.dart_noise import MAX_ALPHA
 
 
 def register(sub) -> None:
@@ -46,58 +43,24 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from sim.env import SimEnv, as_world
+    from app.dart_loop import DartPlan, collect_iteration, estimate_iteration
     from sim.mapfile import load_map
-    from sim.tasks import ENVIRONMENTS, TASK_INDEX, TASKS
     from storage.datadir import DataDir
-    from storage.models import DartIteration
-    from storage.training_view import Selection, training_view
-    from trainer.config import make_config
-    from trainer.dart import estimate
-    from trainer.runtime import PolicyRuntime
-    from trainer.train import train
 
-    if not 0 <= args.alpha <= MAX_ALPHA:
-        raise ValueError(f"--alpha must be in [0, {MAX_ALPHA:g}], got {args.alpha}")
-    world = as_world(load_map(args.map))
+    plan = DartPlan(iterations=args.iterations, episodes=args.episodes_per_iteration,
+                    alpha=args.alpha, preset=args.preset, epochs=args.epochs,
+                    per_task=args.per_task, seed=args.seed)
+    floors = [load_map(args.map)]
     data = DataDir(args.data)
     done = [it.iteration for it in data.catalog.dart_iterations()]
     if done:  # checked before anything is collected: the loop starts at iteration 0
         raise ValueError(f"{args.data} already holds DART iterations {min(done)} to {max(done)} "
                          "from an earlier run; give `smil dart` a new --data folder, or go on "
                          f"by hand with `smil collect --dart-iteration {max(done)}`")
-    env = SimEnv(world)
-    cfg = make_config("smil", args.preset, epochs=args.epochs, seed=args.seed)
-    sigma = np.zeros((2, 2))
-    data.catalog.put(DartIteration(iteration=0, alpha=args.alpha, horizon=0.0,
-                                   sigma_hat=sigma.tolist(), sigma_alpha=sigma.tolist()))
     table = []
-    for k in range(args.iterations):
-        noiser = DartNoiser()
-        with tqdm(total=args.episodes_per_iteration * len(TASKS), desc=f"DART {k}: collect",
-                  unit="episode", file=sys.stderr, disable=None) as bar:
-            for task in TASKS:
-                for e in range(args.episodes_per_iteration):
-                    seed = args.seed + 100_000 * k + 1000 * TASK_INDEX[task] + e
-                    noiser.configure(DartSettings(enabled=k > 0, alpha=args.alpha, iteration=k,
-                                                  sigma=tuple(map(tuple, sigma))), seed=seed)
-                    record_expert_episode(data, env, task, seed, world.spec.name, noiser)
-                    bar.update()
-        view = training_view(data, Selection(dart_iterations=tuple(range(k + 1))),
-                             cfg.input_size, ENVIRONMENTS, cfg.val_fraction, cfg.seed)
-        ckpt_path = Path(args.data) / "checkpoints" / f"dart-{k}.ckpt"
-        result = train(view, cfg, ckpt_path)
-        est = estimate(PolicyRuntime.load(result.checkpoint), view, args.alpha,
-                       per_task=args.per_task)
-        sigma = est.sigma_alpha
-        held_out = sorted({view.episode_ids[i] for i in set(view.episode_index[view.val_indices])})
-        data.catalog.put(DartIteration(iteration=k + 1, alpha=args.alpha, horizon=est.horizon,
-                                       sigma_hat=est.sigma_hat.tolist(),
-                                       sigma_alpha=est.sigma_alpha.tolist(),
-                                       checkpoint_id=str(result.checkpoint), samples=est.samples,
-                                       episodes=held_out))
-        table.append({"iteration": k, "val_loss": result.metrics.get("val_loss"),
-                      "next": k + 1, **est.to_dict()})
+    for k in range(plan.iterations):
+        collect_iteration(data, floors, plan, k)
+        table.append(estimate_iteration(data, plan, k, Path(args.data) / "checkpoints" / f"dart-{k}.ckpt"))
     if args.json:
         print(json.dumps({"iterations": table}))
     else:

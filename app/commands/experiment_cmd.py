@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from app.commands.collect_cmd import _noise
-from app.commands.common import image_size, names_from, positive_int, task_list
+from app.commands.common import image_size, names_from, non_negative_int, positive_int, task_list
 
 
 def register(sub) -> None:
@@ -28,8 +28,15 @@ def register(sub) -> None:
     t.add_argument("--train-seeds", type=positive_int, default=3,
                    help="training runs of smil, multihead and plain (ablations: one)")
     t.add_argument("--trials", type=positive_int, default=50, help="per task and test floor")
-    t.add_argument("--episodes", type=positive_int, default=16, help="demonstrations per task")
-    t.add_argument("--noise", type=_noise, default=(0.25, 0.05), metavar="STEER[,THROTTLE]")
+    t.add_argument("--episodes", type=positive_int, default=16,
+                   help="demonstrations per task, over all DART iterations")
+    t.add_argument("--dart-iterations", type=non_negative_int, default=3,
+                   help="DART iterations of the collection (0: collect once with --noise)")
+    t.add_argument("--alpha", type=float, default=50.0, help="DART's α (tr Σ_α = α / T)")
+    t.add_argument("--dart-epochs", type=positive_int, default=3,
+                   help="epochs of the policy each iteration's Σ̂ is estimated with")
+    t.add_argument("--noise", type=_noise, default=(0.25, 0.05), metavar="STEER[,THROTTLE]",
+                   help="fixed executed noise, with --dart-iterations 0 only")
     t.add_argument("--appearance", choices=("fixed", "random"), default="random")
     t.add_argument("--epochs", type=positive_int, help="instead of the preset's")
     t.add_argument("--tasks", type=task_list, default=None, help="tasks to evaluate: all (default), or some")
@@ -47,7 +54,9 @@ def run(args) -> int:
     plan = Plan(protocol=args.protocol, preset=args.preset, variants=args.variants,
                 train_floors=args.train_floors, test_floors=args.test_floors,
                 train_seeds=args.train_seeds, trials=args.trials, episodes=args.episodes,
-                noise=args.noise, appearance=args.appearance, epochs=args.epochs,
+                dart_iterations=args.dart_iterations, alpha=args.alpha,
+                dart_epochs=args.dart_epochs, noise=args.noise, appearance=args.appearance,
+                epochs=args.epochs,
                 tasks=args.tasks or TASKS, size=args.size)
     table = run_table2(plan, args.data, args.out)
     if args.json:

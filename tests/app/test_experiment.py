@@ -10,8 +10,9 @@ import pytest
 
 from app.experiment import wilson
 
-TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "1",
-        "--epochs", "1", "--tasks", "to_hallway", "--size", "64x48"]
+TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
+        "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
+        "--size", "64x48"]
 
 
 def smil(*args):
@@ -34,7 +35,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     leftover = record(DataDir(data), n=10)  # a collection that was cut short
     p = smil("experiment", "table2", *TINY, "--data", str(data), "--out", str(out))
     assert p.returncode == 0, p.stderr
-    assert "1 episodes of an unfinished collection set aside" in p.stderr
+    assert "DART 0: 1 episodes of an unfinished collection set aside" in p.stderr
     assert DataDir(data).catalog.episode(leftover.id).deleted  # restorable, never trained on
     table = json.loads((out / "table2.json").read_text())
     assert table["protocol"] == "paper" and table["test_floors"] == ["floor1"]
@@ -45,11 +46,22 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert table["per_floor"]["floor1"]["smil"]["to_hallway"]["trials"] == 1
     assert table["paper"]["smil"]["to_hallway"] == 0.6
     assert "| smil |" in (out / "table2.md").read_text()
+    assert (out / "fig4-durations.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    # DART: iteration 0 without noise, iteration 1 with the Σ_α estimated after it
+    first, second = table["collection"]
+    assert first["iteration"] == 0 and second["iteration"] == 1
+    assert first["estimate"]["trace_alpha"] > 0 and "estimate" not in second
+    iterations = {it.iteration: it for it in DataDir(data).catalog.dart_iterations()}
+    assert sorted(iterations) == [0, 1]
+    assert iterations[1].sigma_alpha == first["estimate"]["sigma_alpha"]
+    kept = DataDir(data).catalog.episodes(deleted=False)
+    assert sorted(e.dart_iteration for e in kept) == [0] * 8 + [1] * 4  # 2 + 1 per task
 
     (out / "steps" / "eval-smil-0-floor1.json").unlink()  # as if it was stopped while driving
     again = smil("experiment", "table2", *TINY, "--data", str(data), "--out", str(out), "--json")
     assert again.returncode == 0, again.stderr
-    assert "2 steps were already done; this run spent eval" in again.stderr
+    assert "3 steps were already done; this run spent eval" in again.stderr
     assert "collect" not in again.stderr.split("this run spent")[1]
     assert json.loads(again.stdout)["variants"] == table["variants"]  # the same starts, same policy
 

@@ -7,7 +7,7 @@ import sys
 import pytest
 
 import sim.generate
-from sim.floors import Floor, floor_names, parse_floor_spec
+from sim.floors import Floor, floor_names, load_floors, parse_floor_spec
 from sim.mapfile import MAPS_DIR
 
 
@@ -39,6 +39,18 @@ def test_a_generated_floor_is_made_once_and_then_read_from_the_cache(tmp_path, m
     second = Floor(seed=6).load(cache=tmp_path)
     assert made == [6] and first.name == second.name == "gen-6"
     assert json.loads((tmp_path / "gen-6.json").read_text()) == sim.generate.floor_for_seed(6)
+
+
+def test_floors_not_yet_made_are_made_in_parallel_in_the_specs_order(tmp_path, monkeypatch):
+    real = sim.generate.generate
+    monkeypatch.setattr(sim.generate, "generate", lambda seed, *a, **k: real(seed, trials=2))
+    floors = parse_floor_spec("generated:3,floor1,generated:4")
+    seen = []
+    specs = load_floors(floors, tmp_path, workers=2, on_loaded=seen.append)
+    assert [s.name for s in specs] == ["gen-3", "floor1", "gen-4"]
+    assert sorted(seen, key=str) == sorted(floors, key=str)  # each floor reported once
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["gen-3.json", "gen-4.json"]
+    assert specs[2] == Floor(seed=4).load(cache=tmp_path)  # what the cache gives back
 
 
 def test_collect_spreads_episodes_over_the_floors(tmp_path):

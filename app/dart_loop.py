@@ -1,0 +1,110 @@
+"""The automated DART loop in the simulator (Laskey et al. 2017), one iteration at a time.
+
+Iteration k collects with the Σ_α the catalog holds for k (k = 0: no noise). Then a policy
+is trained on iterations 0..k, Σ̂ is estimated on its held-out episodes, shrunk to Σ_α and
+recorded as iteration k + 1. `smil dart` and `smil experiment table2` both run it; each
+call is one step, so an interrupted loop goes on from the last finished iteration.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from app.dart_noise import MAX_ALPHA, DartSettings
+from storage.datadir import DataDir
+from storage.models import DartIteration
+
+
+@dataclass(frozen=True)
+class DartPlan:
+    iterations: int
+    episodes: int  # per task and iteration
+    alpha: float = 2.0
+    preset: str = "cpu-quick"
+    epochs: int | None = None  # of the policy each Σ̂ is estimated with
+    per_task: bool = False
+    seed: int = 0
+    size: tuple[int, int] = (320, 240)
+    appearance: str = "fixed"
+
+    def __post_init__(self):
+        if not 0 <= self.alpha <= MAX_ALPHA:
+            raise ValueError(f"alpha must be in [0, {MAX_ALPHA:g}], got {self.alpha}")
+
+
+def settings_for(data: DataDir, k: int) -> DartSettings:
+    """What iteration k collects with: no noise at 0, the catalogued Σ_α after."""
+    if k == 0:
+        return DartSettings(enabled=False, iteration=0)
+    it = {i.iteration: i for i in data.catalog.dart_iterations()}.get(k)
+    if it is None:
+        raise ValueError(f"no DART iteration {k} in the catalog of {data.root}")
+    return DartSettings(enabled=True, alpha=it.alpha, iteration=k,
+                        sigma=tuple(tuple(row) for row in it.sigma_alpha))
+
+
+def collect_iteration(data: DataDir, floors: list, plan: DartPlan, k: int, log=sys.stderr) -> dict:
+    """Iteration k's expert episodes, spread over the floors. Episodes of k left by an
+    interrupted run are set aside first (deleted, restorable), so k is collected whole."""
+    from app.commands.collect_cmd import collect_episodes
+    from sim.tasks import TASKS
+
+    if k == 0 and not data.catalog.dart_iterations():
+        put_iteration(data, DartIteration(iteration=0, alpha=plan.alpha, horizon=0.0,
+                                          sigma_hat=np.zeros((2, 2)).tolist(),
+                                          sigma_alpha=np.zeros((2, 2)).tolist()))
+    stale = [e.id for e in data.catalog.episodes() if e.dart_iteration == k]
+    for eid in stale:
+        data.set_deleted(eid, True)
+    if stale:
+        print(f"DART {k}: {len(stale)} episodes of an unfinished collection set aside",
+              file=log)
+    outcomes = collect_episodes(data, floors, plan.episodes, TASKS, settings_for(data, k),
+                                seed=plan.seed + 100_000 * k, size=plan.size,
+                                appearance=plan.appearance, log=log, desc=f"DART {k}: collect")
+    return {"iteration": k, "episodes": sum(outcomes.values()), "outcomes": outcomes}
+
+
+def estimate_iteration(data: DataDir, plan: DartPlan, k: int, checkpoint: Path,
+                       progress: bool = True) -> dict:
+    """Train on iterations 0..k, estimate Σ̂ on the held-out episodes, record k + 1."""
+    from sim.tasks import ENVIRONMENTS
+    from storage.training_view import Selection, training_view
+    from trainer.config import make_config
+    from trainer.dart import estimate
+    from trainer.runtime import PolicyRuntime
+    from trainer.train import train
+
+    cfg = make_config("smil", plan.preset, epochs=plan.epochs, seed=plan.seed)
+    view = training_view(data, Selection(dart_iterations=tuple(range(k + 1))), cfg.input_size,
+                         ENVIRONMENTS, cfg.val_fraction, cfg.seed)
+    result = train(view, cfg, checkpoint, progress=progress)
+    est = estimate(PolicyRuntime.load(result.checkpoint), view, plan.alpha,
+                   per_task=plan.per_task)
+    held_out = sorted({view.episode_ids[i] for i in set(view.episode_index[view.val_indices])})
+    put_iteration(data, DartIteration(iteration=k + 1, alpha=plan.alpha, horizon=est.horizon,
+                                      sigma_hat=est.sigma_hat.tolist(),
+                                      sigma_alpha=est.sigma_alpha.tolist(),
+                                      checkpoint_id=str(result.checkpoint), samples=est.samples,
+                                      episodes=held_out))
+    return {"iteration": k, "val_loss": result.metrics.get("val_loss"), "next": k + 1,
+            "checkpoint": str(result.checkpoint), **est.to_dict()}
+
+
+def put_iteration(data: DataDir, row: DartIteration) -> None:
+    """Record an iteration, replacing the row an interrupted run may have left for it."""
+    old = {i.iteration: i for i in data.catalog.dart_iterations()}.get(row.iteration)
+    if old is not None:
+        row.id = old.id
+    data.catalog.put(row)
+
+
+def split_episodes(total: int, iterations: int) -> list[int]:
+    """`total` episodes per task over the iterations, as evenly as whole episodes allow
+    (the earlier iterations get the remainder)."""
+    base, extra = divmod(total, iterations)
+    return [base + (k < extra) for k in range(iterations)]
