@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from sim.tasks import TASKS
+from sim.trials import wilson
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -59,6 +60,7 @@ class Plan:
     noise: tuple[float, float] = (0.25, 0.05)  # executed-noise standard deviations
     appearance: str = "random"
     epochs: int | None = None
+    flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
     tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
     size: tuple[int, int] = (320, 240)
 
@@ -110,42 +112,32 @@ class Steps:
         return result
 
 
-def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """The 95 % Wilson score interval of a success rate."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (round(max(0.0, centre - half), 4), round(min(1.0, centre + half), 4))
-
-
 def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     from sim.floors import parse_floor_spec
 
     _same_plan(plan, out)
     train_spec, test_spec = plan.floors
     test_floors = parse_floor_spec(test_spec)
-    runs = [(v, s) for v in plan.variants for s in plan.seeds_of(v)]
+    # every variant's first training seed first, each driven as soon as it is trained:
+    # a run stopped early has whole rows to show
+    runs = sorted(((v, s) for v in plan.variants for s in plan.seeds_of(v)),
+                  key=lambda r: (r[1], plan.variants.index(r[0])))
     collect = list(_collect_steps(plan, data_dir, train_spec, out, log))
     steps = Steps(out / "steps", len(collect) + len(runs) * (1 + len(test_floors)), log)
     started = time.perf_counter()
     for name, fn in collect:
         steps.run(name, fn)
-    checkpoints = {}
+    trials: list[dict] = []
     for variant, seed in runs:
         ckpt = out / "checkpoints" / f"{variant}-{seed}.safetensors"
-        checkpoints[(variant, seed)] = ckpt
         steps.run(f"train-{variant}-{seed}",
                   lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c))
-    trials: list[dict] = []
-    for (variant, seed), ckpt in checkpoints.items():
         for floor in test_floors:
             name = f"eval-{variant}-{seed}-{floor.name}"
             r = steps.run(name, lambda c=ckpt, f=floor: _evaluate(plan, data_dir, c, f, log))
-            trials += [t | {"variant": variant, "train_seed": seed, "floor": floor.name}
+            trials += [t | {"variant": variant, "train_seed": seed, "floor": floor.label}
                        for t in r["trials"]]
-    table = summarize_table(plan, train_spec, [f.name for f in test_floors], trials)
+    table = summarize_table(plan, train_spec, [f.label for f in test_floors], trials)
     table["collection"] = [json.loads((out / "steps" / f"{n}.json").read_text()) for n, _ in collect]
     out.mkdir(parents=True, exist_ok=True)
     (out / "table2.json").write_text(json.dumps(table, indent=1) + "\n")
@@ -159,18 +151,23 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     return table
 
 
+SHARED_ACROSS_PLANS = ("variants", "train_seeds")  # each training has steps of its own
+
+
 def _same_plan(plan: Plan, out: Path) -> None:
-    """Finished steps belong to one plan: resuming with another would mix two runs."""
+    """Finished steps belong to one plan: resuming with another would mix two runs. The
+    variants and training seeds may change (more of them, or fewer: their steps stand
+    alone); anything that changes the data or the trials may not."""
     path = out / "plan.json"
     mine = json.loads(json.dumps(asdict(plan)))
     if path.is_file():
         theirs = json.loads(path.read_text())
-        if theirs != mine:
-            changed = sorted(k for k in mine if mine.get(k) != theirs.get(k))
+        changed = sorted(k for k in mine.keys() | theirs.keys()
+                         if k not in SHARED_ACROSS_PLANS and mine.get(k) != theirs.get(k))
+        if changed:
             raise ValueError(f"{out} holds a run of another plan (it differs in "
                              f"{', '.join(changed)}); give a new --out, or the same arguments to "
                              "resume it")
-        return
     out.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(mine, indent=1) + "\n")
 
@@ -242,7 +239,7 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
     from trainer.config import make_config
     from trainer.train import train
 
-    cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed)
+    cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed, flip_tasks=plan.flip_tasks)
     data = DataDir(data_dir)
     view = training_view(data, Selection(maps=floor_names(spec)), cfg.input_size,
                          ENVIRONMENTS, cfg.val_fraction, cfg.seed)
@@ -261,7 +258,7 @@ def _evaluate(plan: Plan, data_dir: Path, ckpt: Path, floor, log) -> dict:
     with tqdm(total=plan.trials * len(plan.tasks), desc=f"drive {floor.name}", unit="trial",
               file=log, disable=None) as bar:
         results = evaluate(PolicyRuntime.load(ckpt), world, plan.trials, EVAL_SEED, plan.tasks,
-                           on_done=lambda _r: bar.update())
+                           camera=plan.size, on_done=lambda _r: bar.update())
     return {"trials": [{"task": r.task, "seed": r.seed, "success": r.success,
                         "duration_s": round(r.duration_s, 3), "failure": r.failure_reason}
                        for r in results]}

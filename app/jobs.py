@@ -63,6 +63,9 @@ class JobPaths:
 Iterations = Annotated[list[Annotated[int, Field(ge=0, le=MAX_DART_ITERATION)]],
                        Field(max_length=1000)]
 MAP_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"  # a name, never a path
+_FLOOR = r"(?:[A-Za-z0-9][A-Za-z0-9_.-]{0,63}|generated:\d{1,6}(?:-\d{1,6})?)"
+FLOOR_SPEC = rf"^{_FLOOR}(?:\s*,\s*{_FLOOR})*$"  # names and generated:A-B, never paths
+MAX_EVAL_FLOORS = 20  # a generated floor takes seconds to make
 
 
 class ParamsError(ValueError):
@@ -106,7 +109,8 @@ class TrainParams(Params):
 
 class EvalParams(Params):
     checkpoint_id: str = Field(max_length=200)
-    map: str = Field(default="floor1", pattern=MAP_NAME)  # the test floor: never trained on
+    # the test floors (never trained on): map names and generated:A-B, by commas
+    map: str = Field(default="floor1", pattern=FLOOR_SPEC, max_length=500)
     trials: int = Field(default=10, ge=1, le=500)
     seed: Seed = 0
 
@@ -129,6 +133,22 @@ def map_for_job(name: str, data: DataDir) -> str:
     known = sorted({p.stem for d in (data.root / "maps", MAPS_DIR) for p in d.glob("*.json")})
     raise ParamsError(f"unknown map {name!r}; maps: {', '.join(known)} (put a map file in "
                       f"{data.root / 'maps'} to add one)")
+
+
+def floors_for_job(spec: str, data: DataDir) -> str:
+    """A SPEC from the API as the eval command takes it: each name resolved by map_for_job,
+    generated floors kept as they are (made in the data folder's maps/)."""
+    from sim.floors import parse_floor_spec
+
+    entries = [e.strip() for e in spec.split(",") if e.strip()]
+    try:
+        count = len(parse_floor_spec(spec))
+    except ValueError as e:
+        raise ParamsError(str(e)) from None
+    if count > MAX_EVAL_FLOORS:
+        raise ParamsError(f"{count} floors: an evaluation from the page takes at most "
+                          f"{MAX_EVAL_FLOORS} (smil eval --floors takes any number)")
+    return ",".join(e if e.startswith("generated:") else map_for_job(e, data) for e in entries)
 
 
 class TrainJob:
@@ -162,8 +182,8 @@ class EvalJob:
 
     def argv(self, p: EvalParams, paths: JobPaths, runner: JobRunner) -> list[str]:
         ckpt = runner.data.catalog.checkpoint(p.checkpoint_id)
-        return ["eval", "--checkpoint", str(runner.data.root / ckpt.path), "--map",
-                map_for_job(p.map, runner.data),
+        return ["eval", "--checkpoint", str(runner.data.root / ckpt.path), "--floors",
+                floors_for_job(p.map, runner.data), "--data", str(runner.data.root),
                 "--trials", str(p.trials), "--seed", str(p.seed), "--json"]
 
     def finish(self, job: TrainingJob, p: EvalParams, paths: JobPaths, runner: JobRunner) -> dict:

@@ -146,9 +146,14 @@ function showJobStatus(job) {
   $("job-cancel").hidden = !["queued", "running"].includes(job.status);
   $("job-eval").hidden = !(job.kind === "eval" && job.result);
   if (job.kind === "eval" && job.result) {
-    $("job-eval").querySelector("tbody").innerHTML = Object.entries(job.result.tasks).map(([t, r]) =>
-      `<tr><td>${t}</td><td>${(100 * r.success_rate).toFixed(0)}%</td><td>${r.trials}</td>` +
-      `<td>${fmt(r.mean_duration_s, 1)} ± ${fmt(r.std_duration_s, 1)}</td><td>${esc(JSON.stringify(r.failures || {}))}</td></tr>`).join("");
+    // pooled first, then each floor when there are several
+    const floors = Object.entries(job.result.floors || {});
+    const tables = [["all floors", job.result.tasks], ...(floors.length > 1 ? floors : [])];
+    $("job-eval").querySelector("tbody").innerHTML = tables.map(([floor, tasks]) =>
+      Object.entries(tasks).map(([t, r]) =>
+        `<tr><td>${esc(floor)}</td><td>${t}</td><td>${(100 * r.success_rate).toFixed(0)}%</td>` +
+        `<td>${r.ci95 ? `${(100 * r.ci95[0]).toFixed(0)}–${(100 * r.ci95[1]).toFixed(0)}%` : ""}</td><td>${r.trials}</td>` +
+        `<td>${fmt(r.mean_duration_s, 1)} ± ${fmt(r.std_duration_s, 1)}</td><td>${esc(JSON.stringify(r.failures || {}))}</td></tr>`).join("")).join("");
   }
 }
 

@@ -137,9 +137,10 @@ class VecEnv:
         return self.observe()
 
     def observe(self) -> np.ndarray | None:
+        """Every robot's camera; a finished robot keeps its last frame (it is not drawn)."""
         if self.renderer is None:
             return None
-        for i in range(self.n):
+        for i in np.flatnonzero(~self.done):
             self.renderer.render(self.poses[i], self._obs[i])
         return self._obs
 

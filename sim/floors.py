@@ -37,6 +37,11 @@ class Floor:
             return f"gen-{self.seed}"
         return load_map(self.source).name
 
+    @property
+    def label(self) -> str:
+        """How tables name it: `generated:SEED`, or the map's name."""
+        return f"generated:{self.seed}" if self.seed is not None else self.name
+
     def load(self, cache: Path | None = None) -> MapSpec:
         if self.seed is None:
             return load_map(self.source)

@@ -6,6 +6,7 @@ per task `trials`, `success_rate`, `mean_duration_s`, `std_duration_s`.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,19 +28,21 @@ class TrialResult:
     collisions: int
 
 
-def run_trials(world: World, task: str, seeds: list[int],
+def run_trials(world: World, task: str | list[str], seeds: list[int],
                act: Callable[[VecEnv, np.ndarray | None], list], camera: tuple[int, int] | None = None,
                on_done: Callable[[TrialResult], None] | None = None) -> list[TrialResult]:
-    """One episode per seed, all at once in a VecEnv, until every one is done. `act` gets
-    the env and its observations (None without a camera) and returns one action each."""
+    """One episode per seed, all at once in a VecEnv, until every one is done. `task` is one
+    for all or one per seed. `act` gets the env and its observations (None without a
+    camera) and returns one action each (a finished robot's is ignored: see env.done)."""
+    tasks = [task] * len(seeds) if isinstance(task, str) else list(task)
     env = VecEnv(world, len(seeds), *(camera or (320, 240)), render=camera is not None)
-    obs = env.reset(task, seeds)
+    obs = env.reset(tasks, seeds)
     finished: dict[int, TrialResult] = {}
     while len(finished) < len(seeds):
         obs, infos = env.step(act(env, obs))
         for i, info in enumerate(infos):
             if info.done and i not in finished:
-                finished[i] = TrialResult(task, seeds[i], info.success, info.failure_reason,
+                finished[i] = TrialResult(tasks[i], seeds[i], info.success, info.failure_reason,
                                           info.t, info.collisions)
                 if on_done:
                     on_done(finished[i])
@@ -66,8 +69,19 @@ def run_expert_trials(world: World, task: str, trials: int, seed: int = 0,
     return results
 
 
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a success rate."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (round(max(0.0, centre - half), 4), round(min(1.0, centre + half), 4))
+
+
 def summarize(results: list[TrialResult]) -> dict:
-    """Per-task summary in the contract's shape, plus a count of failure reasons."""
+    """Per-task summary in the contract's shape, plus the success rate's 95 % Wilson
+    interval and a count of failure reasons."""
     out = {}
     for task in dict.fromkeys(r.task for r in results):
         rs = [r for r in results if r.task == task]
@@ -75,6 +89,7 @@ def summarize(results: list[TrialResult]) -> dict:
         out[task] = {
             "trials": len(rs),
             "success_rate": round(sum(r.success for r in rs) / len(rs), 4),
+            "ci95": list(wilson(sum(r.success for r in rs), len(rs))),
             "mean_duration_s": round(float(durations.mean()), 3),
             "std_duration_s": round(float(durations.std()), 3),
             "failures": dict(Counter(r.failure_reason for r in rs if not r.success)),

@@ -122,11 +122,28 @@ class Augmenter:
         cols = torch.where(flip.view(b, 1), width - 1 - cols, cols)
         return Geometry(rows, cols, flip)
 
+    def colour(self, b: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """Per sample, the source channel of each output channel (the RGB channels permuted
+        with probability channel_shuffle) and its gain (1 ± channel_gain); None when both
+        are off. With floors of every hue, a wall's colour must not tell the policy anything."""
+        if not (self.c.channel_shuffle or self.c.channel_gain):
+            return None
+        dev = self.device
+        perm = torch.argsort(torch.rand(b, 3, generator=self.gen, device=dev), dim=1)
+        keep = torch.rand(b, generator=self.gen, device=dev) >= self.c.channel_shuffle
+        perm = torch.where(keep.view(b, 1), torch.arange(3, device=dev).view(1, 3), perm)
+        gain = 1.0 + self.c.channel_gain * (2 * torch.rand(b, 3, generator=self.gen, device=dev) - 1)
+        return perm, gain
+
     def photometric(self, batch: torch.Tensor) -> torch.Tensor:
-        """(B, H, W, 3) uint8 -> (B, 3, H, W) float in [0, 1] with a contrast change,
-        Gaussian noise and pixel dropout drawn per sample."""
+        """(B, H, W, 3) uint8 -> (B, 3, H, W) float in [0, 1] with a colour change (when
+        configured), a contrast change, Gaussian noise and pixel dropout drawn per sample."""
         b, h, w, c = batch.shape
         x = batch.permute(0, 3, 1, 2).float()  # 0..255; the 1/255 is folded in below
+        colour = self.colour(b)
+        if colour is not None:  # a gather of whole channel planes, then their gains
+            perm, gain = colour
+            x = x.gather(1, perm.view(b, c, 1, 1).expand(b, c, h, w)).mul_(gain.view(b, c, 1, 1))
         mean = x.mean(dim=(1, 2, 3), keepdim=True)
         a = self._u(b, *self.c.contrast).view(-1, 1, 1, 1)
         x.mul_(a / 255.0).add_((1.0 - a) * mean / 255.0)  # (x - mean) * a + mean, in [0, 1]

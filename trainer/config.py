@@ -43,6 +43,11 @@ class TrainConfig:
     noise_std: float = 0.04
     pixel_dropout: float = 0.02
     crop_shift: float = 0.08  # largest random shift of the crop, as a fraction of the size
+    # Colour: the simulator's floors and looks come in every hue, and with a few dozen
+    # episodes a network learns which colours went with which task and place instead of
+    # the geometry (docs/results.md, "What generalises"). Not in the paper's list.
+    channel_shuffle: float = 0.5  # probability of permuting a sample's RGB channels
+    channel_gain: float = 0.2  # each channel scaled by 1 ± this, per sample
     val_fraction: float = 0.15
     seed: int = 0
     amp: bool = True  # mixed precision, on CUDA only

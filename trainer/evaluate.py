@@ -1,12 +1,26 @@
-"""Closed-loop evaluation: the policy drives the simulator under the paper's task rules,
-many trials at once (vectorised environment, batched inference)."""
+"""Closed-loop evaluation: the policy drives the simulator under the paper's task rules.
+
+Every trial of every task runs at once in one vectorised environment, and each control
+step is one batched forward over the robots still driving, so the network, not the
+simulator, is what evaluation costs (`smil bench --only trainer.eval`).
+
+What the policy sees. Training images are the recorded 320x240 JPEGs decoded at the
+policy's size (`decode_resize`: libjpeg's 1/2, 1/4, 1/8 scaling, a Pillow resize for the
+rest). By default evaluation renders a camera twice the policy's size and averages 2x2
+blocks where the recorded camera is an exact multiple of the input (cpu-quick's 80x60 is a
+quarter), or renders the recorded camera and resizes as the cache does: no JPEG round trip.
+The actions differ from the exact path's by about 0.001 in steering
+(tests/trainer/test_evaluate.py); `exact=True` renders 320x240 and goes through the JPEG.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
+import numba
 import numpy as np
 import simplejpeg
+from PIL import Image
 
 from sim.tasks import TASK_INDEX, TASKS
 from sim.trials import TrialResult, run_trials
@@ -15,20 +29,59 @@ from storage.schema import JPEG_QUALITY
 from storage.training_view import decode_resize
 from trainer.runtime import PolicyRuntime
 
+RECORDED_CAMERA = (320, 240)
+
+Preprocess = Callable[[np.ndarray], np.ndarray]  # (N, H, W, 3) camera -> (N, h, w, 3) input
+
+
+def policy_view(runtime: PolicyRuntime, camera: tuple[int, int] = RECORDED_CAMERA,
+                exact: bool = False) -> tuple[tuple[int, int], Preprocess]:
+    """The camera size to render and how its frames become the policy's input."""
+    w, h = runtime.width, runtime.height
+    if exact:
+        return camera, lambda obs: np.stack([
+            decode_resize(simplejpeg.encode_jpeg(o, JPEG_QUALITY), w, h) for o in obs])
+    cw, ch = camera
+    factor = cw // w
+    if cw % w == 0 and ch % h == 0 and ch // h == factor and factor >= 2:
+        return (2 * w, 2 * h), _box2
+    if (cw, ch) == (w, h):
+        return camera, lambda obs: obs
+    return camera, lambda obs: np.stack([
+        np.asarray(Image.fromarray(o).resize((w, h), Image.BILINEAR)) for o in obs])
+
+
+@numba.njit(cache=True)
+def _box2(obs: np.ndarray) -> np.ndarray:
+    """The rounded mean of each 2x2 block (numpy's strided sum took a third of a forward)."""
+    n, hh, ww, c = obs.shape
+    out = np.empty((n, hh // 2, ww // 2, c), dtype=np.uint8)
+    for i in range(n):
+        for y in range(hh // 2):
+            for x in range(ww // 2):
+                for k in range(c):
+                    s = (np.uint16(obs[i, 2 * y, 2 * x, k]) + obs[i, 2 * y, 2 * x + 1, k]
+                         + obs[i, 2 * y + 1, 2 * x, k] + obs[i, 2 * y + 1, 2 * x + 1, k])
+                    out[i, y, x, k] = (s + 2) >> 2
+    return out
+
 
 def evaluate(runtime: PolicyRuntime, world: World, trials: int, seed: int = 0,
-             tasks: tuple[str, ...] = TASKS, camera: tuple[int, int] = (320, 240),
-             on_done: Callable[[TrialResult], None] | None = None) -> list[TrialResult]:
-    """`trials` seeded starts per task; each frame goes through the camera's JPEG and the
-    training preprocessing before the policy sees it."""
-    results = []
-    for task in tasks:
-        task_idx = np.full(trials, TASK_INDEX[task])
+             tasks: tuple[str, ...] = TASKS, camera: tuple[int, int] = RECORDED_CAMERA,
+             on_done: Callable[[TrialResult], None] | None = None,
+             exact: bool = False) -> list[TrialResult]:
+    """`trials` seeded starts per task (seeds seed, seed + 1, ...), all driven at once;
+    the results in task order, then seed order."""
+    task_of = [t for t in tasks for _ in range(trials)]
+    seeds = [seed + k for _ in tasks for k in range(trials)]
+    task_idx = np.array([TASK_INDEX[t] for t in task_of], dtype=np.int64)
+    render_at, see = policy_view(runtime, camera, exact)
 
-        def act(_env, obs, task_idx=task_idx):
-            x = np.stack([decode_resize(simplejpeg.encode_jpeg(o, JPEG_QUALITY), runtime.width,
-                                        runtime.height) for o in obs])
-            return [tuple(a) for a in runtime.act_batch(x, task_idx)]
+    def act(env, obs):
+        actions = np.zeros((env.n, 2))
+        live = np.flatnonzero(~env.done)
+        if len(live):
+            actions[live] = runtime.act_batch(see(obs[live]), task_idx[live])
+        return actions
 
-        results += run_trials(world, task, [seed + k for k in range(trials)], act, camera, on_done)
-    return results
+    return run_trials(world, task_of, seeds, act, render_at, on_done)

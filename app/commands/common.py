@@ -55,6 +55,15 @@ def task_list(text: str) -> tuple[str, ...]:
     return names_from(TASKS, "task", TASKS)(text)
 
 
+def flip_list(text: str) -> tuple[str, ...]:
+    """The tasks whose images are mirrored in training: `all`, `none` or names."""
+    return () if text.strip() == "none" else task_list(text)
+
+
+FLIP_HELP = ("tasks whose training images are mirrored (steering negated): all, none or names "
+             "by commas; default: the traverse tasks (trainer/config.py says why)")
+
+
 def int_list(text: str) -> tuple[int, ...]:
     """Numbers separated by commas, e.g. DART iterations `0,1,2` (an argparse type)."""
     try:

@@ -6,7 +6,15 @@ import json
 from pathlib import Path
 
 from app.commands.collect_cmd import _noise
-from app.commands.common import image_size, names_from, non_negative_int, positive_int, task_list
+from app.commands.common import (
+    FLIP_HELP,
+    flip_list,
+    image_size,
+    names_from,
+    non_negative_int,
+    positive_int,
+    task_list,
+)
 
 
 def register(sub) -> None:
@@ -39,6 +47,7 @@ def register(sub) -> None:
                    help="fixed executed noise, with --dart-iterations 0 only")
     t.add_argument("--appearance", choices=("fixed", "random"), default="random")
     t.add_argument("--epochs", type=positive_int, help="instead of the preset's")
+    t.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)
     t.add_argument("--tasks", type=task_list, default=None, help="tasks to evaluate: all (default), or some")
     t.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
     t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")
@@ -56,7 +65,7 @@ def run(args) -> int:
                 train_seeds=args.train_seeds, trials=args.trials, episodes=args.episodes,
                 dart_iterations=args.dart_iterations, alpha=args.alpha,
                 dart_epochs=args.dart_epochs, noise=args.noise, appearance=args.appearance,
-                epochs=args.epochs,
+                epochs=args.epochs, flip_tasks=args.flip_tasks,
                 tasks=args.tasks or TASKS, size=args.size)
     table = run_table2(plan, args.data, args.out)
     if args.json:

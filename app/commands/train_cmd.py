@@ -10,7 +10,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from app.commands.common import add_data_arg, int_list, positive_int, task_list
+from app.commands.common import FLIP_HELP, add_data_arg, flip_list, int_list, positive_int, task_list
 from sim.tasks import ENVIRONMENTS, TASKS
 
 
@@ -32,6 +32,7 @@ def register(sub) -> None:
                         "generated:A-B (as smil collect --floors)")
     p.add_argument("--pretrained", help="'imagenet' or a ResNet-18 weights file (resnet18 only)")
     p.add_argument("--backbone", choices=("compact", "resnet18"))
+    p.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)
     p.add_argument("--device", help="cpu, cuda, cuda:1 (default: cuda if there is one)")
     p.add_argument("--seed", type=int)
     p.add_argument("--max-steps", type=positive_int, help="stop after this many steps (smoke runs)")
@@ -41,12 +42,21 @@ def register(sub) -> None:
 
     e = sub.add_parser("eval", help="drive a policy in the simulator under the task rules")
     e.add_argument("--checkpoint", type=Path, required=True)
-    e.add_argument("--map", required=True)
-    e.add_argument("--trials", type=positive_int, required=True, help="per task")
+    where = e.add_mutually_exclusive_group(required=True)
+    where.add_argument("--map", help="built-in map NAME or a smil-map/1 PATH")
+    where.add_argument("--floors", metavar="SPEC",
+                       help="several floors: map names, files and generated:A-B (kept in "
+                            "DATA/maps/); the table per floor and pooled")
+    add_data_arg(e)
+    e.add_argument("--trials", type=positive_int, required=True, help="per task (and floor)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--tasks", type=task_list, default=TASKS)
     e.add_argument("--backend", choices=("eager", "torchscript", "onnx"), default="eager")
     e.add_argument("--export", type=Path, help="the exported file for torchscript or onnx")
+    e.add_argument("--exact-camera", action="store_true",
+                   help="render the recorded 320x240 camera and pass every frame through its "
+                        "JPEG, as on the robot (slower; the default renders at the policy's "
+                        "scale, trainer/evaluate.py)")
     e.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     e.set_defaults(run=evaluate)
 
@@ -83,7 +93,8 @@ def train(args) -> int:
     from trainer.train import train as run_training
 
     cfg = make_config(args.variant, args.preset, epochs=args.epochs, batch_size=args.batch_size,
-                      pretrained=args.pretrained, backbone=args.backbone, seed=args.seed)
+                      pretrained=args.pretrained, backbone=args.backbone, seed=args.seed,
+                      flip_tasks=args.flip_tasks)
     selection = Selection(tasks=args.tasks,
                           dart_iterations=args.dart_iterations,
                           maps=_maps(args))
@@ -118,24 +129,34 @@ def train(args) -> int:
 
 def evaluate(args) -> int:
     from sim.env import as_world
-    from sim.mapfile import load_map
+    from sim.floors import Floor, load_floors, parse_floor_spec
     from sim.trials import summarize
     from trainer.evaluate import evaluate as run_eval
     from trainer.runtime import PolicyRuntime
 
     tasks = args.tasks
-    world = as_world(load_map(args.map))
+    floors = parse_floor_spec(args.floors) if args.floors else [Floor(source=args.map)]
+    specs = load_floors(floors, Path(args.data) / "maps")
     rt = PolicyRuntime.load(args.checkpoint, args.backend, args.export)
-    with tqdm(total=args.trials * len(tasks), desc="eval", unit="trial", file=sys.stderr,
-              disable=None) as bar:
-        results = run_eval(rt, world, args.trials, args.seed, tasks, on_done=lambda _: bar.update())
-    summary = {"map": world.spec.name, "checkpoint": str(args.checkpoint), "seed": args.seed,
-               "tasks": summarize(results)}
+    results, per_floor = [], {}
+    with tqdm(total=args.trials * len(tasks) * len(floors), desc="eval", unit="trial",
+              file=sys.stderr, disable=None) as bar:
+        for floor, spec in zip(floors, specs):
+            rs = run_eval(rt, as_world(spec), args.trials, args.seed, tasks,
+                          on_done=lambda _: bar.update(), exact=args.exact_camera)
+            per_floor[floor.label] = summarize(rs)
+            results += rs
+    summary = {"map": ",".join(per_floor), "checkpoint": str(args.checkpoint),
+               "seed": args.seed, "tasks": summarize(results), "floors": per_floor}
     if args.json:
         print(json.dumps(summary))
-    else:
-        for task, s in summary["tasks"].items():
-            print(f"{task:<20} {s['success_rate']:>6.0%} of {s['trials']}  "
+        return 0
+    for name, table in ({**per_floor, "pooled": summary["tasks"]} if len(floors) > 1
+                        else {summary["map"]: summary["tasks"]}).items():
+        print(name)
+        for task, s in table.items():
+            lo, hi = s["ci95"]
+            print(f"  {task:<20} {s['success_rate']:>6.0%} [{lo:.0%}, {hi:.0%}] of {s['trials']}  "
                   f"{s['mean_duration_s']:6.1f} ± {s['std_duration_s']:.1f} s  {s['failures'] or ''}")
     return 0
 

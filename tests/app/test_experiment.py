@@ -6,10 +6,6 @@ import os
 import subprocess
 import sys
 
-import pytest
-
-from app.experiment import wilson
-
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
         "--size", "64x48"]
@@ -19,12 +15,6 @@ def smil(*args):
     env = {k: v for k, v in os.environ.items() if k != "SMIL_DATABASE_URL"}
     return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True,
                           text=True, timeout=600, env=env)
-
-
-def test_wilson_intervals():
-    assert wilson(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
-    assert wilson(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
-    assert wilson(50, 50)[1] == 1.0 and wilson(0, 0) == (0.0, 1.0)
 
 
 def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):

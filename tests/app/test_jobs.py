@@ -184,13 +184,16 @@ def test_an_eval_job_reports_the_success_table(server, trained):
     _, end = trained
     with server.client() as c:
         job = c.post("/api/jobs", json={"kind": "eval", "checkpoint_id": end["checkpoint_id"],
-                                        "map": "floor1", "trials": 1}).json()
+                                        "map": "floor1, generated:3", "trials": 1}).json()
     _, done = follow(server, job["id"])
     assert done["status"] == "done", done
-    table = done["result"]["tasks"]
+    table = done["result"]["tasks"]  # pooled over the floors
     assert set(table) == set(TASKS)
-    assert all(row["trials"] == 1 and 0 <= row["success_rate"] <= 1 for row in table.values())
-    assert done["result"]["map"] == "floor1"
+    assert all(row["trials"] == 2 and 0 <= row["success_rate"] <= 1 for row in table.values())
+    assert all(row["ci95"][0] <= row["success_rate"] <= row["ci95"][1] for row in table.values())
+    assert done["result"]["map"] == "floor1,generated:3"
+    assert list(done["result"]["floors"]) == ["floor1", "generated:3"]
+    assert (server.state.data.root / "maps" / "gen-3.json").is_file()  # made, then kept
 
 
 def test_dart_estimate_is_a_job_shown_before_it_is_applied(server, trained):
@@ -334,7 +337,19 @@ def test_an_eval_job_can_use_a_map_the_user_put_in_the_data_folder(server, train
         assert r.status_code == 200, r.text
         c.delete(f"/api/jobs/{r.json()['id']}")
     argv = json.loads((server.state.data.root / "jobs" / r.json()["id"] / "argv.json").read_text())
-    assert str(maps / "my-floor.json") in argv
+    assert argv[argv.index("--floors") + 1] == str(maps / "my-floor.json")
+
+
+@pytest.mark.parametrize("spec, says", [("generated:5-2", "A <= B"),
+                                        ("generated:0-50", "at most 20"),
+                                        ("floor1,/etc/passwd", "pattern"),
+                                        ("floor1,,", "pattern")])
+def test_an_eval_job_on_several_floors_refuses_a_bad_spec(server, trained, spec, says):
+    _, end = trained
+    with server.client() as c:
+        r = c.post("/api/jobs", json={"kind": "eval", "checkpoint_id": end["checkpoint_id"],
+                                      "map": spec, "trials": 1})
+    assert r.status_code == 422 and says in r.json()["detail"], r.text
 
 
 def test_training_selects_by_floor_as_by_task(server):

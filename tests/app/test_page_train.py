@@ -56,15 +56,17 @@ def test_train_watch_the_curve_deploy_and_drive(page, server):
     assert server.status()["mode"] == "autonomous"
 
 
-def test_evaluate_a_checkpoint_on_the_test_floor(page, server):
+def test_evaluate_a_checkpoint_on_test_floors_including_a_generated_one(page, server):
     row = page.locator("#checkpoints-table tbody tr").first
     row.wait_for()
     page.locator("#c-eval-trials").fill("1")
+    page.locator("#c-eval-map").fill("floor1, generated:3")
     row.locator("button.evaluate").click()
     page.wait_for_selector("#job-eval:not([hidden])", timeout=240_000)
-    cells = page.locator("#job-eval tbody tr").all_inner_texts()
-    assert [c.split("\t")[0] for c in cells] == list(TASKS)
-    assert all("%" in c for c in cells)
+    cells = [c.split("\t") for c in page.locator("#job-eval tbody tr").all_inner_texts()]
+    floors = ["all floors"] * 4 + ["floor1"] * 4 + ["generated:3"] * 4
+    assert [c[0] for c in cells] == floors and [c[1] for c in cells] == list(TASKS) * 3
+    assert all(c[2].endswith("%") and "–" in c[3] for c in cells)  # rate and its interval
 
 
 def test_estimate_sigma_for_the_next_iteration_and_apply_it(page, server):

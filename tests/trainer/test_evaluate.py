@@ -1,5 +1,6 @@
 """Closed-loop evaluation drives the policy under the task rules, many trials at once."""
 
+import numpy as np
 import pytest
 
 from sim.mapfile import parse_map
@@ -30,3 +31,42 @@ def test_evaluate_reports_every_trial_under_the_rules(runtime):
         assert r.duration_s <= 60.0
     s = summarize(results)
     assert s["to_hallway"]["trials"] == 3 and 0 <= s["to_hallway"]["success_rate"] <= 1
+
+
+def test_every_task_drives_at_once_and_results_keep_task_then_seed_order(runtime):
+    world = World(parse_map(maps.straight(), "straight"))
+    done = []
+    results = evaluate(runtime, world, trials=2, seed=5, tasks=("to_hallway", "traverse_classroom"),
+                       camera=(64, 48), on_done=done.append)
+    assert [(r.task, r.seed) for r in results] == [("to_hallway", 5), ("to_hallway", 6),
+                                                   ("traverse_classroom", 5),
+                                                   ("traverse_classroom", 6)]
+    assert sorted(done, key=lambda r: (r.task, r.seed)) == results
+    # the same starts driven one task at a time give the same trials: robots do not interact
+    alone = evaluate(runtime, world, trials=2, seed=5, tasks=("traverse_classroom",), camera=(64, 48))
+    assert alone == results[2:]
+
+
+@pytest.mark.parametrize("camera", [(320, 240), (48, 36)])
+def test_the_fast_camera_shows_the_policy_what_the_recorded_jpeg_shows(runtime, camera):
+    """Rendering at the policy's scale (no JPEG) against the recorded camera's JPEG decoded
+    as the training cache decodes it, on a real floor's starts."""
+    from sim.env import start_pose
+    from sim.mapfile import load_map
+    from sim.render import Renderer
+    from sim.tasks import TASK_INDEX, TASKS
+    from trainer.evaluate import policy_view
+
+    world = World(load_map("floor1"))
+    fast_cam, fast = policy_view(runtime, camera)
+    exact_cam, exact = policy_view(runtime, camera, exact=True)
+    assert exact_cam == camera and (fast_cam == (64, 48) if camera == (320, 240) else True)
+    poses = [start_pose(world, t, s) for t in TASKS for s in range(3)]
+    tasks = np.array([TASK_INDEX[t] for t in TASKS for _ in range(3)])
+    a = fast(np.stack([Renderer(world, *fast_cam).render(p) for p in poses]))
+    b = exact(np.stack([Renderer(world, *exact_cam).render(p) for p in poses]))
+    assert a.shape == b.shape == (len(poses), runtime.height, runtime.width, 3)
+    assert np.abs(a.astype(int) - b).mean() < 4  # of 255: JPEG and filtering differences
+    assert np.abs(a.astype(int) - b[:, :, ::-1]).mean() > 8  # a mirrored view would not pass
+    steer = runtime.act_batch(a, tasks)[:, 0] - runtime.act_batch(b, tasks)[:, 0]
+    assert np.abs(steer).max() < 0.02

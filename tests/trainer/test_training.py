@@ -35,7 +35,8 @@ def test_shuffled_batches_cover_the_data_unbalanced():
 
 def _plain(**kw):
     """An augmenter that changes nothing but what the test turns on."""
-    base = dict(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.0, crop_shift=0.0)
+    base = dict(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.0, crop_shift=0.0,
+                channel_shuffle=0.0, channel_gain=0.0)
     return Augmenter(tiny_config(**{**base, **kw}), torch.device("cpu"), seed=0)
 
 
@@ -103,6 +104,23 @@ def test_contrast_and_noise_are_drawn_per_sample():
     flat = residual.flatten(1)
     corr = torch.corrcoef(flat[:8])  # and independent noise images within a batch
     assert float((corr - torch.eye(8)).abs().max()) < 0.2
+
+
+def test_colour_changes_permute_and_scale_each_samples_channels():
+    aug = _plain(channel_shuffle=0.5, channel_gain=0.2)
+    images = torch.zeros((400, 4, 4, 3), dtype=torch.uint8)
+    images[..., 0], images[..., 1], images[..., 2] = 200, 100, 10  # three distinct levels
+    x, _ = aug(images, torch.zeros(400, 2), torch.full((400,), 2))
+    level = x.mean(dim=(2, 3)) * 255  # (B, 3): per channel
+    order = level.argsort(dim=1, descending=True)
+    kept = (order == torch.tensor([0, 1, 2])).all(dim=1).float().mean()
+    assert 0.5 < float(kept) < 0.7  # unpermuted: half, plus the permutations drawn as identity
+    assert len({tuple(o.tolist()) for o in order}) == 6  # every permutation occurs
+    brightest = level.max(dim=1).values
+    assert 200 * 0.8 - 1 < float(brightest.min()) and float(brightest.max()) < 200 * 1.2 + 1
+    assert float(brightest.std()) > 10  # a gain per sample
+    off = _plain()(images, torch.zeros(400, 2), torch.full((400,), 2))[0]
+    assert torch.allclose(off.mean(dim=(2, 3)) * 255, torch.tensor([200.0, 100.0, 10.0]), atol=0.5)
 
 
 def test_pixel_dropout_zeroes_about_its_fraction_per_sample():

@@ -1,0 +1,79 @@
+"""Closed-loop evaluation against the batched forward alone: what a control step of many
+robots costs (render, preprocessing, the forward, physics and task rules) over what its
+forward costs on a ready batch. Goal: at least 0.8, the network being the cost."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from bench import Benchmark, Result
+from sim.env import VecEnv, as_world
+from sim.mapfile import load_map
+from sim.tasks import ENVIRONMENTS, TASK_INDEX, TASKS
+from storage.training_view import Selection, training_view
+from trainer.config import make_config
+from trainer.evaluate import policy_view
+from trainer.runtime import PolicyRuntime
+from trainer.train import train
+
+ROBOTS = 200  # the experiment's four tasks of 50 trials
+STEPS = 60
+
+
+def bench_eval() -> list[Result]:
+    from bench.trainer_bench import _data
+
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        data = _data(Path(tmp), per_task=64)
+        cfg = make_config("smil", "cpu-quick", epochs=1)
+        view = training_view(data, Selection(), cfg.input_size, ENVIRONMENTS, 0.15, 0)
+        ckpt = train(view, cfg, Path(tmp) / "p.ckpt", progress=False, max_steps=1).checkpoint
+        rt = PolicyRuntime.load(ckpt)
+        world = as_world(load_map("floor1"))
+        for exact in (False, True):
+            step_s, forward_s = _rates(rt, world, exact)
+            out.append(Result(f"trainer.eval step of {ROBOTS} robots ({'exact' if exact else 'fast'} "
+                              "camera)", ROBOTS / step_s, ROBOTS / forward_s, "robot-steps/s",
+                              "the batched forward alone on a ready batch",
+                              target=">= 0.8" if not exact else None,
+                              details={"step_ms": round(1e3 * step_s, 2),
+                                       "forward_ms": round(1e3 * forward_s, 2),
+                                       "threads": torch.get_num_threads(),
+                                       "input": [rt.width, rt.height]}))
+    return out
+
+
+def _rates(rt: PolicyRuntime, world, exact: bool) -> tuple[float, float]:
+    """Seconds per control step of ROBOTS robots kept driving (a finished one starts its
+    next trial), and per forward of the same batch; interleaved, medians of five blocks."""
+    camera, see = policy_view(rt, exact=exact)
+    tasks = [TASKS[i % len(TASKS)] for i in range(ROBOTS)]
+    task_idx = np.array([TASK_INDEX[t] for t in tasks])
+    env = VecEnv(world, ROBOTS, *camera)
+    obs = env.reset(tasks, list(range(ROBOTS)))
+    ready = see(obs).copy()
+    restarts = ROBOTS
+    steps, forwards = [], []
+    for _ in range(6):
+        t = time.perf_counter()
+        for _step in range(STEPS // 6):
+            obs, infos = env.step(rt.act_batch(see(obs), task_idx))
+            for i, info in enumerate(infos):
+                if info.done:
+                    env.reset_one(i, tasks[i], restarts)
+                    restarts += 1
+        steps.append((time.perf_counter() - t) / (STEPS // 6))
+        t = time.perf_counter()
+        for _step in range(STEPS // 6):
+            rt.act_batch(ready, task_idx)
+        forwards.append((time.perf_counter() - t) / (STEPS // 6))
+    return float(np.median(steps[1:])), float(np.median(forwards[1:]))  # block 0 warms up
+
+
+BENCHMARKS = [Benchmark("trainer.eval", bench_eval)]
