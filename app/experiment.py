@@ -280,9 +280,12 @@ def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials:
     per_floor = {f: {v: {t: cell([r for r in trials if r["variant"] == v and r["task"] == t
                                   and r["floor"] == f]) for t in plan.tasks}
                      for v in plan.variants} for f in test_floors}
+    per_seed = {v: {str(s): {t: cell([r for r in trials if r["variant"] == v and r["task"] == t
+                                      and r["train_seed"] == s])["rate"] for t in plan.tasks}
+                     for s in plan.seeds_of(v)} for v in plan.variants}
     return {"protocol": plan.protocol, "preset": plan.preset, "trials_per_floor": plan.trials,
             "train_seeds": plan.train_seeds, "train_floors": [train_spec], "test_floors": test_floors,
-            "variants": variants, "per_floor": per_floor,
+            "variants": variants, "per_floor": per_floor, "per_train_seed": per_seed,
             "paper": {v: dict(zip(TASKS, PAPER[v])) for v in plan.variants if v in PAPER},
             "plan": asdict(plan)}
 
@@ -297,9 +300,15 @@ def table_markdown(table: dict) -> str:
             f"{100 * c['rate']:.0f} % [{100 * c['ci95'][0]:.0f}, {100 * c['ci95'][1]:.0f}] "
             f"(paper {100 * paper[t]:.0f} %)" if t in paper else f"{100 * c['rate']:.0f} %"
             for t, c in cells.items()) + " |")
+    seeds = ["", "Per training seed (pooled over the test floors):", ""]
+    for v, by_seed in table.get("per_train_seed", {}).items():
+        if len(by_seed) > 1:
+            seeds.append(f"- {v}: " + "; ".join(
+                f"seed {s} " + " / ".join(f"{100 * r:.0f}" for r in rates.values()) + " %"
+                for s, rates in by_seed.items()))
     return (f"# Table II, protocol {table['protocol']} ({table['preset']})\n\n"
             f"Trained on {', '.join(table['train_floors'])}; tested on "
             f"{', '.join(table['test_floors'])}; {table['trials_per_floor']} trials per task and "
             f"floor, training seeds: {table['train_seeds']} for smil, multihead and plain.\n"
             f"Success rate over trials and training seeds [95 % Wilson interval].\n\n"
-            + head + "\n".join(rows) + "\n")
+            + head + "\n".join(rows) + "\n" + ("\n".join(seeds) + "\n" if len(seeds) > 3 else ""))

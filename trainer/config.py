@@ -45,7 +45,9 @@ class TrainConfig:
     crop_shift: float = 0.08  # largest random shift of the crop, as a fraction of the size
     # Colour: the simulator's floors and looks come in every hue, and with a few dozen
     # episodes a network learns which colours went with which task and place instead of
-    # the geometry (docs/results.md, "What generalises"). Not in the paper's list.
+    # the geometry (docs/results.md, Table II's ablations: without it a smil trained on
+    # floor 3 with random looks drove floor 1's hallway 0 times in 50, with it 32). Not in
+    # the paper's list.
     channel_shuffle: float = 0.5  # probability of permuting a sample's RGB channels
     channel_gain: float = 0.2  # each channel scaled by 1 ± this, per sample
     val_fraction: float = 0.15

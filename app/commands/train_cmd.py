@@ -33,6 +33,8 @@ def register(sub) -> None:
     p.add_argument("--pretrained", help="'imagenet' or a ResNet-18 weights file (resnet18 only)")
     p.add_argument("--backbone", choices=("compact", "resnet18"))
     p.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)
+    p.add_argument("--no-colour", action="store_true",
+                   help="no colour augmentation (channel permutation and gains, on by default)")
     p.add_argument("--device", help="cpu, cuda, cuda:1 (default: cuda if there is one)")
     p.add_argument("--seed", type=int)
     p.add_argument("--max-steps", type=positive_int, help="stop after this many steps (smoke runs)")
@@ -94,7 +96,8 @@ def train(args) -> int:
 
     cfg = make_config(args.variant, args.preset, epochs=args.epochs, batch_size=args.batch_size,
                       pretrained=args.pretrained, backbone=args.backbone, seed=args.seed,
-                      flip_tasks=args.flip_tasks)
+                      flip_tasks=args.flip_tasks,
+                      **({"channel_shuffle": 0.0, "channel_gain": 0.0} if args.no_colour else {}))
     selection = Selection(tasks=args.tasks,
                           dart_iterations=args.dart_iterations,
                           maps=_maps(args))

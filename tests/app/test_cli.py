@@ -70,3 +70,20 @@ def test_bench_reports_ratios_against_a_baseline():
     assert {r["name"] for r in results} == {"sim.step vec16 (no render)", "sim.step vec16 (render 160x120)"}
     for r in results:
         assert r["value"] > 0 and r["baseline"] > 0 and r["ratio"] > 0 and r["baseline_name"]
+
+
+def test_train_takes_the_flip_and_colour_settings_into_the_checkpoint(tmp_path):
+    from trainer.checkpoint import load_checkpoint
+
+    data = tmp_path / "data"
+    smil("collect", "--map", "floor3", "--episodes", "1", "--size", "64x48", "--data", str(data))
+    smil("train", "--data", str(data), "--max-steps", "1", "--flip-tasks", "all", "--no-colour",
+         "--out", str(tmp_path / "a.ckpt"))
+    smil("train", "--data", str(data), "--max-steps", "1", "--flip-tasks", "none",
+         "--out", str(tmp_path / "b.ckpt"))
+    a, b = (load_checkpoint(tmp_path / n).config for n in ("a.ckpt", "b.ckpt"))
+    assert len(a.flip_tasks) == 4 and a.channel_shuffle == a.channel_gain == 0.0
+    assert b.flip_tasks == () and b.channel_shuffle > 0 and b.channel_gain > 0  # the default
+    bad = smil("train", "--data", str(data), "--flip-tasks", "fly", "--out", str(tmp_path / "c"),
+               check=False)
+    assert bad.returncode == 2 and "unknown task" in bad.stderr and "fly" in bad.stderr

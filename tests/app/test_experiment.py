@@ -35,6 +35,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert cell["trials"] == 1 and 0 <= cell["ci95"][0] <= cell["rate"] <= cell["ci95"][1] <= 1
     assert table["per_floor"]["floor1"]["smil"]["to_hallway"]["trials"] == 1
     assert table["paper"]["smil"]["to_hallway"] == 0.6
+    assert table["per_train_seed"]["smil"]["0"]["to_hallway"] == cell["rate"]
     assert "| smil |" in (out / "table2.md").read_text()
     assert (out / "fig4-durations.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -54,6 +55,14 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert "3 steps were already done; this run spent eval" in again.stderr
     assert "collect" not in again.stderr.split("this run spent")[1]
     assert json.loads(again.stdout)["variants"] == table["variants"]  # the same starts, same policy
+
+    more = smil("experiment", "table2", *TINY, "--variants", "smil,plain", "--data", str(data),
+                "--out", str(out), "--json")  # another variant: the same data, its own steps
+    assert more.returncode == 0, more.stderr
+    assert "4 steps were already done; this run spent eval" in more.stderr and "train" in more.stderr
+    both = json.loads(more.stdout)
+    assert list(both["variants"]) == ["smil", "plain"]
+    assert both["variants"]["smil"] == table["variants"]["smil"]
 
     other = smil("experiment", "table2", *TINY[:-6], "--trials", "2", "--data", str(data),
                  "--out", str(out))

@@ -40,7 +40,8 @@ def test_batches_from_the_memmap_keep_the_batch_order(tiny_view, monkeypatch):
 
 def test_a_batch_holds_its_frames_labels_and_mirrored_steering(tiny_view):
     cfg = tiny_config(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.0, crop_shift=0.0,
-                      channel_shuffle=0.0, channel_gain=0.0, flip_tasks=("traverse_hallway", "traverse_classroom", "to_classroom",
+                      channel_shuffle=0.0, channel_gain=0.0,
+                      flip_tasks=("traverse_hallway", "traverse_classroom", "to_classroom",
                                   "to_hallway"))
     idx = np.arange(32)
     x, task, env, act = BatchMaker(tiny_view, cfg, CPU)(idx)
