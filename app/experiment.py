@@ -183,19 +183,10 @@ def _collect_steps(plan: Plan, data_dir: Path, spec: str, out: Path, log):
         yield f"collect-{k}", lambda k=k, n=n: _collect_dart(plan, data_dir, spec, out, k, n, log)
 
 
-def _train_floors(data_dir: Path, spec: str, log) -> list:
-    from tqdm import tqdm
-
-    from sim.floors import load_floors, parse_floor_spec
-
-    floors = parse_floor_spec(spec)
-    with tqdm(total=len(floors), desc="floors", unit="floor", file=log, disable=None) as bar:
-        return load_floors(floors, data_dir / "maps", on_loaded=lambda _f: bar.update())
-
-
 def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, episodes: int,
                   log) -> dict:
     """DART iteration k; for all but the last, Σ_α for the next from a short training."""
+    from app.commands.collect_cmd import load_spec
     from app.dart_loop import DartPlan, collect_iteration, estimate_iteration
     from storage.datadir import DataDir
 
@@ -203,7 +194,7 @@ def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, epis
     dart = DartPlan(iterations=plan.dart_iterations, episodes=episodes, alpha=plan.alpha,
                     preset=plan.preset, epochs=plan.dart_epochs, size=plan.size,
                     appearance=plan.appearance)
-    result = collect_iteration(data, _train_floors(data_dir, spec, log), dart, k, log)
+    result = collect_iteration(data, load_spec(spec, data_dir / "maps", log), dart, k, log)
     if k + 1 < plan.dart_iterations:
         ckpt = out / "checkpoints" / f"dart-{k}.safetensors"
         est = estimate_iteration(data, dart, k, ckpt, progress=False)
@@ -215,7 +206,7 @@ def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, epis
 
 
 def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
-    from app.commands.collect_cmd import collect_episodes, noise_settings
+    from app.commands.collect_cmd import collect_episodes, load_spec, noise_settings
     from storage.datadir import DataDir
 
     data = DataDir(data_dir)
@@ -225,7 +216,7 @@ def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
             data.set_deleted(eid, True)
         print(f"table2: {len(before)} episodes of an unfinished collection set aside (deleted, "
               "restorable)", file=log)
-    counts = collect_episodes(data, _train_floors(data_dir, spec, log), plan.episodes, TASKS,
+    counts = collect_episodes(data, load_spec(spec, data_dir / "maps", log), plan.episodes, TASKS,
                               noise_settings(plan.noise), seed=0, size=plan.size,
                               appearance=plan.appearance, log=log)
     return {"episodes": sum(counts.values()), "outcomes": counts}

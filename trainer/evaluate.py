@@ -19,14 +19,11 @@ from collections.abc import Callable
 
 import numba
 import numpy as np
-import simplejpeg
 from PIL import Image
 
 from sim.tasks import TASK_INDEX, TASKS
 from sim.trials import TrialResult, run_trials
 from sim.world import World
-from storage.schema import JPEG_QUALITY
-from storage.training_view import decode_resize
 from trainer.runtime import PolicyRuntime
 
 RECORDED_CAMERA = (320, 240)
@@ -38,9 +35,8 @@ def policy_view(runtime: PolicyRuntime, camera: tuple[int, int] = RECORDED_CAMER
                 exact: bool = False) -> tuple[tuple[int, int], Preprocess]:
     """The camera size to render and how its frames become the policy's input."""
     w, h = runtime.width, runtime.height
-    if exact:
-        return camera, lambda obs: np.stack([
-            decode_resize(simplejpeg.encode_jpeg(o, JPEG_QUALITY), w, h) for o in obs])
+    if exact:  # the runtime's own path: the recorder's JPEG, then the cache's decode
+        return camera, lambda obs: np.stack([runtime.preprocess(rgb=o) for o in obs])
     cw, ch = camera
     factor = cw // w
     if cw % w == 0 and ch % h == 0 and ch // h == factor and factor >= 2:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 import simplejpeg
 from tqdm import tqdm
@@ -14,7 +15,7 @@ from app.dart_noise import DartNoiser, DartSettings
 from sim.appearance import randomized
 from sim.env import SimEnv, as_world
 from sim.expert import make_expert
-from sim.floors import parse_floor_spec
+from sim.floors import load_floors, parse_floor_spec
 from sim.mapfile import load_map
 from sim.tasks import TASK_INDEX, TASKS
 from storage.datadir import DataDir
@@ -98,9 +99,16 @@ def noise_settings(noise: tuple[float, float]) -> DartSettings:
 def _floors(args, data: DataDir):
     if args.map is not None:
         return [load_map(args.map)]
-    floors = parse_floor_spec(args.floors)
-    return [f.load(cache=data.root / "maps") for f in tqdm(
-        floors, desc="floors", unit="floor", file=sys.stderr, disable=None if len(floors) > 1 else True)]
+    return load_spec(args.floors, data.root / "maps")
+
+
+def load_spec(spec: str, cache: Path, log=sys.stderr) -> list:
+    """A SPEC's floors with a bar, those not yet generated made in parallel and kept in
+    `cache` (sim/floors.load_floors)."""
+    floors = parse_floor_spec(spec)
+    with tqdm(total=len(floors), desc="floors", unit="floor", file=log,
+              disable=None if len(floors) > 1 else True) as bar:
+        return load_floors(floors, cache, on_loaded=lambda _f: bar.update())
 
 
 def _settings(args, data: DataDir) -> DartSettings:
