@@ -140,8 +140,7 @@ class VecEnv:
         """Every robot's camera; a finished robot keeps its last frame (it is not drawn)."""
         if self.renderer is None:
             return None
-        for i in np.flatnonzero(~self.done):
-            self.renderer.render(self.poses[i], self._obs[i])
+        self.renderer.render_many(self.poses, self._obs, np.flatnonzero(~self.done))
         return self._obs
 
     # -- stepping ----------------------------------------------------------------------

@@ -112,16 +112,29 @@ class Renderer:
         if out is None:
             out = np.empty((self.height, self.width, 3), dtype=np.uint8)
         x, y, yaw = (float(v) for v in pose)
+        _render(out, x, y, yaw, *self._scene(), self._hits_s, self._hits_u, self._hits_p,
+                self._hits_n)
+        if self.look.graded:
+            _grade(out, self.look)
+        return out
+
+    def render_many(self, poses: np.ndarray, out: np.ndarray, which: np.ndarray) -> None:
+        """Render robot `which[j]`'s view from `poses[which[j]]` into `out[which[j]]`, the
+        robots spread over numba's threads (the same pixels as `render`, one by one)."""
+        which = np.ascontiguousarray(which, dtype=np.int64)
+        _render_many(out, np.ascontiguousarray(poses, dtype=np.float64), which, *self._scene())
+        if self.look.graded:
+            for i in which:
+                _grade(out[i], self.look)
+
+    def _scene(self) -> tuple:
+        """`_render`'s arguments after the pose: the camera and the floor's primitives."""
         look = self.look
-        _render(out, x, y, yaw, self.focal, look.camera_height, self.world.spec.wall_height,
+        return (self.focal, look.camera_height, self.world.spec.wall_height,
                 self._segs, self._seg_h, self._seg_mat, self._seg_onesided, self._seg_shade,
                 self._circ, self._circ_mat, self._tex, TEXELS_PER_METRE, self._ceiling,
                 self._floor, self._floor_origin[0], self._floor_origin[1], 1.0 / FLOOR_RASTER_RES,
-                *self._rows, look.fog_per_metre, self._fog_color, self._light[0], self._light[1],
-                self._hits_s, self._hits_u, self._hits_p, self._hits_n)
-        if look.graded:
-            _grade(out, look)
-        return out
+                *self._rows, look.fog_per_metre, self._fog_color, self._light[0], self._light[1])
 
 
 def _grade(img: np.ndarray, look: Look) -> None:
@@ -336,3 +349,20 @@ def _render(out, x, y, yaw, f, cam_h, wall_h, segs, seg_h, seg_mat, seg_onesided
                 out[row, c, 0] = int(tex[mat, iv, iu, 0] * k_tex + fr * g)
                 out[row, c, 1] = int(tex[mat, iv, iu, 1] * k_tex + fg * g)
                 out[row, c, 2] = int(tex[mat, iv, iu, 2] * k_tex + fb * g)
+
+
+@numba.njit(cache=True, parallel=True)
+def _render_many(out, poses, which, f, cam_h, wall_h, segs, seg_h, seg_mat, seg_onesided,
+                 seg_shade, circ, circ_mat, tex, tex_ppm, ceil_mat, floor_img, fx0, fy0, f_ppm,
+                 floor_z, floor_fog, ceil_z, ceil_fog, fog_k, fog_color, lx, ly):
+    W = out.shape[2]
+    for j in numba.prange(which.shape[0]):
+        i = which[j]
+        hs = np.empty((W, MAX_HITS))  # each robot its own column buffers: threads share none
+        hu = np.empty((W, MAX_HITS))
+        hp = np.empty((W, MAX_HITS), dtype=np.int64)
+        hn = np.empty(W, dtype=np.int64)
+        _render(out[i], poses[i, 0], poses[i, 1], poses[i, 2], f, cam_h, wall_h, segs, seg_h,
+                seg_mat, seg_onesided, seg_shade, circ, circ_mat, tex, tex_ppm, ceil_mat,
+                floor_img, fx0, fy0, f_ppm, floor_z, floor_fog, ceil_z, ceil_fog, fog_k,
+                fog_color, lx, ly, hs, hu, hp, hn)

@@ -47,12 +47,12 @@ def policy_view(runtime: PolicyRuntime, camera: tuple[int, int] = RECORDED_CAMER
         np.asarray(Image.fromarray(o).resize((w, h), Image.BILINEAR)) for o in obs])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def _box2(obs: np.ndarray) -> np.ndarray:
     """The rounded mean of each 2x2 block (numpy's strided sum took a third of a forward)."""
     n, hh, ww, c = obs.shape
     out = np.empty((n, hh // 2, ww // 2, c), dtype=np.uint8)
-    for i in range(n):
+    for i in numba.prange(n):
         for y in range(hh // 2):
             for x in range(ww // 2):
                 for k in range(c):

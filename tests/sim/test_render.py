@@ -63,3 +63,18 @@ def test_views_differ_between_floors_and_poses():
     assert np.abs(a.astype(int) - b.astype(int)).mean() > 10
     c = r3.render((pose[0] + 3.0, pose[1], pose[2] + 0.5))
     assert np.abs(a.astype(int) - c.astype(int)).mean() > 10
+
+
+def test_many_robots_rendered_at_once_see_what_each_sees_alone(straight_world):
+    """VecEnv draws its robots on numba's threads: the pixels must not depend on it, and
+    only the robots asked for are drawn (a finished one keeps its last frame)."""
+    from sim.render import Look
+
+    for look in (Look(), Look(brightness=1.2, tint=(1.0, 0.95, 1.05))):
+        r = Renderer(straight_world, 64, 48, look)
+        poses = np.array([(3.0 + i, 1.5 + 0.1 * i, 0.3 * i) for i in range(6)])
+        alone = np.stack([r.render(p) for p in poses])
+        many = np.full_like(alone, 7)
+        r.render_many(poses, many, np.array([0, 2, 3, 5]))
+        assert np.array_equal(many[[0, 2, 3, 5]], alone[[0, 2, 3, 5]])
+        assert (many[[1, 4]] == 7).all()
