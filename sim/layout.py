@@ -30,6 +30,8 @@ def split_wall(seg, axis, gaps, material) -> list[dict]:
     fixed = seg[0][1 - axis]
     out = []
     for a, b in cuts:
+        if r3(a) == r3(b):  # a gap that ends at the wall's end leaves nothing after rounding
+            continue
         p0 = [a, fixed] if axis == 0 else [fixed, a]
         p1 = [b, fixed] if axis == 0 else [fixed, b]
         out.append({"from": [r3(v) for v in p0], "to": [r3(v) for v in p1], "material": material})

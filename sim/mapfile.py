@@ -28,6 +28,9 @@ class MapError(ValueError):
         self.source, self.path, self.message = source, path, message
         super().__init__(f"{source}: {path}: {message}")
 
+    def __reduce__(self):  # raised in a worker process, it must cross back whole
+        return MapError, (self.source, self.path, self.message)
+
 
 @dataclass(frozen=True)
 class Material:

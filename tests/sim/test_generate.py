@@ -106,3 +106,21 @@ def test_smil_sim_generate_writes_floors_the_other_commands_take(tmp_path):
                         str(out / "gen-21.json"), "--task", "to_hallway", "--trials", "2", "--json"],
                        capture_output=True, text=True, timeout=300)
     assert e.returncode == 0 and json.loads(e.stdout)["tasks"]["to_hallway"]["trials"] == 2
+
+
+def test_every_draw_of_many_seeds_is_a_valid_map():
+    """Seed 98's first draw once had a zero-length wall (an L's gap at the hallway's end)
+    and stopped an experiment: every draw the generator makes must parse."""
+    for seed in range(150):
+        parse_map(gen.floor_for_seed(seed), source=f"gen-{seed}")
+    parse_map(gen.floor_for_seed(98, 0), source="gen-98")
+
+
+def test_a_map_error_raised_in_a_worker_process_crosses_back_whole():
+    import pickle
+
+    from sim.mapfile import MapError
+
+    e = pickle.loads(pickle.dumps(MapError("gen-1", "$.walls[7]", "wall has zero length")))
+    assert (e.source, e.path, e.message) == ("gen-1", "$.walls[7]", "wall has zero length")
+    assert str(e) == "gen-1: $.walls[7]: wall has zero length"
