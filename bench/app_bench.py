@@ -165,17 +165,16 @@ def _loop_window(state, seconds: float) -> np.ndarray:
 def bench_loop_beside_training() -> list[Result]:
     """The control loop's period p99 while a training job runs beside the server, against
     the same window without it, in one run. The robot drives with the expert throughout."""
-    from app.commands.collect_cmd import record_expert_episode
-    from sim.env import SimEnv
+    from app.dart_noise import DartSettings
+    from app.expert_recording import Demo, record_demos
     from sim.tasks import TASKS
 
     with tempfile.TemporaryDirectory() as tmp:
         url, state, server, thread = _start(Path(tmp))
         try:
-            env = SimEnv(state.robot.world)
-            for i, task in enumerate(TASKS):
-                for e in range(2):
-                    record_expert_episode(state.data, env, task, 1000 * i + e, "floor3", None)
+            record_demos(state.data, state.robot.world.spec,
+                         [Demo(task, 1000 * i + e) for i, task in enumerate(TASKS) for e in range(2)],
+                         DartSettings())
             state.loop.reset_robot("traverse_hallway", 0)
             state.loop.set_mode("expert")
             time.sleep(1.0)

@@ -6,9 +6,11 @@ rendering); `SimEnv` is the same machinery with N = 1, so both give the same res
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from sim.actions import Action
@@ -93,13 +95,22 @@ class VecEnv:
         self._last_env: list[str | None] = [None] * n
         self._trails: list[list[tuple[float, float, float]]] = [[] for _ in range(n)]
         self._last_info: list[StepInfo | None] = [None] * n
+        self._own_renderers: dict[int, Renderer] = {}  # robots that see the floor their own way
+        self._pool: ThreadPoolExecutor | None = None
 
-    def set_look(self, spec: MapSpec | None = None, look: Look = DEFAULT_LOOK) -> None:
+    def set_look(self, spec: MapSpec | None = None, look: Look = DEFAULT_LOOK,
+                 robot: int | None = None) -> None:
         """Render from now on with `spec`'s materials (the same floor: physics and task rules
-        keep this env's world) and `look`; no arguments: the floor as it is."""
-        if self.renderer is not None:
-            r = self.renderer
-            self.renderer = Renderer(spec or self.world.spec, r.width, r.height, look)
+        keep this env's world) and `look`; no arguments: the floor as it is. With `robot`,
+        only that robot sees it (collection's per-episode appearance); the others keep theirs."""
+        if self.renderer is None:
+            return
+        r = self.renderer
+        made = Renderer(spec or self.world.spec, r.width, r.height, look)
+        if robot is None:
+            self.renderer, self._own_renderers = made, {}
+        else:
+            self._own_renderers[robot] = made
 
     # -- episodes ----------------------------------------------------------------------
     def reset_one(self, i: int, task: str | None, seed: int | None = None,
@@ -136,11 +147,22 @@ class VecEnv:
             self.reset_one(i, task, seed)
         return self.observe()
 
-    def observe(self) -> np.ndarray | None:
-        """Every robot's camera; a finished robot keeps its last frame (it is not drawn)."""
+    def observe(self, robots: np.ndarray | None = None) -> np.ndarray | None:
+        """Every robot's camera (or only `robots`'); a finished robot keeps its last frame
+        (it is not drawn). Robots that share the env's look are drawn by one call spread over
+        numba's threads, robots with their own look on a thread pool each."""
         if self.renderer is None:
             return None
-        self.renderer.render_many(self.poses, self._obs, np.flatnonzero(~self.done))
+        which = np.flatnonzero(~self.done) if robots is None else np.asarray(robots, dtype=np.int64)
+        own = [i for i in which if i in self._own_renderers]
+        shared = which if not own else np.setdiff1d(which, own)
+        if len(shared):
+            self.renderer.render_many(self.poses, self._obs, shared)
+        if own:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(numba.get_num_threads(), "render")
+            list(self._pool.map(lambda i: self._own_renderers[i].render(self.poses[i], self._obs[i]),
+                                own))
         return self._obs
 
     # -- stepping ----------------------------------------------------------------------

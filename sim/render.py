@@ -139,12 +139,23 @@ class Renderer:
 
 def _grade(img: np.ndarray, look: Look) -> None:
     """Brightness, contrast (about the image's mean) and tint, in place."""
-    f = img.astype(np.float32)
-    mean = f.mean()
-    f = (f - mean) * look.contrast + mean
-    f *= look.brightness * np.asarray(look.tint, dtype=np.float32)
-    np.clip(f, 0, 255, out=f)
-    img[...] = f
+    _grade_pixels(img, look.contrast, look.brightness * np.asarray(look.tint, dtype=np.float64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _grade_pixels(img, contrast, gain):
+    H, W = img.shape[0], img.shape[1]
+    total = 0.0
+    for r in range(H):
+        for c in range(W):
+            for k in range(3):
+                total += img[r, c, k]
+    mean = total / (H * W * 3)
+    for r in range(H):
+        for c in range(W):
+            for k in range(3):
+                v = ((img[r, c, k] - mean) * contrast + mean) * gain[k]
+                img[r, c, k] = int(min(max(v, 0.0), 255.0))
 
 
 def _bake_floor(world: World, tex: np.ndarray, index: dict[str, int]):
@@ -192,7 +203,7 @@ def _insert_hit(c, s, u, prim, hs, hu, hp, hn):
         hs[c, far], hu[c, far], hp[c, far] = s, u, prim
 
 
-@numba.njit(cache=True, fastmath=True)
+@numba.njit(cache=True, fastmath=True, nogil=True)  # nogil: robots' own looks draw on threads
 def _render(out, x, y, yaw, f, cam_h, wall_h, segs, seg_h, seg_mat, seg_onesided, seg_shade,
             circ, circ_mat, tex, tex_ppm, ceil_mat, floor_img, fx0, fy0, f_ppm,
             floor_z, floor_fog, ceil_z, ceil_fog, fog_k, fog_color, lx, ly, hs, hu, hp, hn):

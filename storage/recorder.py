@@ -77,19 +77,21 @@ class Recorder:
         """Why the writer stopped (a full disk, say); None while it writes."""
         return self._error
 
-    def put(self, frame: FrameRecord) -> bool:
+    def put(self, frame: FrameRecord, wait: bool = False) -> bool:
         """Queue a frame for writing; False (and counted) if the queue was full or the
-        writer has stopped."""
-        if self._error is not None:
-            self.dropped += 1
-            return False
-        try:
-            self._queue.put_nowait(frame)
-        except queue.Full:
-            self.dropped += 1
-            return False
-        self.accepted += 1
-        return True
+        writer has stopped. `wait`: when the queue is full, wait for room instead (offline
+        recording, where no control loop waits on the caller)."""
+        while self._error is None:
+            try:
+                self._queue.put(frame, timeout=0.1) if wait else self._queue.put_nowait(frame)
+            except queue.Full:
+                if wait:
+                    continue
+                break
+            self.accepted += 1
+            return True
+        self.dropped += 1
+        return False
 
     def _run(self) -> None:
         last_flush: int | None = None

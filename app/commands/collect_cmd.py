@@ -4,22 +4,17 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
-import simplejpeg
 from tqdm import tqdm
 
 from app.commands.common import add_data_arg, image_size, positive_int, task_list
-from app.dart_noise import DartNoiser, DartSettings
-from sim.appearance import randomized
-from sim.env import SimEnv, as_world
-from sim.expert import make_expert
+from app.dart_noise import DartSettings
+from app.expert_recording import Demo, record_demos
 from sim.floors import load_floors, parse_floor_spec
 from sim.mapfile import load_map
 from sim.tasks import TASK_INDEX, TASKS
 from storage.datadir import DataDir
-from storage.schema import JPEG_QUALITY, Command, EpisodeMeta, FrameRecord
 
 
 def register(sub) -> None:
@@ -69,24 +64,23 @@ def run(args) -> int:
 def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,
                      seed: int = 0, size: tuple[int, int] = (320, 240), appearance: str = "fixed",
                      log=sys.stderr, desc: str = "collect") -> dict[str, int]:
-    """`episodes` expert episodes per task, spread over the floors; their outcomes counted."""
-    envs = [SimEnv(as_world(spec), *size) for spec in floors]
+    """`episodes` expert episodes per task, spread over the floors (episode k of a task on
+    floor k mod the count, its seed seed + 1000 * task index + k), each floor's driven many
+    robots at a time (app/expert_recording.py); their outcomes counted."""
+    demos: list[list[Demo]] = [[] for _ in floors]
+    for task in tasks:
+        for k in range(episodes):
+            demos[k % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + k))
     outcomes: dict[str, int] = {}
     with tqdm(total=episodes * len(tasks), desc=desc, unit="episode", file=log,
               disable=None) as bar:
-        for task in tasks:
-            for k in range(episodes):
-                episode_seed = seed + 1000 * TASK_INDEX[task] + k
-                env = envs[k % len(envs)]  # each task's episodes spread over the floors
-                noiser = DartNoiser()
-                noiser.configure(settings, seed=episode_seed)
-                if appearance == "random":
-                    env.set_look(*randomized(env.world.spec, episode_seed))
-                ep = record_expert_episode(data, env, task, episode_seed, env.world.spec.name,
-                                           noiser, extra={"appearance": appearance})
-                outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
-                bar.set_postfix_str(f"{task} {ep.outcome} {ep.frames} frames")
-                bar.update()
+        def count(ep) -> None:
+            outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
+            bar.set_postfix_str(f"{ep.task} {ep.outcome} {ep.frames} frames")
+            bar.update()
+
+        for spec, floor_demos in zip(floors, demos):
+            record_demos(data, spec, floor_demos, settings, size, appearance, on_done=count)
     return outcomes
 
 
@@ -130,35 +124,3 @@ def _settings(args, data: DataDir) -> DartSettings:
     it = iterations[k]
     return DartSettings(enabled=True, alpha=it.alpha, iteration=k,
                         sigma=tuple(tuple(row) for row in it.sigma_alpha))
-
-
-def record_expert_episode(data: DataDir, env: SimEnv, task: str, seed: int, map_name: str,
-                          noiser: DartNoiser | None = None, extra: dict[str, str] | None = None):
-    """One expert episode on the simulated robot, recorded and catalogued. With DART noise
-    the robot executes clip(label + n) and the clean label is recorded beside it."""
-    noiser = noiser or DartNoiser()
-    settings = noiser.settings
-    obs = env.reset(task, seed)
-    expert = make_expert(env.world, task, seed)
-    expert.reset(env.pose)
-    start_ns = time.time_ns()
-    period_ns = int(round(env.dt * 1e9))
-    meta = EpisodeMeta(id=data.new_episode_id(task), task=task, task_index=TASK_INDEX[task],
-                       mode="expert", robot="sim", map=map_name, start_time_ns=start_ns,
-                       dart_iteration=settings.iteration,
-                       extra={"seed": str(seed), **(extra or {})})
-    rec = data.start_recording(meta, period_s=env.dt)
-    k = 0
-    while True:
-        action = expert.act(env.pose)
-        executed = noiser.perturb(action)
-        rec.put(FrameRecord(start_ns + k * period_ns, simplejpeg.encode_jpeg(obs, JPEG_QUALITY),
-                            Command(action.steering, action.throttle, "expert"),
-                            Command(executed.steering, executed.throttle, "expert"), task,
-                            TASK_INDEX[task], env.environment or "hallway", env.pose,
-                            settings.noise_record() if k == 0 else None))
-        obs, info = env.step(executed)
-        k += 1
-        if info.done:
-            break
-    return data.finish_recording(rec, "success" if info.success else info.failure_reason)

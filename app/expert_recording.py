@@ -1,0 +1,129 @@
+"""Expert demonstrations recorded many robots at a time on one floor.
+
+Each demonstration is a (task, seed) pair: the seed picks the start, the expert's own
+draws, the DART noise and (with random appearance) how this episode sees the floor, so a
+demonstration is the same whether it drives alone or beside others. The robots of a
+floor drive in one VecEnv (drawn on every core, each with its own look), a finished robot
+takes the next demonstration at once, and each episode is recorded to its own file and
+catalogued as soon as it ends. With DART noise the robot executes clip(label + n) and the
+clean label is recorded beside it.
+
+Recording here waits for the writer instead of dropping frames: offline there is no
+control loop to keep on time, and a demonstration with holes would teach nothing.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import simplejpeg
+
+from app.dart_noise import DartNoiser, DartSettings
+from sim.appearance import randomized
+from sim.env import VecEnv
+from sim.expert import make_expert
+from sim.mapfile import MapSpec
+from sim.tasks import TASK_INDEX
+from sim.world import World
+from storage.datadir import DataDir
+from storage.models import Episode
+from storage.recorder import Recorder
+from storage.schema import JPEG_QUALITY, Command, EpisodeMeta, FrameRecord
+
+ROBOTS = 8  # at once per floor: enough to keep every core drawing
+
+
+@dataclass(frozen=True)
+class Demo:
+    task: str
+    seed: int
+
+
+@dataclass
+class _Slot:
+    demo: Demo
+    expert: object
+    noiser: DartNoiser
+    recorder: Recorder
+    start_ns: int
+    frames: int = 0
+
+
+def record_demos(data: DataDir, spec: MapSpec, demos: list[Demo], settings: DartSettings,
+                 size: tuple[int, int] = (320, 240), appearance: str = "fixed",
+                 robots: int = ROBOTS, on_done: Callable[[Episode], None] | None = None
+                 ) -> list[Episode]:
+    """Drive and record every demonstration on the floor, up to `robots` at once; the
+    catalogued episodes in the order they finished."""
+    if not demos:
+        return []
+    world = World(spec)
+    env = VecEnv(world, min(robots, len(demos)), *size)
+    pending = list(reversed(demos))
+    slots: list[_Slot | None] = [None] * env.n
+    done: list[Episode] = []
+    period_ns = int(round(env.dt * 1e9))
+    with ThreadPoolExecutor(numba.get_num_threads(), "jpeg") as pool:
+        for i in range(env.n):
+            _start(data, env, world, slots, i, pending.pop(), settings, appearance)
+        obs = env.observe()
+        while any(s is not None for s in slots):
+            live = [i for i, s in enumerate(slots) if s is not None]
+            poses = {i: tuple(float(v) for v in env.poses[i]) for i in live}
+            labels = [slots[i].expert.act(poses[i]) for i in live]
+            executed = [slots[i].noiser.perturb(a) for i, a in zip(live, labels)]
+            jpegs = list(pool.map(simplejpeg.encode_jpeg, [obs[i] for i in live],
+                                  [JPEG_QUALITY] * len(live)))  # before the step redraws obs
+            for i, label, ex, jpeg in zip(live, labels, executed, jpegs):
+                s = slots[i]
+                s.recorder.put(FrameRecord(
+                    s.start_ns + s.frames * period_ns, jpeg,
+                    Command(float(label.steering), float(label.throttle), "expert"),
+                    Command(float(ex.steering), float(ex.throttle), "expert"), s.demo.task,
+                    TASK_INDEX[s.demo.task], env.environment(i) or "hallway", poses[i],
+                    settings.noise_record() if s.frames == 0 else None), wait=True)
+                s.frames += 1
+            actions = np.zeros((env.n, 2))
+            actions[live] = [(a.steering, a.throttle) for a in executed]
+            _, infos = env.step(actions)  # draws the robots still driving
+            started = []
+            for i in live:
+                if not infos[i].done:
+                    continue
+                info = infos[i]
+                ep = data.finish_recording(slots[i].recorder,
+                                           "success" if info.success else info.failure_reason)
+                done.append(ep)
+                if on_done:
+                    on_done(ep)
+                slots[i] = None
+                if pending:
+                    _start(data, env, world, slots, i, pending.pop(), settings, appearance)
+                    started.append(i)
+            if started:
+                obs = env.observe(np.array(started))
+    return done
+
+
+def _start(data: DataDir, env: VecEnv, world: World, slots: list, i: int, demo: Demo,
+           settings: DartSettings, appearance: str) -> None:
+    """Put robot i at the demonstration's start, with its expert, noise, look and file."""
+    env.reset_one(i, demo.task, demo.seed)
+    if appearance == "random":
+        env.set_look(*randomized(world.spec, demo.seed), robot=i)
+    expert = make_expert(world, demo.task, demo.seed)
+    expert.reset(tuple(float(v) for v in env.poses[i]))
+    noiser = DartNoiser()
+    noiser.configure(settings, seed=demo.seed)
+    start_ns = time.time_ns()
+    meta = EpisodeMeta(id=data.new_episode_id(demo.task), task=demo.task,
+                       task_index=TASK_INDEX[demo.task], mode="expert", robot="sim",
+                       map=world.spec.name, start_time_ns=start_ns,
+                       dart_iteration=settings.iteration,
+                       extra={"seed": str(demo.seed), "appearance": appearance})
+    slots[i] = _Slot(demo, expert, noiser, data.start_recording(meta, period_s=env.dt), start_ns)

@@ -1,0 +1,53 @@
+"""Expert demonstrations recorded many robots at a time: a demonstration's file is the
+same whether it drives alone or beside others, nothing is dropped, every robot keeps its
+own look, and each episode is catalogued with its outcome."""
+
+import numpy as np
+import simplejpeg
+
+from app.commands.collect_cmd import noise_settings
+from app.expert_recording import Demo, record_demos
+from sim.mapfile import load_map
+from storage.datadir import DataDir
+from storage.reader import EpisodeReader
+
+DEMOS = [Demo("to_hallway", 3), Demo("traverse_classroom", 4), Demo("to_hallway", 5)]
+
+
+def _record(folder, demos, noise, appearance, robots):
+    """Each demonstration's catalog row, file metadata and frames, keyed by its seed."""
+    data = DataDir(folder)
+    eps = record_demos(data, load_map("floor3"), demos, noise_settings(noise), (64, 48),
+                       appearance, robots=robots)
+    out = {}
+    for ep in eps:
+        with EpisodeReader(data.root / ep.file) as r:
+            out[int(r.meta.extra["seed"])] = (ep, r.meta, list(r.frames()))
+    return out
+
+
+def test_a_demonstration_is_the_same_alone_or_beside_others(tmp_path):
+    for appearance in ("fixed", "random"):
+        alone = _record(tmp_path / f"a-{appearance}", DEMOS, (0.25, 0.05), appearance, robots=1)
+        many = _record(tmp_path / f"m-{appearance}", DEMOS, (0.25, 0.05), appearance, robots=3)
+        assert sorted(alone) == sorted(many) == [3, 4, 5]
+        for seed in alone:
+            (ep_a, _, fa), (ep_m, meta_m, fm) = alone[seed], many[seed]
+            assert ep_a.outcome == ep_m.outcome == "success"
+            assert ep_a.frames == ep_m.frames == len(fa) == len(fm) and ep_m.dropped == 0
+            assert meta_m.extra["appearance"] == appearance and meta_m.task == ep_m.task
+            assert [f.label for f in fa] == [f.label for f in fm]
+            assert [f.executed for f in fa] == [f.executed for f in fm]
+            assert [f.jpeg for f in fa] == [f.jpeg for f in fm]  # the same pixels, look included
+            assert fa[0].label != fa[0].executed  # the noise is executed, the label kept clean
+
+
+def test_random_appearance_changes_how_each_episode_looks_not_where_it_starts(tmp_path):
+    demos = [Demo("traverse_hallway", s) for s in (10, 11)]
+    fixed = _record(tmp_path / "fixed", demos, (0.0, 0.0), "fixed", robots=2)
+    looks = _record(tmp_path / "random", demos, (0.0, 0.0), "random", robots=2)
+    for seed in (10, 11):
+        f0, r0 = fixed[seed][2][0], looks[seed][2][0]
+        assert f0.pose == r0.pose and f0.label == r0.label
+        a, b = (simplejpeg.decode_jpeg(f.jpeg).astype(float) for f in (f0, r0))
+        assert np.abs(a - b).mean() > 5  # other materials, light and colour
