@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from sim.tasks import TASKS
-from sim.trials import wilson
+from sim.trials import cluster_interval, wilson
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -263,8 +263,17 @@ def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials:
         d = [r["duration_s"] for r in rows]
         mean = sum(d) / n if n else 0.0
         std = math.sqrt(sum((x - mean) ** 2 for x in d) / n) if n else 0.0
-        return {"rate": round(k / n, 4) if n else 0.0, "ci95": list(wilson(k, n)), "trials": n,
-                "mean_duration_s": round(mean, 2), "std_duration_s": round(std, 2)}
+        out = {"rate": round(k / n, 4) if n else 0.0, "ci95": list(wilson(k, n)), "trials": n,
+               "mean_duration_s": round(mean, 2), "std_duration_s": round(std, 2)}
+        counts: dict[tuple, list[int]] = {}
+        for r in rows:
+            c = counts.setdefault((r["floor"], r["train_seed"]), [0, 0])
+            c[0] += bool(r["success"])
+            c[1] += 1
+        clustered = cluster_interval({key: tuple(c) for key, c in counts.items()})
+        if clustered is not None:  # trials are not independent across a floor or a run
+            out["ci95_floors_seeds"] = list(clustered)
+        return out
 
     variants = {v: {t: cell([r for r in trials if r["variant"] == v and r["task"] == t])
                     for t in plan.tasks} for v in plan.variants}
@@ -288,8 +297,10 @@ def table_markdown(table: dict) -> str:
     for v, cells in table["variants"].items():
         paper = table["paper"].get(v, {})
         rows.append(f"| {v} | " + " | ".join(
-            f"{100 * c['rate']:.0f} % [{100 * c['ci95'][0]:.0f}, {100 * c['ci95'][1]:.0f}] "
-            f"(paper {100 * paper[t]:.0f} %)" if t in paper else f"{100 * c['rate']:.0f} %"
+            f"{100 * c['rate']:.0f} % [{100 * c['ci95'][0]:.0f}, {100 * c['ci95'][1]:.0f}]"
+            + (f" {{{100 * c['ci95_floors_seeds'][0]:.0f}, {100 * c['ci95_floors_seeds'][1]:.0f}}}"
+               if "ci95_floors_seeds" in c else "")
+            + (f" (paper {100 * paper[t]:.0f} %)" if t in paper else "")
             for t, c in cells.items()) + " |")
     seeds = ["", "Per training seed (pooled over the test floors):", ""]
     for v, by_seed in table.get("per_train_seed", {}).items():
@@ -301,5 +312,7 @@ def table_markdown(table: dict) -> str:
             f"Trained on {', '.join(table['train_floors'])}; tested on "
             f"{', '.join(table['test_floors'])}; {table['trials_per_floor']} trials per task and "
             f"floor, training seeds: {table['train_seeds']} for smil, multihead and plain.\n"
-            f"Success rate over trials and training seeds [95 % Wilson interval].\n\n"
+            f"Success rate over trials and training seeds [95 % Wilson interval over trials] "
+            f"{{95 % interval over floors and training seeds, a cluster bootstrap: the one to "
+            f"quote when trials on a floor end alike}}.\n\n"
             + head + "\n".join(rows) + "\n" + ("\n".join(seeds) + "\n" if len(seeds) > 3 else ""))

@@ -79,6 +79,32 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (round(max(0.0, centre - half), 4), round(min(1.0, centre + half), 4))
 
 
+def cluster_interval(counts: dict[tuple, tuple[int, int]], resamples: int = 2000,
+                     seed: int = 0) -> tuple[float, float] | None:
+    """A 95 % interval of a pooled success rate that treats floors and training runs, not
+    trials, as the independent units: `counts` maps (floor, training seed) to (successes,
+    trials); floors and seeds are each resampled with replacement (a two-way cluster
+    bootstrap) and the pooled rate's 2.5 and 97.5 percentiles returned. Trials on one floor
+    tend to end alike, so this is the interval to quote for a claim about floors; None
+    with one floor and one seed, where there is nothing to resample."""
+    floors = sorted({f for f, _ in counts}, key=str)
+    seeds = sorted({s for _, s in counts}, key=str)
+    if len(floors) * len(seeds) < 2:
+        return None
+    k = np.array([[counts.get((f, s), (0, 0))[0] for s in seeds] for f in floors], dtype=float)
+    n = np.array([[counts.get((f, s), (0, 0))[1] for s in seeds] for f in floors], dtype=float)
+    rng = np.random.default_rng(seed)
+    fi = rng.integers(len(floors), size=(resamples, len(floors)))
+    si = rng.integers(len(seeds), size=(resamples, len(seeds)))
+    kf = k[fi].sum(axis=1)  # (resamples, seeds): each draw's floors summed per seed
+    nf = n[fi].sum(axis=1)
+    ks = np.take_along_axis(kf, si, axis=1).sum(axis=1)
+    ns = np.take_along_axis(nf, si, axis=1).sum(axis=1)
+    rates = ks / np.maximum(ns, 1)
+    lo, hi = np.percentile(rates, [2.5, 97.5])
+    return (round(float(lo), 4), round(float(hi), 4))
+
+
 def summarize(results: list[TrialResult]) -> dict:
     """Per-task summary in the contract's shape, plus the success rate's 95 % Wilson
     interval and a count of failure reasons."""
