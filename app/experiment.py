@@ -61,6 +61,7 @@ class Plan:
     appearance: str = "random"
     epochs: int | None = None
     flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
+    steer_balance: float = 0.0  # turning frames drawn more often (trainer/sampler.py)
     tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
     size: tuple[int, int] = (320, 240)
 
@@ -160,8 +161,8 @@ def _same_plan(plan: Plan, out: Path) -> None:
     alone); anything that changes the data or the trials may not."""
     path = out / "plan.json"
     mine = json.loads(json.dumps(asdict(plan)))
-    if path.is_file():
-        theirs = json.loads(path.read_text())
+    if path.is_file():  # a field a plan did not have yet stood at its default
+        theirs = {**json.loads(json.dumps(asdict(Plan()))), **json.loads(path.read_text())}
         changed = sorted(k for k in mine.keys() | theirs.keys()
                          if k not in SHARED_ACROSS_PLANS and mine.get(k) != theirs.get(k))
         if changed:
@@ -230,7 +231,8 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
     from trainer.config import make_config
     from trainer.train import train
 
-    cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed, flip_tasks=plan.flip_tasks)
+    cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed, flip_tasks=plan.flip_tasks,
+                      steer_balance=plan.steer_balance)
     data = DataDir(data_dir)
     view = training_view(data, Selection(maps=floor_names(spec)), cfg.input_size,
                          ENVIRONMENTS, cfg.val_fraction, cfg.seed)

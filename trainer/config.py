@@ -50,6 +50,9 @@ class TrainConfig:
     # the paper's list.
     channel_shuffle: float = 0.5  # probability of permuting a sample's RGB channels
     channel_gain: float = 0.2  # each channel scaled by 1 ± this, per sample
+    # Turns drawn more often than recorded (trainer/sampler.steering_weights says why):
+    # 0 draws frames as recorded (the paper's); 1 draws every |steering| bin as often.
+    steer_balance: float = 0.0
     val_fraction: float = 0.15
     seed: int = 0
     amp: bool = True  # mixed precision, on CUDA only
@@ -98,6 +101,8 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
         raise ValueError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
     cfg = TrainConfig(variant=variant, preset=preset, **{**PRESETS[preset], **VARIANTS[variant]})
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+    if not 0.0 <= cfg.steer_balance <= 2.0:
+        raise ValueError(f"steer_balance must be in [0, 2], got {cfg.steer_balance}")
     bad = [t for t in cfg.flip_tasks if t not in TASKS]
     if bad:
         raise ValueError(f"unknown task in flip_tasks: {', '.join(bad)}")

@@ -23,7 +23,7 @@ from trainer.batches import BatchMaker, Images, model_layout
 from trainer.checkpoint import save_checkpoint
 from trainer.config import TrainConfig
 from trainer.models import SmilNet, build_model
-from trainer.sampler import batches_for
+from trainer.sampler import batches_for, steering_weights
 
 log = logging.getLogger(__name__)
 EVENT_EVERY = 20  # steps
@@ -123,7 +123,9 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     opt = make_optimizer(net, c)
     sched = make_schedule(opt, c)
     make_batch = BatchMaker(view, c, dev)
-    batches = batches_for(c.balanced_batches, view.task_index, train_idx, c.batch_size, c.seed)
+    weights = steering_weights(view.actions[:, 0], view.task_index, train_idx, c.steer_balance)
+    batches = batches_for(c.balanced_batches, view.task_index, train_idx, c.batch_size, c.seed,
+                          weights)
     baseline = float(((view.actions[val_idx] - view.actions[train_idx].mean(axis=0)) ** 2)
                      .mean()) if len(val_idx) else None
     events = open(events_path, "a") if events_path else None  # noqa: SIM115

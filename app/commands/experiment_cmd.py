@@ -48,6 +48,8 @@ def register(sub) -> None:
     t.add_argument("--appearance", choices=("fixed", "random"), default="random")
     t.add_argument("--epochs", type=positive_int, help="instead of the preset's")
     t.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)
+    t.add_argument("--steer-balance", type=float, default=0.0, metavar="S",
+                   help="draw turning frames more often in training (as smil train)")
     t.add_argument("--tasks", type=task_list, default=None, help="tasks to evaluate: all (default), or some")
     t.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
     t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")
@@ -65,7 +67,7 @@ def run(args) -> int:
                 train_seeds=args.train_seeds, trials=args.trials, episodes=args.episodes,
                 dart_iterations=args.dart_iterations, alpha=args.alpha,
                 dart_epochs=args.dart_epochs, noise=args.noise, appearance=args.appearance,
-                epochs=args.epochs, flip_tasks=args.flip_tasks,
+                epochs=args.epochs, flip_tasks=args.flip_tasks, steer_balance=args.steer_balance,
                 tasks=args.tasks or TASKS, size=args.size)
     table = run_table2(plan, args.data, args.out)
     if args.json:

@@ -35,6 +35,9 @@ def register(sub) -> None:
     p.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)
     p.add_argument("--no-colour", action="store_true",
                    help="no colour augmentation (channel permutation and gains, on by default)")
+    p.add_argument("--steer-balance", type=float, metavar="S",
+                   help="draw turning frames more often: 0 as recorded (default), 1 every "
+                        "|steering| bin as often (trainer/sampler.py says why)")
     p.add_argument("--device", help="cpu, cuda, cuda:1 (default: cuda if there is one)")
     p.add_argument("--seed", type=int)
     p.add_argument("--max-steps", type=positive_int, help="stop after this many steps (smoke runs)")
@@ -96,7 +99,7 @@ def train(args) -> int:
 
     cfg = make_config(args.variant, args.preset, epochs=args.epochs, batch_size=args.batch_size,
                       pretrained=args.pretrained, backbone=args.backbone, seed=args.seed,
-                      flip_tasks=args.flip_tasks,
+                      flip_tasks=args.flip_tasks, steer_balance=args.steer_balance,
                       **({"channel_shuffle": 0.0, "channel_gain": 0.0} if args.no_colour else {}))
     selection = Selection(tasks=args.tasks,
                           dart_iterations=args.dart_iterations,

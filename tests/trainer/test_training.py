@@ -33,6 +33,28 @@ def test_shuffled_batches_cover_the_data_unbalanced():
     assert sorted(np.concatenate(b).tolist()) == list(range(100))
 
 
+def test_turns_are_drawn_more_often_with_steering_balance_and_tasks_stay_balanced():
+    from trainer.sampler import steering_weights
+
+    rng = np.random.default_rng(0)
+    task = np.repeat(np.arange(4), 500)
+    steer = np.where(rng.uniform(size=2000) < 0.02, 0.35, 0.01)  # 2 % hard turns
+    idx = np.arange(0, 2000, 1)
+    assert steering_weights(steer, task, idx, 0.0) is None  # off: frames as recorded
+    w = steering_weights(steer, task, idx, 1.0)
+    turns = np.abs(steer) > 0.2
+    drawn = np.concatenate(list(BalancedBatches(task, idx, 64, seed=2, weights=w)) * 20)
+    assert 0.35 < turns[drawn].mean() < 0.65  # two bins drawn alike: about half turns
+    assert np.bincount(task[drawn], minlength=4).tolist() == [len(drawn) // 4] * 4
+    capped = steering_weights(steer, task, idx, 1.0, cap=3.0)
+    drawn = np.concatenate(list(BalancedBatches(task, idx, 64, seed=2, weights=capped)) * 20)
+    assert 0.03 < turns[drawn].mean() < 0.1  # at most 3 times the straight frames' weight
+    plain = np.concatenate(list(ShuffledBatches(idx, 50, seed=0, weights=w)) * 20)
+    assert 0.35 < turns[plain].mean() < 0.65
+    with pytest.raises(ValueError, match="steer_balance"):
+        make_config(steer_balance=5.0)
+
+
 def _plain(**kw):
     """An augmenter that changes nothing but what the test turns on."""
     base = dict(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.0, crop_shift=0.0,
