@@ -61,7 +61,7 @@ class Plan:
     appearance: str = "random"
     epochs: int | None = None
     flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
-    steer_balance: float = 0.0  # turning frames drawn more often (trainer/sampler.py)
+    steer_balance: float | None = None  # turning frames drawn more often; None: the trainer's
     tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
     size: tuple[int, int] = (320, 240)
 

@@ -51,8 +51,11 @@ class TrainConfig:
     channel_shuffle: float = 0.5  # probability of permuting a sample's RGB channels
     channel_gain: float = 0.2  # each channel scaled by 1 ± this, per sample
     # Turns drawn more often than recorded (trainer/sampler.steering_weights says why):
-    # 0 draws frames as recorded (the paper's); 1 draws every |steering| bin as often.
-    steer_balance: float = 0.0
+    # 0 draws frames as recorded (the paper's); 1 draws every |steering| bin as often (up to
+    # a cap). 1 by default: trained on 100 generated floors and driven on six it never saw,
+    # smil's traverse_classroom went from 15 to 67 % and to_hallway from 0 to 29 % with it,
+    # traverse_hallway from 91 to 79 % (docs/results.md, "Turning frames drawn more often").
+    steer_balance: float = 1.0
     val_fraction: float = 0.15
     seed: int = 0
     amp: bool = True  # mixed precision, on CUDA only

@@ -48,8 +48,9 @@ def register(sub) -> None:
     t.add_argument("--appearance", choices=("fixed", "random"), default="random")
     t.add_argument("--epochs", type=positive_int, help="instead of the preset's")
     t.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)
-    t.add_argument("--steer-balance", type=float, default=0.0, metavar="S",
-                   help="draw turning frames more often in training (as smil train)")
+    t.add_argument("--steer-balance", type=float, metavar="S",
+                   help="draw turning frames more often in training (as smil train; default: "
+                        "the trainer's)")
     t.add_argument("--tasks", type=task_list, default=None, help="tasks to evaluate: all (default), or some")
     t.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
     t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")

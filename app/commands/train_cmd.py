@@ -36,8 +36,8 @@ def register(sub) -> None:
     p.add_argument("--no-colour", action="store_true",
                    help="no colour augmentation (channel permutation and gains, on by default)")
     p.add_argument("--steer-balance", type=float, metavar="S",
-                   help="draw turning frames more often: 0 as recorded (default), 1 every "
-                        "|steering| bin as often (trainer/sampler.py says why)")
+                   help="draw turning frames more often: 0 as recorded (the paper's), 1 every "
+                        "|steering| bin as often (the default; trainer/config.py says why)")
     p.add_argument("--device", help="cpu, cuda, cuda:1 (default: cuda if there is one)")
     p.add_argument("--seed", type=int)
     p.add_argument("--max-steps", type=positive_int, help="stop after this many steps (smoke runs)")
