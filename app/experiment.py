@@ -30,6 +30,7 @@ from pathlib import Path
 
 from sim.tasks import TASKS
 from sim.trials import cluster_interval, wilson
+from trainer.config import TrainConfig
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -61,7 +62,7 @@ class Plan:
     appearance: str = "random"
     epochs: int | None = None
     flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
-    steer_balance: float | None = None  # turning frames drawn more often; None: the trainer's
+    steer_balance: float = TrainConfig.steer_balance  # turns drawn more often (trainer/sampler.py)
     tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
     size: tuple[int, int] = (320, 240)
 
@@ -153,6 +154,8 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
 
 
 SHARED_ACROSS_PLANS = ("variants", "train_seeds")  # each training has steps of its own
+# Fields a plan file written before they existed lacks, with what such a run did then.
+BEFORE_THEY_EXISTED = {"steer_balance": 0.0}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -161,8 +164,8 @@ def _same_plan(plan: Plan, out: Path) -> None:
     alone); anything that changes the data or the trials may not."""
     path = out / "plan.json"
     mine = json.loads(json.dumps(asdict(plan)))
-    if path.is_file():  # a field a plan did not have yet stood at its default
-        theirs = {**json.loads(json.dumps(asdict(Plan()))), **json.loads(path.read_text())}
+    if path.is_file():
+        theirs = {**BEFORE_THEY_EXISTED, **json.loads(path.read_text())}
         changed = sorted(k for k in mine.keys() | theirs.keys()
                          if k not in SHARED_ACROSS_PLANS and mine.get(k) != theirs.get(k))
         if changed:

@@ -68,7 +68,8 @@ def run(args) -> int:
                 train_seeds=args.train_seeds, trials=args.trials, episodes=args.episodes,
                 dart_iterations=args.dart_iterations, alpha=args.alpha,
                 dart_epochs=args.dart_epochs, noise=args.noise, appearance=args.appearance,
-                epochs=args.epochs, flip_tasks=args.flip_tasks, steer_balance=args.steer_balance,
+                epochs=args.epochs, flip_tasks=args.flip_tasks,
+                **({} if args.steer_balance is None else {"steer_balance": args.steer_balance}),
                 tasks=args.tasks or TASKS, size=args.size)
     table = run_table2(plan, args.data, args.out)
     if args.json:

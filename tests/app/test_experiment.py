@@ -6,6 +6,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
         "--size", "64x48"]
@@ -67,3 +69,19 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     other = smil("experiment", "table2", *TINY[:-6], "--trials", "2", "--data", str(data),
                  "--out", str(out))
     assert other.returncode == 2 and "another plan" in other.stderr and "trials" in other.stderr
+
+
+def test_a_run_written_before_steer_balance_existed_is_not_resumed_at_another_setting(tmp_path):
+    """Its trainings drew frames as recorded: resuming it at today's default would mix two
+    recipes in one table; at --steer-balance 0 it is the same plan."""
+    import dataclasses
+
+    from app.experiment import Plan, _same_plan
+
+    old = json.loads(json.dumps(dataclasses.asdict(Plan())))
+    del old["steer_balance"]
+    (tmp_path / "plan.json").write_text(json.dumps(old))
+    with pytest.raises(ValueError, match="steer_balance"):
+        _same_plan(Plan(), tmp_path)
+    _same_plan(Plan(steer_balance=0.0), tmp_path)
+    assert json.loads((tmp_path / "plan.json").read_text())["steer_balance"] == 0.0

@@ -172,7 +172,10 @@ def test_paper_schedule_divides_the_rate_by_ten_every_five_epochs():
 
 
 def test_a_tiny_data_set_can_be_overfitted(tiny_view, tmp_path):
-    cfg = tiny_config("no_aug", dropout=0.0, epochs=60, lr=2e-3, lr_step_epochs=100)
+    # frames drawn as recorded: the fit is measured over every frame alike (with turns drawn
+    # more often, the straight frames are drawn up to 25 times less and fitted later)
+    cfg = tiny_config("no_aug", dropout=0.0, epochs=60, lr=2e-3, lr_step_epochs=100,
+                      steer_balance=0.0)
     result = train(tiny_view, cfg, tmp_path / "over.ckpt", progress=False)
     net = result.model.eval()
     idx = tiny_view.train_indices
