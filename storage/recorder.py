@@ -81,13 +81,16 @@ class Recorder:
         """Queue a frame for writing; False (and counted) if the queue was full or the
         writer has stopped. `wait`: when the queue is full, wait for room instead (offline
         recording, where no control loop waits on the caller)."""
-        while self._error is None:
+        while self._error is None:  # a writer that stops while we wait ends the wait
             try:
-                self._queue.put(frame, timeout=0.1) if wait else self._queue.put_nowait(frame)
-            except queue.Full:
                 if wait:
-                    continue
-                break
+                    self._queue.put(frame, timeout=0.1)
+                else:
+                    self._queue.put_nowait(frame)
+            except queue.Full:
+                if not wait:
+                    break
+                continue
             self.accepted += 1
             return True
         self.dropped += 1

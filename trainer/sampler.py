@@ -47,7 +47,8 @@ class BalancedBatches:
         if batch_size % n_tasks:
             raise ValueError(f"batch size {batch_size} is not divisible by {n_tasks}")
         self.per_task = batch_size // n_tasks
-        self.pools = [indices[task_index[indices] == t] for t in range(n_tasks)]
+        masks = [task_index[indices] == t for t in range(n_tasks)]
+        self.pools = [indices[m] for m in masks]
         empty = [TASKS[t] for t, p in enumerate(self.pools) if len(p) == 0]
         if empty:
             raise ValueError(f"balanced batches need every task; no frames of {', '.join(empty)}")
@@ -57,9 +58,7 @@ class BalancedBatches:
         self._pos = [0] * n_tasks
         self._p = None  # weighted: each task's draw probabilities, with replacement
         if weights is not None:
-            by_index = dict(zip(indices.tolist(), weights))
-            self._p = [np.array([by_index[i] for i in p.tolist()]) for p in self.pools]
-            self._p = [p / p.sum() for p in self._p]
+            self._p = [weights[m] / weights[m].sum() for m in masks]
 
     def __len__(self) -> int:
         return self.batches
