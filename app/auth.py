@@ -1,4 +1,4 @@
-"""The access token of DESIGN.md, and the Origin check for WebSockets."""
+"""The access token (docs/architecture.md, docs/security.md), and the Origin check for WebSockets."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The `smil` command line (DESIGN.md). Each subcommand lives in its own module under
+"""The `smil` command line (docs/architecture.md). Each subcommand lives in its own module under
 `app.commands`; this file only assembles the parser and turns known errors into exit 2."""
 
 from __future__ import annotations

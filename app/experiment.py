@@ -261,7 +261,7 @@ def _evaluate(plan: Plan, data_dir: Path, ckpt: Path, floor, log) -> dict:
 
 
 def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials: list[dict]) -> dict:
-    """DESIGN.md's table2.json: `variants` pools the test floors; `per_floor` keeps them."""
+    """The table2.json of docs/architecture.md: `variants` pools the test floors; `per_floor` keeps them."""
 
     def cell(rows: list[dict]) -> dict:
         n, k = len(rows), sum(r["success"] for r in rows)

@@ -1,4 +1,4 @@
-"""The FastAPI app: the page, the HTTP API and the two WebSockets of DESIGN.md."""
+"""The FastAPI app: the page, the HTTP API and the two WebSockets (docs/architecture.md)."""
 
 from __future__ import annotations
 

@@ -20,7 +20,7 @@ from sim.mapfile import Box, Cylinder, MapSpec
 from sim.textures import TEXELS_PER_METRE, TILE, texture_atlas
 from sim.world import World
 
-CAMERA_HEIGHT = 0.35  # m above the floor (DESIGN.md)
+CAMERA_HEIGHT = 0.35  # m above the floor (docs/architecture.md)
 HFOV = math.pi / 2  # 90 degrees horizontal
 NEAR = 0.02
 MAX_HITS = 24  # per column; the farthest is dropped beyond that

@@ -1,4 +1,4 @@
 """Episodes as MCAP files, the SQLModel catalog, and readers for training.
 
-Imports nothing else of ours (DESIGN.md): task and environment names arrive as data.
+Imports nothing else of ours (docs/architecture.md): task and environment names arrive as data.
 """

@@ -1,4 +1,4 @@
-"""What one recorded frame holds, and the MCAP channels it is written to (DESIGN.md)."""
+"""What one recorded frame holds, and the MCAP channels it is written to (docs/architecture.md)."""
 
 from __future__ import annotations
 

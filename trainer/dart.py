@@ -1,4 +1,4 @@
-"""DART (Laskey et al., CoRL 2017) as METHOD-NOTES.md pins it down.
+"""DART (Laskey et al., CoRL 2017) with the choices the paper leaves open (docs/trainer.md, "DART").
 
 Estimate, on supervisor trajectories held out from training and with the policy in eval
 mode, Σ̂ = mean over trajectories of (1/T_e) Σ_t (π_θ(x_t) − π*(x_t))(π_θ(x_t) − π*(x_t))ᵀ
