@@ -147,7 +147,7 @@ class ControlLoop:
 
     def reset_robot(self, task: str | None = None, seed: int | None = None):
         """Simulator only: put the robot at the (current) task's start pose."""
-        if not hasattr(self.robot, "reset_to"):
+        if not self.robot.can_reset:
             raise ModeError(f"the {self.robot.kind} robot cannot be moved by software")
         if task is not None:
             self.set_task(task)
@@ -159,10 +159,9 @@ class ControlLoop:
         if mode == "manual":
             return ManualSource(self.teleop)
         if mode == "expert":
-            world = getattr(self.robot, "world", None)
-            if not self.robot.supports_expert or world is None:
+            if self.robot.world is None:  # the expert plans on the map the robot drives
                 raise ModeError(f"the scripted expert needs the simulator, not {self.robot.kind}")
-            expert = make_expert(world, task)
+            expert = make_expert(self.robot.world, task)
             expert.reset(self.robot.pose())
             return ExpertSource(expert)
         if self.policy.current is None:

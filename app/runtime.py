@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from app.auth import Guard, origins_for, resolve_token
@@ -11,7 +11,7 @@ from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop
 from app.deploy import deploy_after_training
 from app.jobs import JobRunner
-from app.robots import ROBOTS, RobotOptions
+from app.robots import RobotConfig, SimConfig, build_robot
 from app.server import AppState, create_app
 from app.teleop import Teleop
 from storage.datadir import DataDir
@@ -21,8 +21,7 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class ServeConfig:
-    robot: str = "sim"
-    map: str = "floor3"
+    robot: RobotConfig = field(default_factory=SimConfig)  # the backend is its config's
     host: str = "127.0.0.1"
     port: int = 8000
     data: Path = Path("data")
@@ -30,17 +29,10 @@ class ServeConfig:
     viser: bool = True
     viser_port: int = 0  # loopback; 0: any free port
     max_throttle: float = 1.0
-    width: int = 320
-    height: int = 240
-    serial: str = "/dev/ttyUSB0"  # create2
-    camera: str = "0"  # create2
-    appearance: str = "fixed"  # sim: "random", a new look for every recording
 
 
 def build(config: ServeConfig, token: str | None = None):
     """(FastAPI app, AppState, token). Opening the data folder salvages unfinished files."""
-    if config.robot not in ROBOTS:
-        raise ValueError(f"unknown robot {config.robot!r}; expected one of {', '.join(ROBOTS)}")
     token = token or resolve_token(config.host)[0]
     data = DataDir(config.data)  # CatalogDamaged: `smil serve` says what to run
     if data.rebuilt is not None:  # the catalog was missing: the checkpoints come back too
@@ -48,9 +40,7 @@ def build(config: ServeConfig, token: str | None = None):
 
         log.warning("the catalog was rebuilt from the files: %d episodes, %d checkpoints",
                     data.rebuilt.episodes, rebuild_checkpoints(data)[0])
-    robot = ROBOTS[config.robot].from_options(RobotOptions(
-        map=config.map, width=config.width, height=config.height, dt=1.0 / config.rate_hz,
-        serial=config.serial, camera=config.camera, appearance=config.appearance))
+    robot = build_robot(config.robot, dt=1.0 / config.rate_hz)
     robot.connect()
     teleop = Teleop(max_throttle=config.max_throttle)
     hub = CameraHub()
@@ -62,7 +52,7 @@ def build(config: ServeConfig, token: str | None = None):
     jobs = JobRunner(data, on_done=after_job)
     state = AppState(robot=robot, data=data, loop=loop, teleop=teleop, hub=hub,
                      guard=Guard(token, origins_for(config.host, config.port)), jobs=jobs)
-    if config.viser and hasattr(robot, "world"):
+    if config.viser and robot.world is not None:
         from app.scene import LiveScene
 
         # loopback only: the browser reaches it through the app (/viser/), behind the token

@@ -312,7 +312,7 @@ def status_of(state: AppState) -> dict:
     return {
         "robot": {"kind": robot.kind, "map": robot.map_name, "pose": [x, y, yaw],
                   "environment": robot.environment(),
-                  "collisions": getattr(robot, "collisions", 0), "details": robot.details()},
+                  "collisions": robot.collisions, "details": robot.details()},
         "mode": loop.mode,
         "estop": loop.estopped,
         "task": loop.task,

@@ -6,21 +6,12 @@ import sys
 
 from app.auth import InsecureBindError, resolve_token
 from app.commands.common import add_data_arg
+from app.robots.flags import add_robot_flags, robot_config
 
 
 def register(sub) -> None:
     p = sub.add_parser("serve", help="start the web server on the (simulated) robot")
-    p.add_argument("--robot", default="sim", choices=["sim", "create2"],
-                   help="robot backend (default: sim)")
-    p.add_argument("--map", default="floor3", help="map NAME or PATH for the simulated robot")
-    p.add_argument("--serial", default="/dev/ttyUSB0",
-                   help="create2: the robot's serial port, or 'emulator' for an emulated "
-                        "Create 2 on --map (default: /dev/ttyUSB0)")
-    p.add_argument("--camera", default="0",
-                   help="create2: the USB camera's OpenCV index or device path (default: 0)")
-    p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
-                   help="sim: random gives every recording another look of the floor "
-                        "(materials, light, fog, colour, camera mounting), for human driving")
+    add_robot_flags(p)
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8000)
     p.add_argument("--rate", type=float, default=20.0, help="control loop rate, Hz")
@@ -46,10 +37,9 @@ def run(args) -> int:
         return 2
     if not 0 < args.max_throttle <= 1:
         raise ValueError(f"--max-throttle must be in (0, 1], got {args.max_throttle}")
-    config = ServeConfig(robot=args.robot, map=args.map, host=args.host, port=args.port,
+    config = ServeConfig(robot=robot_config(args), host=args.host, port=args.port,
                          data=args.data, rate_hz=args.rate, viser=not args.no_viser,
-                         viser_port=args.viser_port, max_throttle=args.max_throttle,
-                         serial=args.serial, camera=args.camera, appearance=args.appearance)
+                         viser_port=args.viser_port, max_throttle=args.max_throttle)
     app, state, token = build(config, token)
     url = page_url(config, token)
     where = state.robot.map_name or state.robot.details().get("port", "")

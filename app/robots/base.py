@@ -3,24 +3,22 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from sim.actions import Action
+from sim.world import World
 
 
 @dataclass(frozen=True)
-class RobotOptions:
-    """What `smil serve` knows about the robot to build; each backend takes what it needs."""
+class RobotConfig:
+    """A backend's settings. Each backend has its own subclass (`Robot.config_class`); every
+    field becomes a `smil serve` flag (`app/robots/flags.py`), its help in the field's
+    metadata and its choices from a `Literal` type, so a backend's settings are written once."""
 
-    map: str = "floor3"  # sim: the map driven on; create2 with the emulator: its map
-    width: int = 320  # camera frame size
-    height: int = 240
-    dt: float = 0.05  # control period, s
-    serial: str = "/dev/ttyUSB0"  # create2: the serial port (any pyserial URL) or "emulator"
-    camera: str = "0"  # create2: an OpenCV camera index or device path
-    appearance: str = "fixed"  # sim: "random" draws a new look for every recording
+    width: int = field(default=320, metadata={"help": "camera frame width, pixels"})
+    height: int = field(default=240, metadata={"help": "camera frame height, pixels"})
 
 
 @dataclass(frozen=True)
@@ -31,12 +29,21 @@ class CameraFrame:
 
 
 class Robot(ABC):
+    """A backend: a `kind` (its `--robot` name), a `config_class`, and the capabilities below.
+    What a backend cannot do is said by its class, never discovered with hasattr."""
+
     kind: str = "robot"
-    supports_expert: bool = False  # the scripted expert needs the simulator's map knowledge
+    config_class: type[RobotConfig] = RobotConfig
+    # The simulator's world when the robot drives one (the scripted expert, the 3D view and
+    # the task rules need it), else None.
+    world: World | None = None
+    can_reset: bool = False  # software can put the robot at a task's start (reset_to)
+    collisions: int = 0  # collisions (bumper presses) so far, for the status
 
     @classmethod
     @abstractmethod
-    def from_options(cls, options: RobotOptions) -> Robot: ...
+    def from_config(cls, config: RobotConfig, dt: float) -> Robot:
+        """The robot `config` describes, driven every `dt` seconds."""
 
     @abstractmethod
     def connect(self) -> None: ...
@@ -67,6 +74,10 @@ class Robot(ABC):
     @property
     def map_name(self) -> str:
         return ""
+
+    def reset_to(self, task: str, seed: int | None = None) -> tuple[float, float, float]:
+        """Put the robot at a start pose of `task` (only where `can_reset`)."""
+        raise NotImplementedError(f"the {self.kind} robot cannot be moved by software")
 
     def new_episode(self, seed: int) -> dict[str, str]:
         """A recording starts: a backend may change what it can per episode (the simulator

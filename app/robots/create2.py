@@ -13,11 +13,12 @@ import logging
 import math
 import threading
 import time
+from dataclasses import dataclass, field
 
 import serial
 
 from app.robots import create2_protocol as oi
-from app.robots.base import CameraFrame, Robot, RobotOptions
+from app.robots.base import CameraFrame, Robot, RobotConfig
 from app.robots.cameras import Camera, OpenCVCamera, RenderedCamera
 from sim.actions import STOP, Action
 
@@ -27,8 +28,18 @@ REPEAT_S = 1.0  # resend an unchanged command this often
 FIRST_PACKET_S = 2.0
 
 
+@dataclass(frozen=True)
+class Create2Config(RobotConfig):
+    serial: str = field(default="/dev/ttyUSB0", metadata={
+        "help": "the robot's serial port (any pyserial URL), or 'emulator' for an emulated "
+                "Create 2 on --map"})
+    camera: str = field(default="0", metadata={"help": "the USB camera's OpenCV index or device path"})
+    map: str = field(default="floor3", metadata={"help": "with --serial emulator: the map it drives"})
+
+
 class Create2Robot(Robot):
     kind = "create2"
+    config_class = Create2Config
 
     def __init__(self, port: str, camera: Camera, start_pose=(0.0, 0.0, 0.0), on_close=None):
         self.port_name = port
@@ -45,23 +56,24 @@ class Create2Robot(Robot):
         self.sent: list[tuple[int, int]] = []  # the last wheel speeds written, newest last
         self._first_packet = threading.Event()
         self._threads: list[threading.Thread] = []
+        self._serial: serial.SerialBase | None = None  # opened by connect()
 
     @classmethod
-    def from_options(cls, options: RobotOptions) -> Create2Robot:
-        """On `options.serial`, with an OpenCV camera; with serial "emulator", on an
+    def from_config(cls, config: Create2Config, dt: float) -> Create2Robot:
+        """On `config.serial`, with an OpenCV camera; with serial "emulator", on an
         emulated Create 2 driving the map, whose camera renders the map at its true pose."""
-        if options.serial != "emulator":
-            device = int(options.camera) if options.camera.isdigit() else options.camera
-            return cls(options.serial, OpenCVCamera(device, options.width, options.height))
+        if config.serial != "emulator":
+            device = int(config.camera) if config.camera.isdigit() else config.camera
+            return cls(config.serial, OpenCVCamera(device, config.width, config.height))
         from app.robots.create2_emulator import Create2Emulator
         from sim.env import as_world, start_pose
         from sim.mapfile import load_map
         from sim.render import Renderer
 
-        world = as_world(load_map(options.map))
+        world = as_world(load_map(config.map))
         pose = start_pose(world, "traverse_hallway", None)
         emulator = Create2Emulator(world, pose).start()
-        camera = RenderedCamera(Renderer(world, options.width, options.height).render,
+        camera = RenderedCamera(Renderer(world, config.width, config.height).render,
                                 lambda: emulator.pose)
         return cls(emulator.port, camera, start_pose=pose, on_close=emulator.close)
 
@@ -95,7 +107,7 @@ class Create2Robot(Robot):
         self._wake.set()
         for t in self._threads:
             t.join(timeout=2)
-        port = getattr(self, "_serial", None)
+        port = self._serial
         if port is not None and port.is_open:
             try:  # wheels off, stream off, interface off
                 port.write(oi.drive_direct(0, 0) + oi.pause_stream() + bytes([oi.STOP]))

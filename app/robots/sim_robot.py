@@ -5,8 +5,10 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
+from dataclasses import dataclass, field
+from typing import Literal
 
-from app.robots.base import CameraFrame, Robot, RobotOptions
+from app.robots.base import CameraFrame, Robot, RobotConfig
 from sim.actions import Action
 from sim.appearance import randomized
 from sim.env import SimEnv, as_world, start_pose
@@ -14,9 +16,18 @@ from sim.mapfile import load_map
 from sim.world import World
 
 
+@dataclass(frozen=True)
+class SimConfig(RobotConfig):
+    map: str = field(default="floor3", metadata={"help": "the map NAME or PATH driven on"})
+    appearance: Literal["fixed", "random"] = field(default="fixed", metadata={
+        "help": "random gives every recording another look of the floor (materials, light, "
+                "fog, colour, camera mounting), for human driving"})
+
+
 class SimRobot(Robot):
     kind = "sim"
-    supports_expert = True
+    config_class = SimConfig
+    can_reset = True
 
     def __init__(self, map_name: str = "floor3", width: int = 320, height: int = 240,
                  dt: float = 0.05, appearance: str = "fixed"):
@@ -32,8 +43,8 @@ class SimRobot(Robot):
         self.actuations: deque[tuple[Action, int]] = deque(maxlen=2048)  # (command, time_ns)
 
     @classmethod
-    def from_options(cls, options: RobotOptions) -> SimRobot:
-        return cls(options.map, options.width, options.height, options.dt, options.appearance)
+    def from_config(cls, config: SimConfig, dt: float) -> SimRobot:
+        return cls(config.map, config.width, config.height, dt, config.appearance)
 
     @property
     def map_name(self) -> str:

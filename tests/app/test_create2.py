@@ -12,7 +12,7 @@ from websockets.sync.client import connect
 
 from app.robots import create2_protocol as oi
 from app.robots.cameras import RenderedCamera
-from app.robots.create2 import Create2Robot
+from app.robots.create2 import Create2Config, Create2Robot
 from app.robots.create2_emulator import Create2Emulator
 from sim.actions import Action
 from tests.app.conftest import TOKEN, open_page, start_server
@@ -158,8 +158,8 @@ def test_a_silent_robot_or_one_stuck_in_passive_mode_is_a_clear_error(emulator):
 
 @pytest.fixture(scope="module")
 def create2_live(tmp_path_factory):
-    live, server, thread = start_server(tmp_path_factory.mktemp("create2"), robot="create2",
-                                        serial="emulator")
+    live, server, thread = start_server(tmp_path_factory.mktemp("create2"),
+                                        robot=Create2Config(serial="emulator"))
     yield live
     server.should_exit = True
     thread.join(timeout=20)

@@ -234,17 +234,20 @@ def test_with_random_appearance_every_recording_sees_the_floor_anew(tmp_path):
     import numpy as np
     import simplejpeg
 
+    from app.robots import SimConfig
     from storage.datadir import DataDir
     from tests.app.conftest import start_server
 
-    live, server, thread = start_server(tmp_path, appearance="random")
+    live, server, thread = start_server(tmp_path, robot=SimConfig(appearance="random"))
     try:
         firsts = []
         with live.client() as c:
             for _ in range(2):
                 c.post("/api/robot/reset", json={"task": "traverse_hallway"})
                 eid = c.post("/api/recording/start").json()["episode_id"]
-                time.sleep(0.5)
+                deadline = time.monotonic() + 20  # a few frames, however busy the machine
+                while (live.state.loop.recording().frames < 3 and time.monotonic() < deadline):
+                    time.sleep(0.05)
                 c.post("/api/recording/stop")
                 with DataDir(live.state.data.root).open_episode(eid) as view:
                     assert view.reader.meta.extra["appearance"] == "random"
