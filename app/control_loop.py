@@ -19,6 +19,15 @@ from app.cycle_timer import CycleTimer
 from app.dart_noise import DartNoiser
 from app.policy import Observation, PolicySlot, PolicySource
 from app.robots.base import Robot
+from app.status import (
+    MODES,
+    CommandValue,
+    DartStatus,
+    LoopSnapshot,
+    LoopTiming,
+    Mode,
+    RecordingStatus,
+)
 from app.teleop import Teleop
 from sim.actions import STOP, Action
 from sim.expert import Expert, make_expert
@@ -29,8 +38,7 @@ from storage.recorder import Recorder, RecordingFailed
 from storage.schema import JPEG_QUALITY, Command, EpisodeMeta, FrameRecord
 
 log = logging.getLogger(__name__)
-MODES = ("manual", "expert", "autonomous")
-SOURCE_OF_MODE = {"manual": "human", "expert": "expert", "autonomous": "policy"}
+SOURCE_OF_MODE: dict[Mode, str] = {"manual": "human", "expert": "expert", "autonomous": "policy"}
 
 
 class ModeError(ValueError):
@@ -77,7 +85,7 @@ class ControlLoop:
         self.period = 1.0 / rate_hz
         self.jpeg_quality = jpeg_quality
         self.timer = CycleTimer()
-        self.mode = "manual"
+        self.mode: Mode = "manual"
         self.task = "traverse_hallway"
         self._source = ManualSource(teleop)
         self._lock = threading.Lock()  # guards mode, source and recorder swaps
@@ -245,6 +253,24 @@ class ControlLoop:
             return None
         return RecordingState(rec.meta.id, rec.meta.task, rec.accepted, rec.dropped,
                               self._recording_started)
+
+    def snapshot(self) -> LoopSnapshot:
+        """The loop's status now: mode, task, recording, timing, last commands, DART, policy."""
+        with self._lock:
+            mode, task = self.mode, self.task
+        rec = self.recording()
+        timing = self.timer.stats()
+        return LoopSnapshot(
+            mode=mode, estop=self.estopped, task=task, task_index=TASK_INDEX[task],
+            recording=None if rec is None else RecordingStatus(
+                episode_id=rec.episode_id, task=rec.task, frames=rec.frames, dropped=rec.dropped,
+                duration_s=round(time.monotonic() - rec.started, 2)),
+            recording_error=self.recording_error,
+            loop=LoopTiming(**timing, target_hz=round(1 / self.period, 3)),
+            command=CommandValue(steering=self.last_action.steering, throttle=self.last_action.throttle),
+            label=CommandValue(steering=self.last_label.steering, throttle=self.last_label.throttle),
+            dart=DartStatus(enabled=self.dart.settings.enabled, iteration=self.dart.settings.iteration),
+            policy=self.policy.describe(), stale_frames=self.stale_frames)
 
     # -- the loop ------------------------------------------------------------------------------
     def executed(self, label: Action, mode: str) -> Action:

@@ -9,6 +9,7 @@ import math
 
 from app.control_loop import ControlLoop
 from app.policy import PolicySource
+from app.status import Deployment
 from storage.catalog import Catalog
 from storage.models import TrainingJob
 
@@ -19,7 +20,7 @@ class DeployError(ValueError):
     """A checkpoint that cannot drive (HTTP 422): missing file, damaged, not ours."""
 
 
-def deploy_checkpoint(catalog: Catalog, data_root, loop: ControlLoop, checkpoint_id: str) -> dict:
+def deploy_checkpoint(catalog: Catalog, data_root, loop: ControlLoop, checkpoint_id: str) -> Deployment:
     from trainer.checkpoint import CheckpointError
 
     ckpt = catalog.checkpoint(checkpoint_id)  # NotFound: 404
@@ -29,7 +30,7 @@ def deploy_checkpoint(catalog: Catalog, data_root, loop: ControlLoop, checkpoint
         raise DeployError(f"cannot deploy {checkpoint_id}: {e}") from None
     loop.deploy(source)
     log.info("deployed %s", checkpoint_id)
-    return {"mode": loop.mode, "policy": loop.policy.describe()}
+    return Deployment(mode=loop.mode, policy=loop.policy.describe())
 
 
 def deploy_after_training(catalog: Catalog, data_root, loop: ControlLoop, job: TrainingJob) -> None:

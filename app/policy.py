@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.status import PolicyStatus
 from sim.actions import Action
 
 
@@ -49,10 +50,11 @@ class PolicySource:
         self.inference_ms = 1e3 * (time.perf_counter() - t)
         return action
 
-    def describe(self) -> dict:
+    def describe(self, previous_id: str | None = None) -> PolicyStatus:
         cfg = self.runtime.ckpt.config
-        return {"checkpoint_id": self.checkpoint_id, "variant": cfg.variant, "preset": cfg.preset,
-                "input_size": list(cfg.input_size), "inference_ms": round(self.inference_ms, 2)}
+        return PolicyStatus(checkpoint_id=self.checkpoint_id, variant=cfg.variant,
+                            preset=cfg.preset, input_size=list(cfg.input_size),
+                            inference_ms=round(self.inference_ms, 2), previous_id=previous_id)
 
 
 class PolicySlot:
@@ -74,8 +76,8 @@ class PolicySlot:
             self.previous, self.current = self.current, self.previous
             return self.current
 
-    def describe(self) -> dict | None:
+    def describe(self) -> PolicyStatus | None:
         cur, prev = self.current, self.previous
         if cur is None:
             return None
-        return cur.describe() | {"previous_id": prev.checkpoint_id if prev else None}
+        return cur.describe(prev.checkpoint_id if prev else None)

@@ -29,6 +29,7 @@ from app.jobs import JobError, JobRunner, ParamsError
 from app.robots.base import Robot
 from app.routes import dart, episodes, jobs, policy, viser_proxy
 from app.routes.common import check_task
+from app.status import CameraStatus, RobotStatus, Status, TeleopStatus
 from app.teleop import CommandError, Teleop, decode_message, parse_command
 from sim.tasks import TASK_INDEX
 from storage.catalog import NotFound
@@ -150,7 +151,7 @@ def create_app(state: AppState) -> FastAPI:
     def health():
         return {"ok": True}
 
-    @app.get("/api/status", dependencies=[auth])
+    @app.get("/api/status", dependencies=[auth], response_model=Status)
     def status():
         return status_of(state)
 
@@ -295,45 +296,27 @@ async def _on_teleop_message(ws: WebSocket, teleop: Teleop, client: str, message
 async def _send_status(ws: WebSocket, state: AppState, client: str) -> None:
     try:
         while True:
-            s = status_of(state)
-            s["type"] = "status"
-            s["you_drive"] = state.teleop.driver() == client
-            await ws.send_json(s)
+            message = status_of(state).model_dump(mode="json")
+            message |= {"type": "status", "you_drive": state.teleop.driver() == client}
+            await ws.send_json(message)
             await asyncio.sleep(1 / STATUS_HZ)
     except (WebSocketDisconnect, RuntimeError, asyncio.CancelledError):
         pass
 
 
-def status_of(state: AppState) -> dict:
-    loop, robot = state.loop, state.robot
-    rec = loop.recording()
-    timing = loop.timer.stats()
-    x, y, yaw = robot.pose()
-    return {
-        "robot": {"kind": robot.kind, "map": robot.map_name, "pose": [x, y, yaw],
-                  "environment": robot.environment(),
-                  "collisions": robot.collisions, "details": robot.details()},
-        "mode": loop.mode,
-        "estop": loop.estopped,
-        "task": loop.task,
-        "task_index": TASK_INDEX[loop.task],
-        "recording": None if rec is None else {
-            "episode_id": rec.episode_id, "task": rec.task, "frames": rec.frames,
-            "dropped": rec.dropped, "duration_s": round(time.monotonic() - rec.started, 2)},
-        "recording_error": loop.recording_error,
-        "storage": state.data.storage(),
-        "loop": {"hz": timing["hz"], "period_p99_ms": timing["period_p99_ms"],
-                 "period_p50_ms": timing["period_p50_ms"], "target_hz": round(1 / loop.period, 3),
-                 "sections": timing["sections"]},
-        "driver": state.teleop.driver() is not None,
-        "teleop": {"max_throttle": state.teleop.max_throttle, "refused": state.teleop.refused,
-                   "accepted": state.teleop.accepted},
-        "command": {"steering": loop.last_action.steering, "throttle": loop.last_action.throttle},
-        "label": {"steering": loop.last_label.steering, "throttle": loop.last_label.throttle},
-        "dart": {"enabled": loop.dart.settings.enabled, "iteration": loop.dart.settings.iteration},
-        "policy": loop.policy.describe(),
-        "jobs": state.jobs.running(),
-        "camera": {"viewers": state.hub.viewers, "published": state.hub.published,
-                   "stale_frames": loop.stale_frames},
-        "viser_url": state.viser_url,
-    }
+def status_of(state: AppState) -> Status:
+    robot, snap = state.robot, state.loop.snapshot()
+    return Status(
+        robot=RobotStatus(kind=robot.kind, map=robot.map_name, pose=robot.pose(),
+                          environment=robot.environment(), collisions=robot.collisions,
+                          details=robot.details()),
+        mode=snap.mode, estop=snap.estop, task=snap.task, task_index=snap.task_index,
+        recording=snap.recording, recording_error=snap.recording_error,
+        storage=state.data.storage(), loop=snap.loop, driver=state.teleop.driver() is not None,
+        teleop=TeleopStatus(max_throttle=state.teleop.max_throttle, refused=state.teleop.refused,
+                            accepted=state.teleop.accepted),
+        command=snap.command, label=snap.label, dart=snap.dart, policy=snap.policy,
+        jobs=state.jobs.running(),
+        camera=CameraStatus(viewers=state.hub.viewers, published=state.hub.published,
+                            stale_frames=snap.stale_frames),
+        viser_url=state.viser_url)

@@ -16,6 +16,7 @@ from app.control_loop import ControlLoop
 from app.deploy import deploy_checkpoint
 from app.http_edge import Name, StrictBody
 from app.jobs import JobRunner
+from app.status import Deployment
 
 log = logging.getLogger(__name__)
 UPLOAD_CHUNK = 1 << 20
@@ -73,16 +74,16 @@ def router(runner: JobRunner, loop: ControlLoop, auth) -> APIRouter:
             part.unlink(missing_ok=True)
         return row.model_dump(mode="json")
 
-    @r.post("/api/deploy")
+    @r.post("/api/deploy", response_model=Deployment)
     def deploy(body: DeployBody):
         return deploy_checkpoint(catalog, runner.data.root, loop, body.checkpoint_id)
 
-    @r.post("/api/deploy/rollback")
+    @r.post("/api/deploy/rollback", response_model=Deployment)
     def rollback():
         try:
             loop.rollback()
         except LookupError as e:
             raise HTTPException(409, str(e)) from None
-        return {"mode": loop.mode, "policy": loop.policy.describe()}
+        return Deployment(mode=loop.mode, policy=loop.policy.describe())
 
     return r

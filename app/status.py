@@ -1,0 +1,124 @@
+"""The status document (`GET /api/status`, and the teleop socket's status messages) as
+typed models: the control loop's own part (`LoopSnapshot`, from `ControlLoop.snapshot()`)
+and what the server adds around it. `/openapi.json` describes it from these."""
+
+from __future__ import annotations
+
+import typing
+from typing import Literal
+
+from pydantic import BaseModel
+
+Mode = Literal["manual", "expert", "autonomous"]
+MODES: tuple[str, ...] = typing.get_args(Mode)
+
+
+class CommandValue(BaseModel):
+    steering: float
+    throttle: float
+
+
+class RecordingStatus(BaseModel):
+    episode_id: str
+    task: str
+    frames: int
+    dropped: int
+    duration_s: float
+
+
+class SectionTiming(BaseModel):
+    mean_ms: float
+    p99_ms: float
+
+
+class LoopTiming(BaseModel):
+    hz: float
+    period_p99_ms: float
+    period_p50_ms: float
+    target_hz: float
+    sections: dict[str, SectionTiming]
+
+
+class DartStatus(BaseModel):
+    enabled: bool
+    iteration: int
+
+
+class PolicyStatus(BaseModel):
+    checkpoint_id: str | None
+    variant: str
+    preset: str
+    input_size: list[int]
+    inference_ms: float
+    previous_id: str | None
+
+
+class Deployment(BaseModel):
+    """What drives after a deploy or a rollback."""
+
+    mode: Mode
+    policy: PolicyStatus | None
+
+
+class LoopSnapshot(BaseModel):
+    """The control loop at one instant: what it drives with and how it keeps time."""
+
+    mode: Mode
+    estop: bool
+    task: str
+    task_index: int
+    recording: RecordingStatus | None
+    recording_error: str | None
+    loop: LoopTiming
+    command: CommandValue  # what the robot executed last cycle
+    label: CommandValue  # the supervisor's command it came from
+    dart: DartStatus
+    policy: PolicyStatus | None
+    stale_frames: int
+
+
+class RobotStatus(BaseModel):
+    kind: str
+    map: str
+    pose: tuple[float, float, float]
+    environment: str | None
+    collisions: int
+    details: dict[str, str | int | float | bool | None]
+
+
+class StorageStatus(BaseModel):
+    free_bytes: int | None
+    low: bool
+
+
+class TeleopStatus(BaseModel):
+    max_throttle: float
+    refused: int
+    accepted: int
+
+
+class CameraStatus(BaseModel):
+    viewers: int
+    published: int
+    stale_frames: int
+
+
+class Status(BaseModel):
+    robot: RobotStatus
+    mode: Mode
+    estop: bool
+    task: str
+    task_index: int
+    recording: RecordingStatus | None
+    recording_error: str | None
+    storage: StorageStatus
+    loop: LoopTiming
+    driver: bool
+    teleop: TeleopStatus
+    command: CommandValue
+    label: CommandValue
+    dart: DartStatus
+    policy: PolicyStatus | None
+    jobs: list[str]
+    camera: CameraStatus
+    viser_url: str | None
