@@ -76,7 +76,7 @@ def live(tmp_path_factory):
     thread.join(timeout=10)
 
 
-CHROMIUM = "/usr/bin/chromium"
+CHROMIUM = os.environ.get("SMIL_TEST_CHROMIUM", "/usr/bin/chromium")  # Debian's; a test moves it
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update",
                  "--disable-sync"]
@@ -85,9 +85,10 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-
 @pytest.fixture(scope="session")
 def browser():
     """Debian's Chromium through Playwright (never `playwright install`)."""
-    if not shutil.which(CHROMIUM) and not os.environ.get("CI"):
-        pytest.skip("Debian's chromium is not installed (apt-get install chromium); "
-                    "CI installs it and runs these tests")
+    if not shutil.which(CHROMIUM):  # a failure, not a skip: a green run means these ran
+        pytest.fail(f"the browser tests drive Debian's Chromium at {CHROMIUM}, which is not "
+                    "installed: run `sudo apt-get install chromium` (or `.ci/run`, which "
+                    "installs it) and run the tests again", pytrace=False)
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:

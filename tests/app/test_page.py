@@ -94,3 +94,18 @@ def test_space_engages_the_emergency_stop_and_a_click_releases_it(page, live):
     page.locator("#estop").click()
     page.wait_for_function("!document.getElementById('estop').classList.contains('active')")
     assert live.status()["estop"] is False
+
+
+def test_without_chromium_the_browser_tests_fail_saying_how_to_install_it(tmp_path):
+    """A green run must mean the browser tests ran: a missing browser is a failure."""
+    import os
+    import subprocess
+    import sys
+
+    env = os.environ | {"SMIL_TEST_CHROMIUM": str(tmp_path / "no-chromium")}
+    p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                        f"{__file__}::test_page_shows_the_camera"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert p.returncode == 1, p.stdout
+    assert "apt-get install chromium" in p.stdout and "1 error" in p.stdout
+    assert "skipped" not in p.stdout
