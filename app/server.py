@@ -27,7 +27,7 @@ from app.deploy import DeployError
 from app.http_edge import BodyLimit, CatchAll, Name, Seed, StrictBody, validation_error
 from app.jobs import JobError, JobRunner, ParamsError
 from app.robots.base import Robot
-from app.routes import dart, episodes, jobs, policy, viser_proxy
+from app.routes import dart, episodes, jobs, meta, policy, viser_proxy
 from app.routes.common import check_task
 from app.status import CameraStatus, RobotStatus, Status, TeleopStatus
 from app.teleop import CommandError, Teleop, decode_message, parse_command
@@ -216,6 +216,7 @@ def create_app(state: AppState) -> FastAPI:
         state.teleop.max_throttle = body.max_throttle
         return {"max_throttle": body.max_throttle}
 
+    app.include_router(meta.router(state.robot.kind, auth))
     app.include_router(episodes.router(state.data, auth))
     app.include_router(jobs.router(state.jobs, auth))
     app.include_router(policy.router(state.jobs, state.loop, auth))

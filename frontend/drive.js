@@ -177,10 +177,20 @@ const toggleRecord = () => {
     .catch(() => {});
 };
 
-for (const b of document.querySelectorAll("#tasks button")) b.onclick = () => setTask(b.dataset.task);
-for (const b of document.querySelectorAll("#modes button")) {
-  b.onclick = () => api("POST", "/api/mode", { mode: b.dataset.mode }).catch(() => {});
-}
+META.then((meta) => {  // a button per task (key 1 is the first) and per mode
+  meta.tasks.forEach((task, i) => {
+    const b = Object.assign(document.createElement("button"), { textContent: `${i + 1} ${titled(task)}` });
+    b.dataset.task = task;
+    b.onclick = () => setTask(task);
+    $("tasks").append(b);
+  });
+  for (const mode of meta.modes) {
+    const b = Object.assign(document.createElement("button"), { textContent: titled(mode) });
+    b.dataset.mode = mode;
+    b.onclick = () => api("POST", "/api/mode", { mode }).catch(() => {});
+    $("modes").append(b);
+  }
+});
 $("record").onclick = toggleRecord;
 $("reset").onclick = () => api("POST", "/api/robot/reset", {}).catch(() => {});
 const setEstop = (engaged) => api("PUT", "/api/estop", { engaged }).catch(() => {});
@@ -193,7 +203,7 @@ window.addEventListener("keydown", (e) => {
   if (DRIVE_KEYS.has(k)) { keys.add(k); e.preventDefault(); return; }
   if (e.repeat) return;
   if (k === " ") { setEstop(true); e.preventDefault(); } // Space only engages: release by clicking
-  else if (k >= "1" && k <= "4") setTask(TASKS[Number(k) - 1]);
+  else if (k >= "1" && k <= String(TASKS.length)) setTask(TASKS[Number(k) - 1]);
   else if (k === "r") toggleRecord();
 });
 window.addEventListener("keyup", (e) => keys.delete(e.key.length === 1 ? e.key.toLowerCase() : e.key));

@@ -8,10 +8,11 @@ const review = { list: [], sortKey: "id", sortDir: -1, ep: null, series: null, i
                  playing: false, chart: null, trimIn: 0, trimOut: 0, frameUrl: null,
                  loading: false, wanted: null };
 
-for (const t of TASKS) {
-  $("f-task").add(new Option(t, t));
-  $("ep-task").add(new Option(t, t));
-}
+META.then((meta) => {
+  fillSelect($("f-task"), meta.tasks);
+  fillSelect($("ep-task"), meta.tasks);
+  fillSelect($("f-mode"), meta.modes);
+});
 
 // ---- the list -----------------------------------------------------------------------------
 async function loadEpisodes() {

@@ -5,11 +5,15 @@
 
 const jobsView = { selected: null, abort: null, chart: null, points: 0, logTimer: null };
 
-for (const t of TASKS) {
-  const label = document.createElement("label");
-  label.innerHTML = `<input type="checkbox" value="${t}" checked> ${t} `;
-  $("t-tasks").append(label);
-}
+META.then((meta) => {
+  for (const t of meta.tasks) {
+    const label = document.createElement("label");
+    label.innerHTML = `<input type="checkbox" value="${esc(t)}" checked> ${esc(t)} `;
+    $("t-tasks").append(label);
+  }
+  fillSelect($("t-variant"), meta.variants);
+  fillSelect($("t-preset"), meta.presets);
+});
 
 // the floors episodes were recorded on, all ticked: untick one to train without it
 async function refreshFloors() {

@@ -1,4 +1,4 @@
-"""Map files in the `smil-map/1` format (docs/architecture.md, docs/maps.md): dataclasses and a validating loader.
+"""Map files in the `smil-map/1` format (docs/maps.md): dataclasses and a validating loader.
 
 Every mistake is a `MapError` naming the file, the JSON path (`$.obstacles[3].size`) and
 what is wrong. Unknown keys are errors, never silently ignored.

@@ -21,6 +21,15 @@ def page(browser, server):
     yield from open_page(browser, server, "train")
 
 
+def test_the_forms_selectors_come_from_the_servers_lists(page):
+    from trainer.config import VARIANTS
+
+    page.wait_for_function("document.querySelectorAll('#t-tasks input').length === 4")
+    variants = page.locator("#t-variant option").all_inner_texts()
+    assert variants == list(VARIANTS) and page.locator("#t-variant").input_value() == "smil"
+    assert page.locator("#t-preset").input_value() == "cpu-quick"
+
+
 def test_train_watch_the_curve_deploy_and_drive(page, server):
     page.wait_for_function("document.getElementById('t-selection').dataset.frames === '480'")
     page.locator("#t-epochs").fill("4")

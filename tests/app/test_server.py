@@ -67,6 +67,20 @@ def test_status_has_the_contract_fields(live):
     assert set(s["loop"]["sections"]) >= {"camera", "decide", "act", "record"}
 
 
+def test_meta_lists_what_the_page_builds_its_selectors_from(live):
+    from sim.tasks import TASKS
+    from trainer.config import PRESETS, VARIANTS
+
+    with live.client() as c:
+        meta = c.get("/api/meta").json()
+        assert c.get("/api/meta", headers={"Authorization": ""}).status_code == 401
+    assert meta["tasks"] == list(TASKS) and meta["variants"] == list(VARIANTS)
+    assert sorted(meta["presets"]) == sorted(PRESETS) and meta["presets"][0] == "cpu-quick"
+    assert meta["modes"] == ["manual", "expert", "autonomous"]
+    assert {"sim", "create2"} <= set(meta["robots"]) and meta["robot"] == "sim"
+    assert {"floor1", "floor3"} <= set(meta["floors"]) and "train" in meta["job_kinds"]
+
+
 def test_task_and_mode(live):
     with live.client() as c:
         assert c.post("/api/task", json={"task": "to_hallway"}).json()["index"] == 3

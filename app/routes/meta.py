@@ -1,0 +1,42 @@
+"""`GET /api/meta`: the enumerations the page builds its selectors from (tasks, modes,
+variants, presets, robots, floors, job kinds), so adding a task or a variant is one edit in
+Python and the page follows."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+from pydantic import BaseModel
+
+from app.jobs import JOB_KINDS
+from app.robots import ROBOTS
+from app.status import MODES
+from sim.mapfile import MAPS_DIR
+from sim.tasks import ENVIRONMENTS, TASKS
+from trainer.config import PRESETS, VARIANTS, TrainConfig
+
+
+class Meta(BaseModel):
+    tasks: list[str]  # in index order: key 1 is tasks[0]
+    environments: list[str]
+    modes: list[str]
+    variants: list[str]  # the first is the default
+    presets: list[str]  # the first is the default
+    robots: list[str]
+    floors: list[str]  # the built-in maps; generated:A-B names generated ones
+    job_kinds: list[str]
+    robot: str  # the backend this server drives
+
+
+def router(robot_kind: str, auth) -> APIRouter:
+    r = APIRouter(dependencies=[auth])
+    meta = Meta(tasks=list(TASKS), environments=list(ENVIRONMENTS), modes=list(MODES),
+                variants=list(VARIANTS), robots=list(ROBOTS),
+                presets=sorted(PRESETS, key=lambda p: p != TrainConfig.preset),  # default first
+                floors=sorted(p.stem for p in MAPS_DIR.glob("*.json")),
+                job_kinds=list(JOB_KINDS), robot=robot_kind)
+
+    @r.get("/api/meta", response_model=Meta)
+    def get_meta():
+        return meta
+
+    return r
