@@ -8,8 +8,10 @@ import secrets
 
 from fastapi import HTTPException, Request, WebSocket
 
+from errors import SmilError
 
-class InsecureBindError(ValueError):
+
+class InsecureBindError(SmilError, ValueError):
     pass
 
 

@@ -17,15 +17,11 @@ from app.commands import (
     sim_cmd,
     train_cmd,
 )
-from sim.mapfile import MapError
+from errors import SmilError
 from storage.catalog import CatalogDamaged
 
 COMMANDS = (serve_cmd, sim_cmd, collect_cmd, episodes_cmd, repair_cmd, train_cmd, dart_cmd,
             experiment_cmd, bench_cmd)
-
-
-class UserError(Exception):
-    """Bad input from the user: printed as one line, exit code 2."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,13 +36,13 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.run(args) or 0)
-    except (MapError, UserError, ValueError, FileNotFoundError) as e:
-        print(f"smil: error: {e}", file=sys.stderr)
-        return 2
     except CatalogDamaged as e:
         where = getattr(args, "data", None) or "DIR"
         print(f"smil: error: {e}. Run `smil repair --data {where}`: it moves the damaged file "
               "aside and rebuilds the catalog from the recordings and checkpoints.", file=sys.stderr)
+        return 2
+    except (SmilError, FileNotFoundError) as e:  # ours, or a path the user gave: one line
+        print(f"smil: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("smil: interrupted", file=sys.stderr)

@@ -29,6 +29,7 @@ from app.status import (
     RecordingStatus,
 )
 from app.teleop import Teleop
+from errors import SmilError, UsageError
 from sim.actions import STOP, Action
 from sim.expert import Expert, make_expert
 from sim.tasks import TASK_INDEX
@@ -41,11 +42,11 @@ log = logging.getLogger(__name__)
 SOURCE_OF_MODE: dict[Mode, str] = {"manual": "human", "expert": "expert", "autonomous": "policy"}
 
 
-class ModeError(ValueError):
+class ModeError(SmilError, ValueError):
     """A mode the robot cannot be put in now (HTTP 409)."""
 
 
-class RecordingError(RuntimeError):
+class RecordingError(SmilError, RuntimeError):
     """The disk refused the recording (HTTP 507): full, unwritable."""
 
 
@@ -80,7 +81,7 @@ class ControlLoop:
     def __init__(self, robot: Robot, teleop: Teleop, hub: CameraHub, data: DataDir,
                  rate_hz: float = 20.0, jpeg_quality: int = JPEG_QUALITY):
         if rate_hz <= 0:
-            raise ValueError(f"control rate must be positive, got {rate_hz}")
+            raise UsageError(f"control rate must be positive, got {rate_hz}")
         self.robot, self.teleop, self.hub, self.data = robot, teleop, hub, data
         self.period = 1.0 / rate_hz
         self.jpeg_quality = jpeg_quality

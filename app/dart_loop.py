@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from app.dart_noise import MAX_ALPHA, DartSettings
+from errors import UsageError
 from storage.datadir import DataDir
 from storage.models import DartIteration
 
@@ -33,7 +34,7 @@ class DartPlan:
 
     def __post_init__(self):
         if not 0 <= self.alpha <= MAX_ALPHA:
-            raise ValueError(f"alpha must be in [0, {MAX_ALPHA:g}], got {self.alpha}")
+            raise UsageError(f"alpha must be in [0, {MAX_ALPHA:g}], got {self.alpha}")
 
 
 def settings_for(data: DataDir, k: int) -> DartSettings:
@@ -42,7 +43,7 @@ def settings_for(data: DataDir, k: int) -> DartSettings:
         return DartSettings(enabled=False, iteration=0)
     it = {i.iteration: i for i in data.catalog.dart_iterations()}.get(k)
     if it is None:
-        raise ValueError(f"no DART iteration {k} in the catalog of {data.root}")
+        raise UsageError(f"no DART iteration {k} in the catalog of {data.root}")
     return DartSettings(enabled=True, alpha=it.alpha, iteration=k,
                         sigma=tuple(tuple(row) for row in it.sigma_alpha))
 

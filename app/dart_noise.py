@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from errors import SmilError
 from sim.actions import Action
 from storage.schema import MAX_DART_ITERATION, DartNoise
 
@@ -23,7 +24,7 @@ MAX_VARIANCE = 1.0  # per command axis: σ = 1 is already the whole [-1, 1] rang
 MAX_ALPHA = 1000.0
 
 
-class DartSettingsError(ValueError):
+class DartSettingsError(SmilError, ValueError):
     """Settings the noise injector refuses (HTTP 422), naming the field."""
 
 

@@ -10,13 +10,14 @@ import math
 from app.control_loop import ControlLoop
 from app.policy import PolicySource
 from app.status import Deployment
+from errors import SmilError
 from storage.catalog import Catalog
 from storage.models import TrainingJob
 
 log = logging.getLogger(__name__)
 
 
-class DeployError(ValueError):
+class DeployError(SmilError, ValueError):
     """A checkpoint that cannot drive (HTTP 422): missing file, damaged, not ours."""
 
 

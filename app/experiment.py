@@ -28,6 +28,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from errors import UsageError
 from sim.tasks import TASKS
 from sim.trials import cluster_interval, wilson
 from trainer.config import TrainConfig
@@ -68,7 +69,7 @@ class Plan:
 
     def __post_init__(self):
         if self.dart_iterations and self.episodes < self.dart_iterations + 1:
-            raise ValueError(f"{self.dart_iterations} DART iterations need at least "
+            raise UsageError(f"{self.dart_iterations} DART iterations need at least "
                              f"{self.dart_iterations + 1} episodes per task (two in the first, "
                              f"whose held-out episode gives Σ̂), got {self.episodes}")
 
@@ -169,7 +170,7 @@ def _same_plan(plan: Plan, out: Path) -> None:
         changed = sorted(k for k in mine.keys() | theirs.keys()
                          if k not in SHARED_ACROSS_PLANS and mine.get(k) != theirs.get(k))
         if changed:
-            raise ValueError(f"{out} holds a run of another plan (it differs in "
+            raise UsageError(f"{out} holds a run of another plan (it differs in "
                              f"{', '.join(changed)}); give a new --out, or the same arguments to "
                              "resume it")
     out.mkdir(parents=True, exist_ok=True)

@@ -26,6 +26,7 @@ from typing import Annotated
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from app.http_edge import Seed
+from errors import SmilError
 from sim.tasks import TASK_INDEX, TASKS
 from storage.datadir import DataDir
 from storage.models import Checkpoint, TrainingJob
@@ -38,7 +39,7 @@ JOB_ENV = "SMIL_JOB_ID"  # set in every job's environment: how a restarted serve
 CANCEL_GRACE_S = 10.0
 
 
-class JobError(ValueError):
+class JobError(SmilError, ValueError):
     """A job that cannot be started or changed as asked (HTTP 409/422)."""
 
 
@@ -68,7 +69,7 @@ FLOOR_SPEC = rf"^{_FLOOR}(?:\s*,\s*{_FLOOR})*$"  # names and generated:A-B, neve
 MAX_EVAL_FLOORS = 20  # a generated floor takes seconds to make
 
 
-class ParamsError(ValueError):
+class ParamsError(SmilError, ValueError):
     """Parameters that pass their types but name nothing that exists (HTTP 422)."""
 
 

@@ -31,6 +31,7 @@ from app.routes import dart, episodes, jobs, meta, policy, viser_proxy
 from app.routes.common import check_task
 from app.status import CameraStatus, RobotStatus, Status, TeleopStatus
 from app.teleop import CommandError, Teleop, decode_message, parse_command
+from errors import SmilError
 from sim.tasks import TASK_INDEX
 from storage.catalog import NotFound
 from storage.datadir import DataDir, EditError
@@ -82,7 +83,8 @@ class EstopBody(StrictBody):
 ERROR_CODES: dict[type[Exception], int] = {ModeError: 409, JobError: 409, NotFound: 404,
                                            EditError: 422, DartSettingsError: 422,
                                            ParamsError: 422, DeployError: 422,
-                                           RecordingError: 507}
+                                           RecordingError: 507,
+                                           SmilError: 422}  # any other of ours: the request's fault
 
 
 def _json_error(code: int):

@@ -8,12 +8,13 @@ import threading
 import time
 from dataclasses import dataclass
 
+from errors import SmilError
 from sim.actions import Action
 
 DEADMAN_S = 0.3
 
 
-class CommandError(ValueError):
+class CommandError(SmilError, ValueError):
     pass
 
 

@@ -17,6 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from errors import SmilError
 from sim.mapfile import MapError, MapSpec, load_map, parse_map
 
 GENERATED = re.compile(r"^generated:(\d+)(?:-(\d+))?$")
@@ -85,8 +86,12 @@ def _make(floor: Floor, cache: Path | None) -> None:
     floor.load(cache=cache)
 
 
+class FloorSpecError(SmilError, ValueError):
+    """A floor SPEC that names no floor, or a generated:A-B that cannot be."""
+
+
 def parse_floor_spec(text: str) -> list[Floor]:
-    """The floors of a SPEC, in order; ValueError naming the bad entry."""
+    """The floors of a SPEC, in order; FloorSpecError naming the bad entry."""
     floors: list[Floor] = []
     for entry in (e.strip() for e in text.split(",")):
         if not entry:
@@ -95,15 +100,15 @@ def parse_floor_spec(text: str) -> list[Floor]:
         if m:
             a, b = int(m.group(1)), int(m.group(2) or m.group(1))
             if b < a or b - a + 1 > MAX_FLOORS:
-                raise ValueError(f"floor spec {entry!r}: expected generated:A-B with A <= B and "
+                raise FloorSpecError(f"floor spec {entry!r}: expected generated:A-B with A <= B and "
                                  f"at most {MAX_FLOORS} floors")
             floors += [Floor(seed=s) for s in range(a, b + 1)]
         elif entry.startswith("generated"):
-            raise ValueError(f"floor spec {entry!r}: expected generated:A-B (seeds A to B)")
+            raise FloorSpecError(f"floor spec {entry!r}: expected generated:A-B (seeds A to B)")
         else:
             floors.append(Floor(source=entry))
     if not floors:
-        raise ValueError(f"floor spec {text!r} names no floor")
+        raise FloorSpecError(f"floor spec {text!r} names no floor")
     return floors
 
 
@@ -112,4 +117,4 @@ def floor_names(text: str) -> tuple[str, ...]:
     try:
         return tuple(f.name for f in parse_floor_spec(text))
     except MapError as e:
-        raise ValueError(str(e)) from None
+        raise FloorSpecError(str(e)) from None

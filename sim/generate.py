@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from errors import SmilError
 from sim.layout import hwall, r3, vwall
 from sim.mapfile import PATTERNS, parse_map
 from sim.tasks import TASKS
@@ -257,9 +258,13 @@ def check_floor(doc: dict, trials: int = 20, seed: int = 0) -> dict[str, float]:
     return rates
 
 
+class GenerationError(SmilError, RuntimeError):
+    """No draw of a seed made a floor the expert drives well enough."""
+
+
 def generate(seed: int, trials: int = 20, attempts: int = 20) -> tuple[dict, dict[str, float]]:
     """The floor for `seed` that the expert drives at MIN_SUCCESS or better on every task:
-    draws (seed, 0), (seed, 1), ... and rejects the others. ValueError if none passes."""
+    draws (seed, 0), (seed, 1), ... and rejects the others. GenerationError if none passes."""
     best = None
     for attempt in range(attempts):
         doc = floor_for_seed(seed, attempt)
@@ -267,7 +272,7 @@ def generate(seed: int, trials: int = 20, attempts: int = 20) -> tuple[dict, dic
         if min(rates.values()) >= MIN_SUCCESS:
             return doc, rates
         best = rates
-    raise ValueError(f"no floor for seed {seed} passed the expert in {attempts} draws (last: {best})")
+    raise GenerationError(f"no floor for seed {seed} passed the expert in {attempts} draws (last: {best})")
 
 
 # -- obstacles ---------------------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from errors import SmilError
 from sim.tasks import START_KIND, TASKS
 
 FORMAT = "smil-map/1"
@@ -21,7 +22,7 @@ MAPS_DIR = Path(__file__).parent / "maps"
 MIN_OBSTACLE_HEIGHT = 0.4  # lower than the camera (0.35 m) would show a top face we do not draw
 
 
-class MapError(ValueError):
+class MapError(SmilError, ValueError):
     """A map file that cannot be used, with where and why."""
 
     def __init__(self, source: str, path: str, message: str):

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from errors import UsageError
 from sim.mapfile import Box, Cylinder, MapSpec
 from sim.textures import TEXELS_PER_METRE, TILE, texture_atlas
 from sim.world import World
@@ -58,7 +59,7 @@ class Renderer:
     def __init__(self, world: World | MapSpec, width: int = 320, height: int = 240,
                  look: Look = DEFAULT_LOOK):
         if width < 8 or height < 8:
-            raise ValueError(f"image size must be at least 8x8, got {width}x{height}")
+            raise UsageError(f"image size must be at least 8x8, got {width}x{height}")
         self.world = world if isinstance(world, World) else World(world)
         self.width, self.height = width, height
         self.look = look

@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+from errors import SmilError
+
 TASKS: tuple[str, ...] = (
     "traverse_hallway",
     "traverse_classroom",
@@ -25,9 +27,13 @@ START_KIND: dict[str, str] = {
 }
 
 
+class UnknownTask(SmilError, ValueError):
+    """A task name that is not one of TASKS."""
+
+
 def task_index(name: str) -> int:
-    """Index of a task name; ValueError naming the valid ones otherwise."""
+    """Index of a task name; UnknownTask naming the valid ones otherwise."""
     try:
         return TASK_INDEX[name]
     except KeyError:
-        raise ValueError(f"unknown task {name!r}; expected one of {', '.join(TASKS)}") from None
+        raise UnknownTask(f"unknown task {name!r}; expected one of {', '.join(TASKS)}") from None

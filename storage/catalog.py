@@ -17,12 +17,13 @@ from sqlalchemy import event
 from sqlalchemy.exc import DatabaseError
 from sqlmodel import Session, SQLModel, create_engine, select
 
+from errors import SmilError
 from storage.models import Checkpoint, DartIteration, Episode, TrainingJob, utcnow
 
 MIGRATIONS = Path(__file__).parent / "migrations"
 
 
-class NotFound(KeyError):
+class NotFound(SmilError, KeyError):
     def __str__(self) -> str:
         return str(self.args[0])
 
@@ -31,7 +32,7 @@ def database_url(data_dir: Path) -> str:
     return os.environ.get("SMIL_DATABASE_URL") or f"sqlite:///{Path(data_dir) / 'smil.db'}"
 
 
-class CatalogDamaged(RuntimeError):
+class CatalogDamaged(SmilError, RuntimeError):
     """The catalog's database cannot be used as it is: damaged or not a database."""
 
     def __init__(self, url: str, problem: str):

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
+from errors import SmilError
 from storage.catalog import Catalog, NotFound, database_url
 from storage.edits import Edits, load_edits, save_edits
 from storage.mcap_file import EpisodeFile
@@ -26,7 +27,7 @@ log = logging.getLogger(__name__)
 LOW_SPACE_BYTES = 200 * 1024 * 1024  # about 10 minutes of 320x240 recording
 
 
-class EditError(ValueError):
+class EditError(SmilError, ValueError):
     """An edit that does not fit the episode (a trim past its end, an unknown frame)."""
 
 

@@ -23,6 +23,7 @@ from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import MessageIndex
 
+from errors import SmilError
 from storage.schema import (
     METADATA_END,
     METADATA_EPISODE,
@@ -44,7 +45,7 @@ from storage.schema import (
 MAGIC = b"\x89MCAP0\r\n"
 
 
-class EpisodeFileError(ValueError):
+class EpisodeFileError(SmilError, ValueError):
     """A file that is not a usable episode, with the file's name and the problem."""
 
     def __init__(self, path: Path | str, problem: str):
@@ -215,7 +216,7 @@ class EpisodeReader:
             raise EpisodeFileError(self.path, str(e)) from None
 
 
-class IncompleteFrame(ValueError):
+class IncompleteFrame(SmilError, ValueError):
     pass
 
 

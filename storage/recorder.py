@@ -14,6 +14,7 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
+from errors import SmilError
 from storage.mcap_file import EpisodeFile
 from storage.schema import EpisodeEnd, EpisodeMeta, FrameRecord
 
@@ -22,7 +23,7 @@ DEFAULT_QUEUE_FRAMES = 512  # about 17 s of 30 fps: only a stalled disk fills it
 FLUSH_INTERVAL_S = 0.5
 
 
-class RecordingFailed(RuntimeError):
+class RecordingFailed(SmilError, RuntimeError):
     """The writer stopped (disk full, unwritable); the frames it wrote are in `part`, which
     opening the data folder salvages (once there is space to)."""
 

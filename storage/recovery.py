@@ -15,6 +15,7 @@ from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata
 from mcap.stream_reader import StreamReader
 
+from errors import SmilError
 from storage.mcap_file import EpisodeFile
 from storage.reader import EpisodeReader, IncompleteFrame, decode_frame
 from storage.recorder import PART_SUFFIX
@@ -23,7 +24,7 @@ from storage.schema import METADATA_EPISODE, EpisodeEnd, EpisodeMeta
 INTERRUPTED = "interrupted"
 
 
-class RecoveryError(ValueError):
+class RecoveryError(SmilError, ValueError):
     pass
 
 

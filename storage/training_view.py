@@ -19,10 +19,15 @@ import numpy as np
 import simplejpeg
 from PIL import Image
 
+from errors import SmilError
 from storage.datadir import DataDir, edits_of
 from storage.models import Episode
 
 CACHE_VERSION = 2
+
+
+class SelectionError(SmilError, ValueError):
+    """A selection of episodes that gives nothing to train or estimate on."""
 
 
 @dataclass(frozen=True)
@@ -82,7 +87,7 @@ def training_view(data: DataDir, selection: Selection, size: tuple[int, int],
     """The cached view for the selection at `size` (width, height), building it if needed."""
     episodes = selected_episodes(data, selection)
     if not episodes:
-        raise ValueError(f"no episodes match {selection}")
+        raise SelectionError(f"no episodes match {selection}")
     key = _key(episodes, selection, size, list(environments), val_fraction, seed)
     path = data.cache_dir / key
     if (path / "meta.json").exists():

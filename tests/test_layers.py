@@ -12,10 +12,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("sim", "storage", "trainer", "app")
-# which of our packages each package may import (itself included)
-ALLOWED = {"sim": {"sim"}, "storage": {"storage"}, "trainer": {"sim", "storage", "trainer"},
-           "app": set(PACKAGES)}
+PACKAGES = ("errors", "sim", "storage", "trainer", "app")
+# which of our packages each package may import (itself included); `errors`, the base
+# class of our errors, imports nothing and anyone may import it
+ALLOWED = {"errors": {"errors"}, "sim": {"sim", "errors"}, "storage": {"storage", "errors"},
+           "trainer": {"sim", "storage", "trainer", "errors"}, "app": set(PACKAGES)}
 
 
 def _our_imports(path: Path) -> set[str]:
@@ -58,7 +59,8 @@ def test_every_doc_a_doc_names_exists():
     """`docs/X.md` named anywhere in the repository is a file in it."""
     named = set()
     for f in _tracked_text_files():
-        named |= set(re.findall(r"docs/[\w/.-]+\.md", f.read_text(errors="replace")))
+        if f.name != "test_layers.py":
+            named |= set(re.findall(r"docs/[\w/.-]+\.md", f.read_text(errors="replace")))
     assert named and sorted(n for n in named if not (ROOT / n).exists()) == []
 
 

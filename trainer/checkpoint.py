@@ -16,6 +16,7 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
+from errors import SmilError
 from sim.tasks import ENVIRONMENTS, TASKS
 from trainer.config import TrainConfig
 from trainer.models import MEAN, STD, SmilNet, build_model
@@ -24,7 +25,7 @@ FORMAT = "smil-checkpoint/1"
 MAX_BYTES = 512 * 1024 * 1024
 
 
-class CheckpointError(ValueError):
+class CheckpointError(SmilError, ValueError):
     pass
 
 

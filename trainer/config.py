@@ -6,12 +6,17 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from errors import SmilError
 from sim.tasks import TASKS
 
 # Flipping a goal-directed task's image swaps the side its goal is on (a door on the left
 # becomes a door on the right that the floor does not have), so only the traverse tasks,
 # whose mirror images are as valid as the originals, are flipped by default.
 DEFAULT_FLIP_TASKS = ("traverse_hallway", "traverse_classroom")
+
+
+class ConfigError(SmilError, ValueError):
+    """A training configuration that cannot be: an unknown variant, preset, key or value."""
 
 
 @dataclass(frozen=True)
@@ -69,7 +74,7 @@ class TrainConfig:
         fields = {f.name: f for f in dataclasses.fields(cls)}
         unknown = set(d) - set(fields)
         if unknown:
-            raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
+            raise ConfigError(f"unknown config keys: {', '.join(sorted(unknown))}")
         out = {}
         for k, v in d.items():
             out[k] = tuple(v) if isinstance(v, list) else v
@@ -99,18 +104,18 @@ VARIANTS: dict[str, dict] = {
 
 def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -> TrainConfig:
     if variant not in VARIANTS:
-        raise ValueError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
+        raise ConfigError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
     if preset not in PRESETS:
-        raise ValueError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
+        raise ConfigError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
     cfg = TrainConfig(variant=variant, preset=preset, **{**PRESETS[preset], **VARIANTS[variant]})
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
     if not 0.0 <= cfg.steer_balance <= 2.0:
-        raise ValueError(f"steer_balance must be in [0, 2], got {cfg.steer_balance}")
+        raise ConfigError(f"steer_balance must be in [0, 2], got {cfg.steer_balance}")
     bad = [t for t in cfg.flip_tasks if t not in TASKS]
     if bad:
-        raise ValueError(f"unknown task in flip_tasks: {', '.join(bad)}")
+        raise ConfigError(f"unknown task in flip_tasks: {', '.join(bad)}")
     if cfg.balanced_batches and cfg.batch_size % len(TASKS):
-        raise ValueError(f"balanced batches need a batch size divisible by {len(TASKS)}, "
+        raise ConfigError(f"balanced batches need a batch size divisible by {len(TASKS)}, "
                          f"got {cfg.batch_size}")
     return cfg
 

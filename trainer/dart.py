@@ -13,8 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from errors import UsageError
 from sim.tasks import TASKS
-from storage.training_view import TrainingView
+from storage.training_view import SelectionError, TrainingView
 from trainer.runtime import PolicyRuntime
 
 EPSILON = 1e-6
@@ -48,7 +49,7 @@ def trajectory_covariance(errors: list[np.ndarray]) -> np.ndarray:
     then the trajectories averaged. No mean is subtracted."""
     errors = [np.asarray(e, dtype=np.float64) for e in errors if len(e)]
     if not errors:
-        raise ValueError("no trajectory has any samples")
+        raise SelectionError("no trajectory has any samples")
     return np.mean([e.T @ e / len(e) for e in errors], axis=0)
 
 
@@ -56,7 +57,7 @@ def shrink(sigma_hat: np.ndarray, alpha: float, horizon: float) -> np.ndarray:
     """Σ_α = α / (T tr Σ̂) Σ̂ + εI. A vanishing trace gives no direction: the noise is then
     isotropic with the same total, α / T."""
     if alpha < 0 or horizon <= 0:
-        raise ValueError(f"need alpha >= 0 and T > 0, got alpha={alpha}, T={horizon}")
+        raise UsageError(f"need alpha >= 0 and T > 0, got alpha={alpha}, T={horizon}")
     sigma_hat = np.asarray(sigma_hat, dtype=np.float64)
     dim = sigma_hat.shape[0]
     tr = float(np.trace(sigma_hat))
@@ -86,7 +87,7 @@ def estimate(runtime: PolicyRuntime, view: TrainingView, alpha: float = 2.0,
     default: estimating on training samples underestimates the error)."""
     idx = view.val_indices if indices is None else np.asarray(indices)
     if len(idx) == 0:
-        raise ValueError("no held-out samples: the view has no validation episodes")
+        raise SelectionError("no held-out samples: the view has no validation episodes")
     idx = np.sort(idx)
     errors = policy_errors(runtime, view, idx)
     episodes = view.episode_index[idx]

@@ -15,8 +15,9 @@ import torch
 import torch.nn as nn
 import torchvision
 
+from errors import UsageError
 from sim.tasks import ENVIRONMENTS, TASKS
-from trainer.config import TrainConfig
+from trainer.config import ConfigError, TrainConfig
 
 log = logging.getLogger(__name__)
 
@@ -83,7 +84,7 @@ def load_pretrained(net: nn.Module, pretrained: str | None) -> str:
     missing, unexpected = net.load_state_dict(state, strict=False)
     missing = [k for k in missing if not k.startswith("fc.")]
     if missing or unexpected:
-        raise ValueError(f"{path} is not a ResNet-18 state dict (missing {missing[:3]}, "
+        raise UsageError(f"{path} is not a ResNet-18 state dict (missing {missing[:3]}, "
                          f"unexpected {unexpected[:3]})")
     log.info("resnet18: loaded pretrained weights from %s", path)
     return str(path)
@@ -110,7 +111,7 @@ class SmilNet(nn.Module):
     def __init__(self, config: TrainConfig):
         super().__init__()
         if config.backbone not in BACKBONES:
-            raise ValueError(f"unknown backbone {config.backbone!r}; expected one of "
+            raise ConfigError(f"unknown backbone {config.backbone!r}; expected one of "
                              f"{', '.join(BACKBONES)}")
         self.config = config
         self.backbone = BACKBONES[config.backbone](config)

@@ -12,6 +12,7 @@ import simplejpeg
 import torch
 import torch.nn as nn
 
+from errors import UsageError
 from sim.actions import Action
 from sim.tasks import TASK_INDEX
 from storage.schema import JPEG_QUALITY
@@ -37,7 +38,7 @@ class ExportWrapper(nn.Module):
 class PolicyRuntime:
     def __init__(self, ckpt: Checkpoint, backend: str = "eager", export_path: Path | None = None):
         if backend not in BACKENDS:
-            raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+            raise UsageError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
         self.ckpt = ckpt
         self.backend = backend
         self.width, self.height = ckpt.config.input_size
@@ -51,7 +52,7 @@ class PolicyRuntime:
             import onnxruntime as ort
 
             if export_path is None:
-                raise ValueError("the onnx backend runs an exported file: pass its path")
+                raise UsageError("the onnx backend runs an exported file: pass its path")
             opts = ort.SessionOptions()
             opts.intra_op_num_threads = torch.get_num_threads()
             self._session = ort.InferenceSession(str(export_path), opts,

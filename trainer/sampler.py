@@ -8,6 +8,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from sim.tasks import TASKS
+from storage.training_view import SelectionError
 
 STEER_BINS = np.array([0.025, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4])  # edges of |steering| bins
 
@@ -51,7 +52,7 @@ class BalancedBatches:
         self.pools = [indices[m] for m in masks]
         empty = [TASKS[t] for t, p in enumerate(self.pools) if len(p) == 0]
         if empty:
-            raise ValueError(f"balanced batches need every task; no frames of {', '.join(empty)}")
+            raise SelectionError(f"balanced batches need every task; no frames of {', '.join(empty)}")
         self.batches = max(1, len(indices) // batch_size)
         self.rng = np.random.default_rng(seed)
         self._orders = [self.rng.permutation(p) for p in self.pools]

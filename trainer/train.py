@@ -17,11 +17,11 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from storage.training_view import TrainingView
+from storage.training_view import SelectionError, TrainingView
 from trainer.augment import to_input
 from trainer.batches import BatchMaker, Images, model_layout
 from trainer.checkpoint import save_checkpoint
-from trainer.config import TrainConfig
+from trainer.config import ConfigError, TrainConfig
 from trainer.models import SmilNet, build_model
 from trainer.sampler import batches_for, steering_weights
 
@@ -52,7 +52,7 @@ def make_optimizer(net: SmilNet, c: TrainConfig) -> torch.optim.Optimizer:
                                weight_decay=c.weight_decay)
     if c.optimizer == "adam":
         return torch.optim.AdamW(net.parameters(), lr=c.lr, weight_decay=c.weight_decay)
-    raise ValueError(f"unknown optimizer {c.optimizer!r}")
+    raise ConfigError(f"unknown optimizer {c.optimizer!r}")
 
 
 def make_schedule(opt: torch.optim.Optimizer, c: TrainConfig):
@@ -116,7 +116,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     c = config
     train_idx, val_idx = view.train_indices, view.val_indices
     if len(train_idx) == 0:
-        raise ValueError("the training split is empty: record more episodes")
+        raise SelectionError("the training split is empty: record more episodes")
     net = build_model(c).to(dev)
     if c.channels_last and dev.type == "cuda":
         net = net.to(memory_format=torch.channels_last)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import sys
 
+from errors import UsageError
+
 
 def register(sub) -> None:
     p = sub.add_parser("bench", help="run the benchmarks (each reports a ratio to its baseline)")
@@ -21,7 +23,7 @@ def run(args) -> int:
                 if not args.only or any(b.name.startswith(o) for o in args.only)]
     if not selected:
         names = ", ".join(b.name for b in BENCHMARKS)
-        raise ValueError(f"no benchmark matches {args.only} (have: {names})")
+        raise UsageError(f"no benchmark matches {args.only} (have: {names})")
     results = run_benchmarks(selected, progress=sys.stderr)
     if args.json:
         print(json.dumps({"results": [r.to_dict() for r in results]}))

@@ -11,6 +11,7 @@ from tqdm import tqdm
 from app.commands.common import add_data_arg, image_size, positive_int, task_list
 from app.dart_noise import DartSettings
 from app.expert_recording import Demo, record_demos
+from errors import UsageError
 from sim.floors import load_floors, parse_floor_spec
 from sim.mapfile import load_map
 from sim.tasks import TASK_INDEX, TASKS
@@ -111,15 +112,15 @@ def _settings(args, data: DataDir) -> DartSettings:
         return noise_settings(args.noise)
     k = args.dart_iteration
     if any(args.noise):
-        raise ValueError("--noise and --dart-iteration both set the noise: give one of them")
+        raise UsageError("--noise and --dart-iteration both set the noise: give one of them")
     if k < 0:
-        raise ValueError(f"--dart-iteration must be 0 or more, got {k}")
+        raise UsageError(f"--dart-iteration must be 0 or more, got {k}")
     iterations = {it.iteration: it for it in data.catalog.dart_iterations()}
     if k == 0:
         return DartSettings(enabled=False, iteration=0)
     if k not in iterations:
         have = ", ".join(map(str, sorted(iterations))) or "none"
-        raise ValueError(f"no DART iteration {k} in the catalog of {args.data} (have: {have}); "
+        raise UsageError(f"no DART iteration {k} in the catalog of {args.data} (have: {have}); "
                          "estimate it first (smil dart-estimate, or the page's DART panel)")
     it = iterations[k]
     return DartSettings(enabled=True, alpha=it.alpha, iteration=k,

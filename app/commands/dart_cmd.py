@@ -13,6 +13,7 @@ import numpy as np
 
 from app.commands.common import add_data_arg, int_list, positive_int
 from app.dart_noise import MAX_ALPHA
+from errors import UsageError
 
 
 def register(sub) -> None:
@@ -54,7 +55,7 @@ def run(args) -> int:
     data = DataDir(args.data)
     done = [it.iteration for it in data.catalog.dart_iterations()]
     if done:  # checked before anything is collected: the loop starts at iteration 0
-        raise ValueError(f"{args.data} already holds DART iterations {min(done)} to {max(done)} "
+        raise UsageError(f"{args.data} already holds DART iterations {min(done)} to {max(done)} "
                          "from an earlier run; give `smil dart` a new --data folder, or go on "
                          f"by hand with `smil collect --dart-iteration {max(done)}`")
     table = []
@@ -83,7 +84,7 @@ def estimate_next(args) -> int:
     from trainer.runtime import PolicyRuntime
 
     if not 0 <= args.alpha <= MAX_ALPHA:
-        raise ValueError(f"--alpha must be in [0, {MAX_ALPHA:g}], got {args.alpha}")
+        raise UsageError(f"--alpha must be in [0, {MAX_ALPHA:g}], got {args.alpha}")
     data = DataDir(args.data)
     runtime = PolicyRuntime.load(args.checkpoint)
     cfg = runtime.ckpt.config

@@ -7,6 +7,7 @@ import sys
 from app.auth import InsecureBindError, resolve_token
 from app.commands.common import add_data_arg
 from app.robots.flags import add_robot_flags, robot_config
+from errors import UsageError
 
 
 def register(sub) -> None:
@@ -36,7 +37,7 @@ def run(args) -> int:
         print(f"smil: error: {e}", file=sys.stderr)
         return 2
     if not 0 < args.max_throttle <= 1:
-        raise ValueError(f"--max-throttle must be in (0, 1], got {args.max_throttle}")
+        raise UsageError(f"--max-throttle must be in (0, 1], got {args.max_throttle}")
     config = ServeConfig(robot=robot_config(args), host=args.host, port=args.port,
                          data=args.data, rate_hz=args.rate, viser=not args.no_viser,
                          viser_port=args.viser_port, max_throttle=args.max_throttle)

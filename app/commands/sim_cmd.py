@@ -10,6 +10,7 @@ from PIL import Image
 from tqdm import tqdm
 
 from app.commands.common import image_size, positive_int
+from errors import UsageError
 from sim.env import SimEnv, as_world, start_pose
 from sim.expert import make_expert
 from sim.mapfile import load_map
@@ -119,7 +120,7 @@ def generate(args) -> int:
     from sim.generate import generate as generate_floor
 
     if args.seed < 0:
-        raise ValueError(f"--seed must be non-negative, got {args.seed}")
+        raise UsageError(f"--seed must be non-negative, got {args.seed}")
     args.out.mkdir(parents=True, exist_ok=True)
     written = []
     for seed in tqdm(range(args.seed, args.seed + args.count), desc="floors", unit="floor",

@@ -11,6 +11,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from app.commands.common import FLIP_HELP, add_data_arg, flip_list, int_list, positive_int, task_list
+from errors import UsageError
 from sim.tasks import ENVIRONMENTS, TASKS
 
 
@@ -86,7 +87,7 @@ def _names(text: str | None, what: str):
         return None
     names = tuple(n.strip() for n in text.split(",") if n.strip())
     if not names:
-        raise ValueError(f"no {what} in {text!r}")
+        raise UsageError(f"no {what} in {text!r}")
     return names
 
 

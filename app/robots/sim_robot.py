@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from app.robots.base import CameraFrame, Robot, RobotConfig
+from errors import UsageError
 from sim.actions import Action
 from sim.appearance import randomized
 from sim.env import SimEnv, as_world, start_pose
@@ -32,7 +33,7 @@ class SimRobot(Robot):
     def __init__(self, map_name: str = "floor3", width: int = 320, height: int = 240,
                  dt: float = 0.05, appearance: str = "fixed"):
         if appearance not in ("fixed", "random"):
-            raise ValueError(f"appearance must be 'fixed' or 'random', got {appearance!r}")
+            raise UsageError(f"appearance must be 'fixed' or 'random', got {appearance!r}")
         self.appearance = appearance
         self.world: World = as_world(load_map(map_name))
         self._env = SimEnv(self.world, width, height, dt=dt)

@@ -87,3 +87,24 @@ def test_train_takes_the_flip_and_colour_settings_into_the_checkpoint(tmp_path):
     bad = smil("train", "--data", str(data), "--flip-tasks", "fly", "--out", str(tmp_path / "c"),
                check=False)
     assert bad.returncode == 2 and "unknown task" in bad.stderr and "fly" in bad.stderr
+
+
+def test_our_errors_are_one_line_and_a_bug_keeps_its_traceback(monkeypatch, capsys):
+    """The command line turns the project's errors (SmilError) into exit 2 with one line;
+    any other exception, a ValueError included, is a bug and is not hidden."""
+    from app import cli
+    from app.commands import bench_cmd
+    from errors import SmilError
+
+    def refuse(_args):
+        raise SmilError("the floor is lava")
+
+    def bug(_args):
+        raise ValueError("a bug")
+
+    monkeypatch.setattr(bench_cmd, "run", refuse)
+    assert cli.main(["bench"]) == 2
+    assert capsys.readouterr().err == "smil: error: the floor is lava\n"
+    monkeypatch.setattr(bench_cmd, "run", bug)
+    with pytest.raises(ValueError, match="a bug"):
+        cli.main(["bench"])
