@@ -6,7 +6,6 @@ import json
 import math
 import threading
 import time
-from dataclasses import dataclass
 
 from errors import SmilError
 from sim.actions import Action
@@ -56,12 +55,6 @@ def _short(v: object, limit: int = 40) -> str:
         return f"an integer of about {int(v.bit_length() * 0.30103) + 1} digits"
     text = repr(v)
     return text if len(text) <= limit else text[:limit] + "…"
-
-
-@dataclass(frozen=True)
-class Lease:
-    driver_id: str | None
-    since: float
 
 
 class Teleop:

@@ -8,6 +8,7 @@ import numpy as np
 
 from bench import Benchmark, Result, rate
 from bench.numpy_caster import NumpyCaster
+from sim.dynamics import wrap_angle
 from sim.env import SimEnv, VecEnv
 from sim.mapfile import load_map, parse_map
 from sim.render import Renderer
@@ -66,7 +67,7 @@ def obstacles_in_view(world: World, pose, hfov: float = math.pi / 2) -> int:
     n = 0
     for ob in world.spec.obstacles:
         ang = math.atan2(ob.center[1] - y, ob.center[0] - x) - yaw
-        if abs((ang + math.pi) % (2 * math.pi) - math.pi) < hfov / 2:
+        if abs(wrap_angle(ang)) < hfov / 2:
             n += 1
     return n
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim.actions import MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED
@@ -9,6 +11,9 @@ from sim.world import World
 
 
 def wrap_angle(a):
+    """An angle, or an array of them, into [-pi, pi): a float stays a float."""
+    if isinstance(a, int | float):
+        return (a + math.pi) % (2 * math.pi) - math.pi
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 

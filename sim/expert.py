@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from sim.actions import MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, STOP, Action
+from sim.dynamics import wrap_angle
 from sim.mapfile import Region
 from sim.planner import Grid, descend, grid_for
 from sim.world import World
@@ -42,8 +43,8 @@ class Follower:
         path = descend(field, r, c, 64)
         near = self._point_at(path, (r, c), LOOKAHEAD)
         far = self._point_at(path, (r, c), FAR_LOOKAHEAD)
-        err = _wrap(math.atan2(near[1] - y, near[0] - x) - yaw)
-        bend = _wrap(math.atan2(far[1] - y, far[0] - x) - yaw)
+        err = wrap_angle(math.atan2(near[1] - y, near[0] - x) - yaw)
+        bend = wrap_angle(math.atan2(far[1] - y, far[0] - x) - yaw)
         turn = max(-MAX_TURN_RATE, min(MAX_TURN_RATE, TURN_GAIN * err))
         # slow for sharp heading errors (turn in place past ~60 degrees) and coming bends
         v = CRUISE_SPEED * max(0.0, 1.0 - abs(err) / 1.05) * (1.0 - 0.5 * min(1.0, abs(bend) / 1.5))
@@ -241,6 +242,3 @@ EXPERTS: dict[str, type[Expert]] = {
 def make_expert(world: World, task: str, seed: int | None = None) -> Expert:
     return EXPERTS[task](world, seed)
 
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi

@@ -16,7 +16,6 @@ TASKS: tuple[str, ...] = (
 TASK_INDEX: dict[str, int] = {name: i for i, name in enumerate(TASKS)}
 
 ENVIRONMENTS: tuple[str, ...] = ("hallway", "classroom")
-ENVIRONMENT_INDEX: dict[str, int] = {name: i for i, name in enumerate(ENVIRONMENTS)}
 
 # Where each task starts (paper Table I): the region kind its start poses must lie in.
 START_KIND: dict[str, str] = {

@@ -121,13 +121,6 @@ class Catalog:
         with self.session() as s:
             return list(s.exec(q.order_by(Episode.start_time, Episode.id)))
 
-    def delete_episode_row(self, episode_id: str) -> None:
-        with self.session() as s:
-            ep = s.get(Episode, episode_id)
-            if ep is not None:
-                s.delete(ep)
-                s.commit()
-
     def replace_episodes(self, rows: list[Episode]) -> None:
         """All episode rows at once, in one transaction: if any row fails, the catalog
         keeps what it had."""

@@ -42,8 +42,8 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
+from mcap.writer import MCAP0_MAGIC as MAGIC  # the file's first and last 8 bytes
 
-MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 _MESSAGE_FIELDS = 2 + 4 + 8 + 8
 _CHUNK = struct.Struct("<BQQQQIIQ")  # opcode, length, start, end, size, crc, "" (len 0), records

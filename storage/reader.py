@@ -22,6 +22,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import MessageIndex
+from mcap.writer import MCAP0_MAGIC as MAGIC  # the file's first and last 8 bytes
 
 from errors import SmilError
 from storage.schema import (
@@ -41,8 +42,6 @@ from storage.schema import (
     EpisodeMeta,
     FrameRecord,
 )
-
-MAGIC = b"\x89MCAP0\r\n"
 
 
 class EpisodeFileError(SmilError, ValueError):

@@ -16,11 +16,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-import simplejpeg
-from PIL import Image
 
 from errors import SmilError
 from storage.datadir import DataDir, edits_of
+from storage.images import decode_resize
 from storage.models import Episode
 
 CACHE_VERSION = 2
@@ -189,16 +188,6 @@ def _build(data, episodes, path, size, environments, val_fraction, seed, progres
 
 def _used(ep: Episode) -> tuple[int, int]:
     return edits_of(ep).used_range(ep.frames)
-
-
-def decode_resize(jpeg: bytes, w: int, h: int) -> np.ndarray:
-    """JPEG to (h, w, 3) uint8, exactly as the cache does it (the policy runtime uses this
-    too, so training and deployment see the same pixels)."""
-    # libjpeg-turbo scales by 1/2, 1/4, 1/8 while decoding; the rest is a Pillow resize
-    img = simplejpeg.decode_jpeg(jpeg, colorspace="RGB", min_width=w, min_height=h)
-    if img.shape[0] != h or img.shape[1] != w:
-        img = np.asarray(Image.fromarray(img).resize((w, h), Image.BILINEAR))
-    return img
 
 
 def _load(path: Path, built: bool) -> TrainingView:

@@ -152,13 +152,3 @@ class Augmenter:
         x.addcmul_(noise, self._u(b, 0.0, self.c.noise_std).view(-1, 1, 1, 1))
         x.mul_(self.keep.window(b, (h, w, c)).permute(0, 3, 1, 2))
         return x.clamp_(0.0, 1.0)
-
-    def __call__(self, batch: torch.Tensor, actions: torch.Tensor,
-                 task: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """A (B, H, W, 3) uint8 batch, augmented: (B, 3, H, W) float in [0, 1], and the
-        actions with the mirrored samples' steering negated. (Training applies the same
-        steps while it gathers the batch: `trainer.batches.BatchMaker`.)"""
-        geometry = self.geometry(task, batch.shape[1], batch.shape[2])
-        idx = torch.arange(len(batch), device=batch.device)
-        x = self.photometric(gather_pixels(batch, idx, geometry))
-        return x, geometry.mirror_actions(actions)

@@ -69,7 +69,7 @@ def _check_fits(path: Path, config: TrainConfig, state: dict[str, torch.Tensor])
 
 def preprocess_of(config: TrainConfig) -> dict:
     w, h = config.input_size
-    return {"input": "jpeg", "resize": "storage.training_view.decode_resize", "width": w,
+    return {"input": "jpeg", "resize": "storage.images.decode_resize", "width": w,
             "height": h, "scale": 1 / 255, "mean": list(MEAN), "std": list(STD),
             "layout": "NCHW RGB"}
 

@@ -19,11 +19,11 @@ from collections.abc import Callable
 
 import numba
 import numpy as np
-from PIL import Image
 
 from sim.tasks import TASK_INDEX, TASKS
 from sim.trials import TrialResult, run_trials
 from sim.world import World
+from storage.images import resize
 from trainer.runtime import PolicyRuntime
 
 RECORDED_CAMERA = (320, 240)
@@ -43,8 +43,7 @@ def policy_view(runtime: PolicyRuntime, camera: tuple[int, int] = RECORDED_CAMER
         return (2 * w, 2 * h), _box2
     if (cw, ch) == (w, h):
         return camera, lambda obs: obs
-    return camera, lambda obs: np.stack([
-        np.asarray(Image.fromarray(o).resize((w, h), Image.BILINEAR)) for o in obs])
+    return camera, lambda obs: np.stack([resize(o, w, h) for o in obs])
 
 
 @numba.njit(cache=True, parallel=True)

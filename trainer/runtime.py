@@ -1,6 +1,6 @@
 """The robot-side policy: load a checkpoint (or its TorchScript / ONNX export), take a
 camera frame and a task, return an action, with exactly the preprocessing of training
-(`storage.training_view.decode_resize` on the recorded JPEG)."""
+(`storage.images.decode_resize` on the recorded JPEG; no catalog is imported)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ import torch.nn as nn
 from errors import UsageError
 from sim.actions import Action
 from sim.tasks import TASK_INDEX
+from storage.images import decode_resize
 from storage.schema import JPEG_QUALITY
-from storage.training_view import decode_resize
 from trainer.checkpoint import Checkpoint, load_checkpoint
 
 BACKENDS = ("eager", "torchscript", "onnx")

@@ -21,6 +21,7 @@ from app.robots import create2_protocol as oi
 from app.robots.base import CameraFrame, Robot, RobotConfig
 from app.robots.cameras import Camera, OpenCVCamera, RenderedCamera
 from sim.actions import STOP, Action
+from sim.dynamics import wrap_angle
 
 log = logging.getLogger(__name__)
 WATCHDOG_S = 0.5
@@ -202,5 +203,4 @@ def _odometry(pose, encoders, before) -> tuple[float, float, float]:
     x, y, yaw = pose
     d, turn = (left + right) / 2, (right - left) / oi.WHEEL_BASE_M
     mid = yaw + turn / 2
-    yaw = (yaw + turn + math.pi) % (2 * math.pi) - math.pi
-    return x + d * math.cos(mid), y + d * math.sin(mid), yaw
+    return x + d * math.cos(mid), y + d * math.sin(mid), wrap_angle(yaw + turn)

@@ -22,6 +22,7 @@ import tty
 import numpy as np
 
 from app.robots import create2_protocol as oi
+from sim.dynamics import wrap_angle
 from sim.world import World
 
 ARGUMENT_BYTES = {oi.START: 0, oi.SAFE: 0, oi.FULL: 0, oi.STOP: 0, 7: 0,  # 7: reset
@@ -151,7 +152,7 @@ class Create2Emulator:
                 return
             if self.world is not None:
                 self.bumps = 0
-            self.pose = (nx, ny, (yaw + w * dt + math.pi) % (2 * math.pi) - math.pi)
+            self.pose = (nx, ny, wrap_angle(yaw + w * dt))
             self._counts[0] += left * dt / oi.M_PER_COUNT
             self._counts[1] += right * dt / oi.M_PER_COUNT
 

@@ -8,6 +8,7 @@ import textwrap
 import time
 
 from storage.datadir import DataDir
+from storage.models import Episode
 from tests.storage.helpers import frame, meta
 
 WRITER = textwrap.dedent("""
@@ -78,7 +79,9 @@ def test_a_finished_file_the_catalog_does_not_list_is_catalogued_at_open(data):
     from tests.storage.helpers import record
 
     ep = record(data, n=15)
-    data.catalog.delete_episode_row(ep.id)
+    with data.catalog.session() as s:  # the row is gone, the file is not
+        s.delete(s.get(Episode, ep.id))
+        s.commit()
     reopened = DataDir(data.root)
     assert [e.id for e in reopened.recovered] == [ep.id]
     assert reopened.catalog.episode(ep.id).frames == 15

@@ -98,3 +98,15 @@ def test_missing_imagenet_weights_fall_back_to_random_with_a_log_line(tmp_path, 
     with caplog.at_level(logging.WARNING):
         ResNet18Backbone("imagenet")
     assert "random initialisation" in caplog.text
+
+
+def test_the_robot_side_runtime_does_not_import_the_catalog():
+    """A robot only running a policy needs torch and the JPEG step, not SQLModel or alembic."""
+    import subprocess
+    import sys
+
+    code = ("import sys, trainer.runtime; print(sorted(m for m in sys.modules "
+            "if m.split('.')[0] in ('sqlmodel', 'sqlalchemy', 'alembic') "
+            "or m in ('storage.catalog', 'storage.training_view')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

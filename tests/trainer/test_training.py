@@ -62,6 +62,15 @@ def _plain(**kw):
     return Augmenter(tiny_config(**{**base, **kw}), torch.device("cpu"), seed=0)
 
 
+def _augment(aug, batch, actions, task):
+    """A (B, H, W, 3) uint8 batch augmented as a training batch is: (B, 3, H, W) floats and
+    the actions with the mirrored samples' steering negated (trainer.batches does these
+    steps while it gathers a batch)."""
+    geometry = aug.geometry(task, batch.shape[1], batch.shape[2])
+    x = aug.photometric(gather_pixels(batch, torch.arange(len(batch)), geometry))
+    return x, geometry.mirror_actions(actions)
+
+
 def _images(n, h=6, w=8):
     return torch.randint(0, 256, (n, h, w, 3), dtype=torch.uint8)
 
@@ -87,7 +96,7 @@ def test_augmenter_flips_only_the_allowed_tasks():
     a = torch.tensor([[0.5, 0.5]] * 400)
     task = torch.tensor([0] * 100 + [1] * 100 + [2] * 100 + [3] * 100)
     images = _images(400)
-    x, out = aug(images, a.clone(), task)
+    x, out = _augment(aug, images, a.clone(), task)
     flipped = out[:, 0] < 0
     assert 20 < int(flipped[:100].sum()) < 80 and 20 < int(flipped[100:200].sum()) < 80
     assert not bool(flipped[200:].any())  # goal-directed tasks are never mirrored by default
@@ -101,7 +110,7 @@ def test_augmenter_flips_only_the_allowed_tasks():
 def test_shift_crop_moves_each_image_by_whole_pixels_with_the_border_repeated():
     aug = _plain(crop_shift=0.25, flip_tasks=())
     images = _images(16, 8, 12)
-    x, _ = aug(images, torch.zeros(16, 2), torch.zeros(16, dtype=torch.long))
+    x, _ = _augment(aug, images, torch.zeros(16, 2), torch.zeros(16, dtype=torch.long))
     padded = torch.nn.functional.pad(to_input(images), (3, 3, 2, 2), mode="replicate")
     shifts = set()
     for i in range(16):  # each output is some (dy, dx) window of its own padded image
@@ -116,7 +125,7 @@ def test_contrast_and_noise_are_drawn_per_sample():
     aug = _plain(contrast=(0.5, 1.5), noise_std=0.05)
     images = torch.full((64, 20, 30, 3), 128, dtype=torch.uint8)
     images[:, :, :15] = 64  # two halves, so contrast has something to stretch
-    x, _ = aug(images, torch.zeros(64, 2), torch.full((64,), 2))
+    x, _ = _augment(aug, images, torch.zeros(64, 2), torch.full((64,), 2))
     spread = (x[:, :, :, 15:].mean(dim=(1, 2, 3)) - x[:, :, :, :15].mean(dim=(1, 2, 3))) / (64 / 255)
     assert 0.5 - 0.05 < float(spread.min()) and float(spread.max()) < 1.5 + 0.05
     assert float(spread.std()) > 0.1  # a contrast per sample
@@ -132,7 +141,7 @@ def test_colour_changes_permute_and_scale_each_samples_channels():
     aug = _plain(channel_shuffle=0.5, channel_gain=0.2)
     images = torch.zeros((400, 4, 4, 3), dtype=torch.uint8)
     images[..., 0], images[..., 1], images[..., 2] = 200, 100, 10  # three distinct levels
-    x, _ = aug(images, torch.zeros(400, 2), torch.full((400,), 2))
+    x, _ = _augment(aug, images, torch.zeros(400, 2), torch.full((400,), 2))
     level = x.mean(dim=(2, 3)) * 255  # (B, 3): per channel
     order = level.argsort(dim=1, descending=True)
     kept = (order == torch.tensor([0, 1, 2])).all(dim=1).float().mean()
@@ -141,13 +150,13 @@ def test_colour_changes_permute_and_scale_each_samples_channels():
     brightest = level.max(dim=1).values
     assert 200 * 0.8 - 1 < float(brightest.min()) and float(brightest.max()) < 200 * 1.2 + 1
     assert float(brightest.std()) > 10  # a gain per sample
-    off = _plain()(images, torch.zeros(400, 2), torch.full((400,), 2))[0]
+    off = _augment(_plain(), images, torch.zeros(400, 2), torch.full((400,), 2))[0]
     assert torch.allclose(off.mean(dim=(2, 3)) * 255, torch.tensor([200.0, 100.0, 10.0]), atol=0.5)
 
 
 def test_pixel_dropout_zeroes_about_its_fraction_per_sample():
     aug = _plain(pixel_dropout=0.1)
-    x, _ = aug(torch.full((64, 20, 30, 3), 128, dtype=torch.uint8), torch.zeros(64, 2),
+    x, _ = _augment(aug, torch.full((64, 20, 30, 3), 128, dtype=torch.uint8), torch.zeros(64, 2),
                torch.full((64,), 2))
     zero = x == 0
     assert torch.equal(zero.all(dim=1), zero.any(dim=1))  # whole pixels, all channels
