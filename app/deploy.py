@@ -12,7 +12,7 @@ from app.policy import PolicySource
 from app.status import Deployment
 from errors import SmilError
 from storage.catalog import Catalog
-from storage.models import TrainingJob
+from storage.models import Job
 
 log = logging.getLogger(__name__)
 
@@ -34,7 +34,7 @@ def deploy_checkpoint(catalog: Catalog, data_root, loop: ControlLoop, checkpoint
     return Deployment(mode=loop.mode, policy=loop.policy.describe())
 
 
-def deploy_after_training(catalog: Catalog, data_root, loop: ControlLoop, job: TrainingJob) -> None:
+def deploy_after_training(catalog: Catalog, data_root, loop: ControlLoop, job: Job) -> None:
     """"Train and deploy": deploy the job's checkpoint if training went well, and write
     what happened into the job's result (`deployed`, and `deploy_error` when it did not),
     which the page shows with the job."""

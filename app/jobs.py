@@ -29,7 +29,7 @@ from app.http_edge import Seed
 from errors import SmilError
 from sim.tasks import TASK_INDEX, TASKS
 from storage.datadir import DataDir
-from storage.models import Checkpoint, TrainingJob
+from storage.models import Checkpoint, Job
 from storage.schema import MAX_DART_ITERATION
 
 log = logging.getLogger(__name__)
@@ -171,7 +171,7 @@ class TrainJob:
             argv += ["--maps", ",".join(p.maps)]
         return argv
 
-    def finish(self, job: TrainingJob, p: TrainParams, paths: JobPaths, runner: JobRunner) -> dict:
+    def finish(self, job: Job, p: TrainParams, paths: JobPaths, runner: JobRunner) -> dict:
         ckpt = runner.register_checkpoint(runner.checkpoint_path(job.id), source="trained",
                                           checkpoint_id=job.id)
         job.checkpoint_id = ckpt.id
@@ -187,7 +187,7 @@ class EvalJob:
                 floors_for_job(p.map, runner.data), "--data", str(runner.data.root),
                 "--trials", str(p.trials), "--seed", str(p.seed), "--json"]
 
-    def finish(self, job: TrainingJob, p: EvalParams, paths: JobPaths, runner: JobRunner) -> dict:
+    def finish(self, job: Job, p: EvalParams, paths: JobPaths, runner: JobRunner) -> dict:
         job.checkpoint_id = p.checkpoint_id
         return json.loads(paths.stdout.read_text())
 
@@ -203,7 +203,7 @@ class DartEstimateJob:
             argv += ["--dart-iterations", ",".join(map(str, p.dart_iterations))]
         return argv
 
-    def finish(self, job: TrainingJob, p: DartEstimateParams, paths: JobPaths,
+    def finish(self, job: Job, p: DartEstimateParams, paths: JobPaths,
                runner: JobRunner) -> dict:
         job.checkpoint_id = p.checkpoint_id
         return json.loads(paths.stdout.read_text())
@@ -214,7 +214,7 @@ JOB_KINDS = {"train": TrainJob(), "eval": EvalJob(), "dart_estimate": DartEstima
 
 # -- running them -----------------------------------------------------------------------------
 class JobRunner:
-    def __init__(self, data: DataDir, on_done: Callable[[TrainingJob], None] | None = None,
+    def __init__(self, data: DataDir, on_done: Callable[[Job], None] | None = None,
                  command: list[str] | None = None):
         self.data = data
         self.on_done = on_done  # called from the watcher thread when a job ends well, before
@@ -247,7 +247,7 @@ class JobRunner:
                 self.data.catalog.put(job)
 
     # -- submit, cancel ---------------------------------------------------------------------
-    def submit(self, kind: str, params: dict) -> TrainingJob:
+    def submit(self, kind: str, params: dict) -> Job:
         if kind not in JOB_KINDS:
             raise JobError(f"unknown job kind {kind!r}; expected one of {', '.join(JOB_KINDS)}")
         spec = JOB_KINDS[kind]
@@ -257,7 +257,7 @@ class JobRunner:
         argv = spec.argv(p, paths, self)  # raises NotFound for an unknown checkpoint
         paths.dir.mkdir(parents=True)
         (paths.dir / "argv.json").write_text(json.dumps(argv))
-        job = TrainingJob(id=job_id, kind=kind, params=p.model_dump(), status="queued",
+        job = Job(id=job_id, kind=kind, params=p.model_dump(), status="queued",
                           log_path=str(paths.log.relative_to(self.data.root)))
         self.data.catalog.put(job)
         with self._lock:
@@ -265,7 +265,7 @@ class JobRunner:
         self._start_next()
         return self.data.catalog.job(job_id)
 
-    def cancel(self, job_id: str) -> TrainingJob:
+    def cancel(self, job_id: str) -> Job:
         job = self.data.catalog.job(job_id)
         if job.status in FINAL:
             raise JobError(f"job {job_id} has already ended ({job.status})")
@@ -421,7 +421,7 @@ def _now() -> datetime:
     return datetime.now(UTC)
 
 
-def job_json(job: TrainingJob) -> dict:
+def job_json(job: Job) -> dict:
     return job.model_dump(mode="json")
 
 

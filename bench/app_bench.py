@@ -61,7 +61,7 @@ def _start(tmp: Path):
 
     import uvicorn
 
-    from app.runtime import ServeConfig, build
+    from app.assembly import ServeConfig, build
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -18,7 +18,7 @@ from sqlalchemy.exc import DatabaseError
 from sqlmodel import Session, SQLModel, create_engine, select
 
 from errors import SmilError
-from storage.models import Checkpoint, DartIteration, Episode, TrainingJob, utcnow
+from storage.models import Checkpoint, DartIteration, Episode, Job, utcnow
 
 MIGRATIONS = Path(__file__).parent / "migrations"
 
@@ -144,12 +144,12 @@ class Catalog:
         with self.session() as s:
             return list(s.exec(select(DartIteration).order_by(DartIteration.iteration)))
 
-    def jobs(self) -> list[TrainingJob]:
+    def jobs(self) -> list[Job]:
         with self.session() as s:
-            return list(s.exec(select(TrainingJob).order_by(TrainingJob.created_at)))
+            return list(s.exec(select(Job).order_by(Job.created_at)))
 
-    def job(self, job_id: str) -> TrainingJob:
-        return self._get(TrainingJob, job_id, "job")
+    def job(self, job_id: str) -> Job:
+        return self._get(Job, job_id, "job")
 
     def checkpoints(self) -> list[Checkpoint]:
         with self.session() as s:

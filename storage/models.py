@@ -62,8 +62,10 @@ class DartIteration(SQLModel, table=True):
     created_at: datetime = Field(default_factory=utcnow)
 
 
-class TrainingJob(SQLModel, table=True):
+class Job(SQLModel, table=True):
     """A job run as its own process (train, eval, dart_estimate); see app.jobs."""
+
+    __tablename__ = "trainingjob"  # its name since the first catalog: every kind of job
 
     id: str = Field(primary_key=True)
     kind: str  # train, eval, dart_estimate

@@ -20,21 +20,25 @@ class Images:
 
     def __init__(self, view: TrainingView, device: torch.device):
         self.device = device
-        self.on_device = device.type == "cpu"  # the whole set where the batches are used
         if view.images.nbytes <= IN_MEMORY_LIMIT:
             self.source = torch.from_numpy(np.array(view.images))  # a writable copy in RAM
             if device.type == "cuda" and view.images.nbytes <= GPU_SHARE * _free_memory(device):
                 self.source = self.source.to(device)  # batches are gathered on the GPU
-                self.on_device = True
             elif device.type == "cuda":
                 self.source = self.source.pin_memory()
         else:
             self.source = None
             self.view = view
 
+    @property
+    def resident(self) -> bool:
+        """Every image already lives where batches are used (RAM for the CPU, the GPU's
+        memory for the GPU): a batch is one gather, no copy."""
+        return self.source is not None and self.source.device.type == self.device.type
+
     def batch(self, idx: np.ndarray, geometry: Geometry | None = None) -> torch.Tensor:
         """(B, H, W, 3) uint8 on the device, cropped and mirrored as `geometry` says."""
-        if self.source is not None and self.on_device:  # one gather
+        if self.resident:  # one gather
             idx_t = torch.from_numpy(idx).to(self.device, non_blocking=True)
             return gather_pixels(self.source, idx_t, geometry)
         if self.source is not None:

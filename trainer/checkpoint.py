@@ -30,7 +30,7 @@ class CheckpointError(SmilError, ValueError):
 
 
 @dataclass
-class Checkpoint:
+class LoadedCheckpoint:
     config: TrainConfig
     state_dict: dict[str, torch.Tensor]
     metrics: dict
@@ -104,12 +104,12 @@ def read_metadata(path: Path | str) -> dict[str, str]:
     return meta
 
 
-def load_checkpoint(path: Path | str) -> Checkpoint:
+def load_checkpoint(path: Path | str) -> LoadedCheckpoint:
     meta = read_metadata(path)
     try:
         config = TrainConfig.from_dict(json.loads(meta["config"]))
         state = load_file(str(path))
-        ckpt = Checkpoint(config, state, json.loads(meta.get("metrics", "{}")),
+        ckpt = LoadedCheckpoint(config, state, json.loads(meta.get("metrics", "{}")),
                           meta.get("dataset_hash", ""), json.loads(meta["preprocess"]),
                           json.loads(meta["tasks"]), json.loads(meta["environments"]))
     except (KeyError, ValueError, TypeError, SafetensorError) as e:

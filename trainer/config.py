@@ -28,7 +28,7 @@ class TrainConfig:
     input_size: tuple[int, int] = (80, 60)  # width, height
     epochs: int = 8
     batch_size: int = 128
-    optimizer: str = "adam"  # sgd | adam
+    optimizer: str = "adamw"  # sgd | adamw
     lr: float = 1e-3
     lr_step_epochs: int = 3  # divide the rate by lr_gamma every this many epochs
     lr_gamma: float = 0.1
@@ -78,6 +78,8 @@ class TrainConfig:
         out = {}
         for k, v in d.items():
             out[k] = tuple(v) if isinstance(v, list) else v
+        if out.get("optimizer") == "adam":  # what checkpoints before 2026-12-14 call AdamW
+            out["optimizer"] = "adamw"
         return cls(**out)
 
 
@@ -86,9 +88,9 @@ PRESETS: dict[str, dict] = {
     "paper": dict(backbone="resnet18", pretrained="imagenet", input_size=(224, 224), epochs=30,
                   batch_size=256, optimizer="sgd", lr=0.01, lr_step_epochs=5, lr_gamma=0.1,
                   momentum=0.9, weight_decay=5e-4),
-    # About ten minutes on a 2-core CPU: the compact backbone at 80x60, Adam.
+    # About ten minutes on a 2-core CPU: the compact backbone at 80x60, AdamW.
     "cpu-quick": dict(backbone="compact", pretrained=None, input_size=(80, 60), epochs=8,
-                      batch_size=128, optimizer="adam", lr=1e-3, lr_step_epochs=3, lr_gamma=0.3,
+                      batch_size=128, optimizer="adamw", lr=1e-3, lr_step_epochs=3, lr_gamma=0.3,
                       weight_decay=1e-5),
 }
 

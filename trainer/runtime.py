@@ -17,7 +17,7 @@ from sim.actions import Action
 from sim.tasks import TASK_INDEX
 from storage.images import decode_resize
 from storage.schema import JPEG_QUALITY
-from trainer.checkpoint import Checkpoint, load_checkpoint
+from trainer.checkpoint import LoadedCheckpoint, load_checkpoint
 
 BACKENDS = ("eager", "torchscript", "onnx")
 
@@ -36,7 +36,7 @@ class ExportWrapper(nn.Module):
 
 
 class PolicyRuntime:
-    def __init__(self, ckpt: Checkpoint, backend: str = "eager", export_path: Path | None = None):
+    def __init__(self, ckpt: LoadedCheckpoint, backend: str = "eager", export_path: Path | None = None):
         if backend not in BACKENDS:
             raise UsageError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
         self.ckpt = ckpt

@@ -50,7 +50,7 @@ def make_optimizer(net: SmilNet, c: TrainConfig) -> torch.optim.Optimizer:
     if c.optimizer == "sgd":
         return torch.optim.SGD(net.parameters(), lr=c.lr, momentum=c.momentum,
                                weight_decay=c.weight_decay)
-    if c.optimizer == "adam":
+    if c.optimizer == "adamw":
         return torch.optim.AdamW(net.parameters(), lr=c.lr, weight_decay=c.weight_decay)
     raise ConfigError(f"unknown optimizer {c.optimizer!r}")
 

@@ -29,7 +29,7 @@ def register(sub) -> None:
 def run(args) -> int:
     import uvicorn
 
-    from app.runtime import ServeConfig, build, page_url
+    from app.assembly import ServeConfig, build, page_url
 
     try:
         token, _ = resolve_token(args.host)

@@ -13,7 +13,7 @@ import httpx
 import pytest
 import uvicorn
 
-from app.runtime import ServeConfig, build
+from app.assembly import ServeConfig, build
 
 TOKEN = "test-token-123"
 

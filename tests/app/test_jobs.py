@@ -222,7 +222,7 @@ def test_a_restarted_server_marks_orphaned_jobs_interrupted_and_stops_them(tmp_p
 
     from app.jobs import JOB_ENV, JobRunner
     from storage.datadir import DataDir
-    from storage.models import TrainingJob
+    from storage.models import Job
 
     data = DataDir(tmp_path / "data")
     orphan = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
@@ -230,9 +230,9 @@ def test_a_restarted_server_marks_orphaned_jobs_interrupted_and_stops_them(tmp_p
     stranger = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
                                 start_new_session=True)
     try:
-        data.catalog.put(TrainingJob(id="train-x", kind="train", status="running", pid=orphan.pid))
-        data.catalog.put(TrainingJob(id="train-y", kind="train", status="running", pid=stranger.pid))
-        data.catalog.put(TrainingJob(id="eval-z", kind="eval", status="queued"))
+        data.catalog.put(Job(id="train-x", kind="train", status="running", pid=orphan.pid))
+        data.catalog.put(Job(id="train-y", kind="train", status="running", pid=stranger.pid))
+        data.catalog.put(Job(id="eval-z", kind="eval", status="queued"))
         JobRunner(data)  # what a server does when it starts
         assert orphan.wait(timeout=10) != 0  # its own orphan is stopped
         assert stranger.poll() is None  # a process that merely reuses a pid is left alone
@@ -247,13 +247,13 @@ def test_a_restarted_server_marks_orphaned_jobs_interrupted_and_stops_them(tmp_p
                                                  (float("nan"), "diverged")])
 def test_a_train_and_deploy_that_cannot_deploy_says_so_on_the_job(server, val_loss, words):
     from app.deploy import deploy_after_training
-    from storage.models import Checkpoint, TrainingJob
+    from storage.models import Checkpoint, Job
 
     state = server.state
     (state.data.root / "checkpoints" / "broken.safetensors").write_bytes(b"not a checkpoint")
     state.data.catalog.put(Checkpoint(id="broken", path="checkpoints/broken.safetensors",
                                       variant="smil", preset="cpu-quick"))
-    job = TrainingJob(id=f"train-broken-{val_loss}", kind="train", params={"deploy": True},
+    job = Job(id=f"train-broken-{val_loss}", kind="train", params={"deploy": True},
                       checkpoint_id="broken", status="done", result={"metrics": {"val_loss": val_loss}})
     driving = (server.status()["policy"] or {}).get("checkpoint_id")
     deploy_after_training(state.data.catalog, state.data.root, state.loop, job)

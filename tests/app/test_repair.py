@@ -78,7 +78,7 @@ def test_a_deleted_catalog_is_rebuilt_when_the_folder_opens(folder):
     (folder / "smil.db").unlink()
     for extra in folder.glob("smil.db-*"):
         extra.unlink()
-    from app.runtime import ServeConfig, build
+    from app.assembly import ServeConfig, build
 
     _, state, _ = build(ServeConfig(data=folder, viser=False), "t")
     assert summary(state.data.catalog) == before

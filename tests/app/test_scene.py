@@ -10,7 +10,7 @@ import viser
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from app.runtime import ServeConfig, build
+from app.assembly import ServeConfig, build
 from tests.app.conftest import TOKEN, free_port, start_server
 from tests.storage.helpers import record
 
