@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
-from pathlib import Path
 
-import numpy as np
-
-from app.dart_noise import MAX_ALPHA, DartSettings
+from app.checkpoints import checkpoint_path, new_id, register_checkpoint
+from app.dart_iterations import ZERO, from_estimate, record_iteration, settings_for
+from app.dart_noise import MAX_ALPHA
 from errors import UsageError
 from storage.datadir import DataDir
 from storage.models import DartIteration
@@ -37,27 +36,15 @@ class DartPlan:
             raise UsageError(f"alpha must be in [0, {MAX_ALPHA:g}], got {self.alpha}")
 
 
-def settings_for(data: DataDir, k: int) -> DartSettings:
-    """What iteration k collects with: no noise at 0, the catalogued Σ_α after."""
-    if k == 0:
-        return DartSettings(enabled=False, iteration=0)
-    it = {i.iteration: i for i in data.catalog.dart_iterations()}.get(k)
-    if it is None:
-        raise UsageError(f"no DART iteration {k} in the catalog of {data.root}")
-    return DartSettings(enabled=True, alpha=it.alpha, iteration=k,
-                        sigma=tuple(tuple(row) for row in it.sigma_alpha))
-
-
 def collect_iteration(data: DataDir, floors: list, plan: DartPlan, k: int, log=sys.stderr) -> dict:
     """Iteration k's expert episodes, spread over the floors. Episodes of k left by an
     interrupted run are set aside first (deleted, restorable), so k is collected whole."""
     from app.commands.collect_cmd import collect_episodes
     from sim.tasks import TASKS
 
-    if k == 0 and not data.catalog.dart_iterations():
-        put_iteration(data, DartIteration(iteration=0, alpha=plan.alpha, horizon=0.0,
-                                          sigma_hat=np.zeros((2, 2)).tolist(),
-                                          sigma_alpha=np.zeros((2, 2)).tolist()))
+    if k == 0 and not data.catalog.dart_iterations():  # the noise-free iteration, on record
+        record_iteration(data, DartIteration(iteration=0, alpha=plan.alpha, horizon=0.0,
+                                             sigma_hat=ZERO, sigma_alpha=ZERO))
     stale = [e.id for e in data.catalog.episodes() if e.dart_iteration == k]
     for eid in stale:
         data.set_deleted(eid, True)
@@ -70,9 +57,9 @@ def collect_iteration(data: DataDir, floors: list, plan: DartPlan, k: int, log=s
     return {"iteration": k, "episodes": sum(outcomes.values()), "outcomes": outcomes}
 
 
-def estimate_iteration(data: DataDir, plan: DartPlan, k: int, checkpoint: Path,
-                       progress: bool = True) -> dict:
-    """Train on iterations 0..k, estimate Σ̂ on the held-out episodes, record k + 1."""
+def estimate_iteration(data: DataDir, plan: DartPlan, k: int, progress: bool = True) -> dict:
+    """Train on iterations 0..k (the checkpoint catalogued as `dart-...`, like a job's),
+    estimate Σ̂ on the held-out episodes, record k + 1."""
     from sim.tasks import ENVIRONMENTS
     from storage.training_view import Selection, training_view
     from trainer.config import make_config
@@ -83,25 +70,18 @@ def estimate_iteration(data: DataDir, plan: DartPlan, k: int, checkpoint: Path,
     cfg = make_config("smil", plan.preset, epochs=plan.epochs, seed=plan.seed)
     view = training_view(data, Selection(dart_iterations=tuple(range(k + 1))), cfg.input_size,
                          ENVIRONMENTS, cfg.val_fraction, cfg.seed)
-    result = train(view, cfg, checkpoint, progress=progress)
+    checkpoint_id = new_id("dart")
+    path = checkpoint_path(data, checkpoint_id)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    result = train(view, cfg, path, progress=progress)
+    register_checkpoint(data, result.checkpoint, "trained", checkpoint_id)
     est = estimate(PolicyRuntime.load(result.checkpoint), view, plan.alpha,
-                   per_task=plan.per_task)
-    held_out = sorted({view.episode_ids[i] for i in set(view.episode_index[view.val_indices])})
-    put_iteration(data, DartIteration(iteration=k + 1, alpha=plan.alpha, horizon=est.horizon,
-                                      sigma_hat=est.sigma_hat.tolist(),
-                                      sigma_alpha=est.sigma_alpha.tolist(),
-                                      checkpoint_id=str(result.checkpoint), samples=est.samples,
-                                      episodes=held_out))
+                   per_task=plan.per_task).to_dict()
+    est["episodes"] = sorted({view.episode_ids[i] for i in set(view.episode_index[view.val_indices])})
+    # an interrupted run may have left k + 1: this estimate replaces it
+    record_iteration(data, from_estimate(k + 1, est, checkpoint_id), replace=True)
     return {"iteration": k, "val_loss": result.metrics.get("val_loss"), "next": k + 1,
-            "checkpoint": str(result.checkpoint), **est.to_dict()}
-
-
-def put_iteration(data: DataDir, row: DartIteration) -> None:
-    """Record an iteration, replacing the row an interrupted run may have left for it."""
-    old = {i.iteration: i for i in data.catalog.dart_iterations()}.get(row.iteration)
-    if old is not None:
-        row.id = old.id
-    data.catalog.put(row)
+            "checkpoint_id": checkpoint_id, **est}
 
 
 def split_episodes(total: int, iterations: int) -> list[int]:

@@ -201,8 +201,7 @@ def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, epis
                     appearance=plan.appearance)
     result = collect_iteration(data, load_spec(spec, data_dir / "maps", log), dart, k, log)
     if k + 1 < plan.dart_iterations:
-        ckpt = out / "checkpoints" / f"dart-{k}.safetensors"
-        est = estimate_iteration(data, dart, k, ckpt, progress=False)
+        est = estimate_iteration(data, dart, k, progress=False)
         result["estimate"] = {key: est[key] for key in ("val_loss", "horizon", "trace_hat",
                                                         "trace_alpha", "sigma_alpha")}
         print(f"table2: DART {k}: T {est['horizon']:.0f} steps, tr Σ̂ {est['trace_hat']:.4f}, "

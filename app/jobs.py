@@ -16,7 +16,6 @@ import signal
 import subprocess
 import sys
 import threading
-import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -25,6 +24,7 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
+from app.checkpoints import checkpoint_path, new_id, register_checkpoint
 from app.http_edge import Seed
 from errors import SmilError
 from sim.tasks import TASK_INDEX, TASKS
@@ -234,7 +234,7 @@ class JobRunner:
         return JobPaths(self.jobs_dir / job_id)
 
     def checkpoint_path(self, checkpoint_id: str) -> Path:
-        return self.checkpoints_dir / f"{checkpoint_id}.safetensors"
+        return checkpoint_path(self.data, checkpoint_id)
 
     def _interrupt_leftovers(self) -> None:
         """Jobs a previous server left running or queued are not watched by anyone now."""
@@ -252,7 +252,7 @@ class JobRunner:
             raise JobError(f"unknown job kind {kind!r}; expected one of {', '.join(JOB_KINDS)}")
         spec = JOB_KINDS[kind]
         p = spec.Params(**params)  # pydantic's ValidationError: a 422 with the field
-        job_id = f"{kind}-{datetime.now(UTC):%Y%m%d-%H%M%S}-{uuid.uuid4().hex[:6]}"
+        job_id = new_id(kind)
         paths = self.paths(job_id)
         argv = spec.argv(p, paths, self)  # raises NotFound for an unknown checkpoint
         paths.dir.mkdir(parents=True)
@@ -361,16 +361,7 @@ class JobRunner:
 
     # -- checkpoints --------------------------------------------------------------------------
     def register_checkpoint(self, path: Path, source: str, checkpoint_id: str) -> Checkpoint:
-        """Check a checkpoint file (format, metadata, weights that fit: no code runs) and
-        list it. Raises trainer.checkpoint.CheckpointError for anything else."""
-        from trainer.checkpoint import load_checkpoint
-
-        ckpt = load_checkpoint(path)
-        row = Checkpoint(id=checkpoint_id, path=str(Path(path).relative_to(self.data.root)),
-                         variant=ckpt.config.variant, preset=ckpt.config.preset,
-                         metrics=ckpt.metrics, dataset_hash=ckpt.dataset_hash,
-                         size=Path(path).stat().st_size, source=source)
-        return self.data.catalog.put(row)
+        return register_checkpoint(self.data, path, source, checkpoint_id)
 
     def events(self, job_id: str, offset: int = 0) -> tuple[list[dict], int]:
         """The job's events from byte `offset` on (whole lines only) and the next offset."""

@@ -22,6 +22,7 @@ from sqlalchemy.exc import DatabaseError
 from app.auth import Guard
 from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop, ModeError, RecordingError
+from app.dart_iterations import IterationExists
 from app.dart_noise import DartSettingsError
 from app.deploy import DeployError
 from app.http_edge import BodyLimit, CatchAll, Name, Seed, StrictBody, validation_error
@@ -81,6 +82,7 @@ class EstopBody(StrictBody):
 
 
 ERROR_CODES: dict[type[Exception], int] = {ModeError: 409, JobError: 409, NotFound: 404,
+                                           IterationExists: 409,
                                            EditError: 422, DartSettingsError: 422,
                                            ParamsError: 422, DeployError: 422,
                                            RecordingError: 507,

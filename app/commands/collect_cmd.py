@@ -9,6 +9,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from app.commands.common import add_data_arg, image_size, positive_int, task_list
+from app.dart_iterations import settings_for
 from app.dart_noise import DartSettings
 from app.expert_recording import Demo, record_demos
 from errors import UsageError
@@ -110,18 +111,6 @@ def _settings(args, data: DataDir) -> DartSettings:
     """The noise to collect with: --noise's standard deviations, or DART iteration K's Σ_α."""
     if args.dart_iteration is None:
         return noise_settings(args.noise)
-    k = args.dart_iteration
     if any(args.noise):
         raise UsageError("--noise and --dart-iteration both set the noise: give one of them")
-    if k < 0:
-        raise UsageError(f"--dart-iteration must be 0 or more, got {k}")
-    iterations = {it.iteration: it for it in data.catalog.dart_iterations()}
-    if k == 0:
-        return DartSettings(enabled=False, iteration=0)
-    if k not in iterations:
-        have = ", ".join(map(str, sorted(iterations))) or "none"
-        raise UsageError(f"no DART iteration {k} in the catalog of {args.data} (have: {have}); "
-                         "estimate it first (smil dart-estimate, or the page's DART panel)")
-    it = iterations[k]
-    return DartSettings(enabled=True, alpha=it.alpha, iteration=k,
-                        sigma=tuple(tuple(row) for row in it.sigma_alpha))
+    return settings_for(data, args.dart_iteration)

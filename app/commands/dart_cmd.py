@@ -61,7 +61,7 @@ def run(args) -> int:
     table = []
     for k in range(plan.iterations):
         collect_iteration(data, floors, plan, k)
-        table.append(estimate_iteration(data, plan, k, Path(args.data) / "checkpoints" / f"dart-{k}.ckpt"))
+        table.append(estimate_iteration(data, plan, k))
     if args.json:
         print(json.dumps({"iterations": table}))
     else:

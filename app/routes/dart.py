@@ -9,11 +9,11 @@ from fastapi import APIRouter, HTTPException
 from pydantic import Field
 
 from app.control_loop import ControlLoop
+from app.dart_iterations import from_estimate, record_iteration, settings_for
 from app.dart_noise import MAX_ALPHA, MAX_VARIANCE, DartSettings
 from app.http_edge import Name, Seed, StrictBody
 from app.jobs import JobRunner
 from app.routes.jobs import submit
-from storage.models import DartIteration
 from storage.schema import MAX_DART_ITERATION
 
 Variance = Annotated[float, Field(ge=-MAX_VARIANCE, le=MAX_VARIANCE)]
@@ -87,20 +87,9 @@ def router(loop: ControlLoop, runner: JobRunner, auth) -> APIRouter:
         job = catalog.job(body.job_id)
         if job.kind != "dart_estimate" or job.status != "done" or not job.result:
             raise HTTPException(409, f"job {body.job_id} is not a finished DART estimate")
-        res = job.result
-        it = res["next_iteration"]
-        if any(d.iteration == it for d in catalog.dart_iterations()):
-            raise HTTPException(409, f"iteration {it} exists already; estimate again")
-        if not catalog.dart_iterations():  # iteration 0, the noise-free one, is on record
-            catalog.put(DartIteration(iteration=0, alpha=res["alpha"], horizon=0.0,
-                                      sigma_hat=[[0.0, 0.0], [0.0, 0.0]],
-                                      sigma_alpha=[[0.0, 0.0], [0.0, 0.0]]))
-        catalog.put(DartIteration(iteration=it, alpha=res["alpha"], horizon=res["horizon"],
-                                  sigma_hat=res["sigma_hat"], sigma_alpha=res["sigma_alpha"],
-                                  checkpoint_id=job.checkpoint_id, samples=res["samples"],
-                                  episodes=res["episodes"]))
-        loop.dart.configure(DartSettings(enabled=True, alpha=res["alpha"], iteration=it,
-                                         sigma=tuple(tuple(row) for row in res["sigma_alpha"])))
+        it = job.result["next_iteration"]
+        record_iteration(runner.data, from_estimate(it, job.result, job.checkpoint_id))  # 409 if on record
+        loop.dart.configure(settings_for(runner.data, it))
         return dart_json(loop, runner)
 
     return r

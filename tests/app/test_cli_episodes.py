@@ -89,7 +89,11 @@ def test_dart_loop_records_each_iteration(tmp_path):
     rows = Catalog(f"sqlite:///{data / 'smil.db'}").dart_iterations()
     assert [r.iteration for r in rows] == [0, 1]
     assert rows[0].sigma_alpha == [[0.0, 0.0], [0.0, 0.0]]
-    assert rows[1].checkpoint_id.endswith("dart-0.ckpt") and rows[1].samples > 0 and rows[1].episodes
+    assert rows[1].samples > 0 and rows[1].episodes
+    # the checkpoint Σ̂ came from is catalogued, with an id like a job's, as the page's are
+    listed = Catalog(f"sqlite:///{data / 'smil.db'}").checkpoint(rows[1].checkpoint_id)
+    assert rows[1].checkpoint_id.startswith("dart-2") and (data / listed.path).is_file()
+    assert it["checkpoint_id"] == rows[1].checkpoint_id
     eps = json.loads(smil("episodes", "list", "--data", str(data), "--json").stdout)
     assert {e["dart_iteration"] for e in eps} == {0} and len(eps) == 8
     again = smil("dart", "--map", "floor3", "--iterations", "1", "--episodes-per-iteration", "1",
