@@ -88,3 +88,24 @@ def _listed_as_suffix(route: str, page: str) -> bool:
     """`/api/jobs/{job_id}/log` may be listed as `/log` on the line of `/api/jobs/{job_id}`."""
     parent, last = route.rsplit("/", 1)
     return any(parent in line and f"/{last}" in line.replace(parent, "") for line in page.splitlines())
+
+
+def test_contributing_names_files_that_exist():
+    page = (ROOT / "CONTRIBUTING.md").read_text()
+    paths = {p for p in re.findall(r"`([\w./-]+\.(?:py|js|html|md))`", page)}
+    assert len(paths) > 10
+    assert sorted(p for p in paths if not (ROOT / p).exists()) == []
+
+
+def test_a_new_variant_is_one_entry(monkeypatch):
+    """CONTRIBUTING.md's claim: a variant is one VARIANTS entry; the command line and the
+    job parameters take it from there."""
+    from app.cli import build_parser
+    from app.jobs import TrainParams
+    from trainer import config
+
+    monkeypatch.setitem(config.VARIANTS, "wide_dropout", {"dropout": 0.5})
+    assert config.make_config("wide_dropout").dropout == 0.5
+    assert TrainParams(variant="wide_dropout").variant == "wide_dropout"
+    args = build_parser().parse_args(["train", "--data", "D", "--variant", "wide_dropout", "--out", "X"])
+    assert args.variant == "wide_dropout"
