@@ -8,6 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, HTTPException
 from pydantic import Field
 
+from app.api_models import DartOut, JobOut
 from app.control_loop import ControlLoop
 from app.dart_iterations import from_estimate, record_iteration, settings_for
 from app.dart_noise import MAX_ALPHA, MAX_VARIANCE, DartSettings
@@ -52,11 +53,11 @@ def router(loop: ControlLoop, runner: JobRunner, auth) -> APIRouter:
     r = APIRouter(dependencies=[auth])
     catalog = runner.data.catalog
 
-    @r.get("/api/dart")
+    @r.get("/api/dart", response_model=DartOut)
     def get_dart():
         return dart_json(loop, runner)
 
-    @r.put("/api/dart")
+    @r.put("/api/dart", response_model=DartOut)
     def put_dart(body: DartBody):
         cur = loop.dart.settings
         sigma = cur.sigma if body.sigma is None else tuple(tuple(r) for r in body.sigma)
@@ -67,7 +68,7 @@ def router(loop: ControlLoop, runner: JobRunner, auth) -> APIRouter:
         loop.dart.configure(new, body.seed)  # DartSettingsError: a 422 naming the field
         return dart_json(loop, runner)
 
-    @r.post("/api/dart/estimate")
+    @r.post("/api/dart/estimate", response_model=JobOut)
     def estimate(body: EstimateBody | None = None):
         body = body or EstimateBody()
         ckpt_id = body.checkpoint_id
@@ -81,7 +82,7 @@ def router(loop: ControlLoop, runner: JobRunner, auth) -> APIRouter:
         alpha = loop.dart.settings.alpha if body.alpha is None else body.alpha
         return submit(runner, "dart_estimate", {"checkpoint_id": ckpt_id, "alpha": alpha})
 
-    @r.post("/api/dart/apply")
+    @r.post("/api/dart/apply", response_model=DartOut)
     def apply(body: ApplyBody):
         """Record the estimate as the next iteration and collect with its Σ_α from now on."""
         job = catalog.job(body.job_id)

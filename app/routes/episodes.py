@@ -10,6 +10,7 @@ from fastapi import APIRouter, HTTPException, Query
 from fastapi.responses import FileResponse, Response
 from pydantic import Field
 
+from app.api_models import EpisodeOut
 from app.http_edge import FrameIndex, Name, StrictBody
 from app.routes.common import check_task
 from sim.tasks import ENVIRONMENTS, TASK_INDEX
@@ -94,7 +95,7 @@ def router(data: DataDir, auth) -> APIRouter:
     r = APIRouter(dependencies=[auth])
     readers = ReaderCache(data)
 
-    @r.get("/api/episodes")
+    @r.get("/api/episodes", response_model=list[EpisodeOut])
     def episodes(task: str | None = Query(None, max_length=200),
                  mode: str | None = Query(None, max_length=200),
                  map: str | None = Query(None, max_length=200),  # noqa: A002 - the API's name
@@ -106,11 +107,11 @@ def router(data: DataDir, auth) -> APIRouter:
             task=task, mode=mode, dart_iteration=dart_iteration, map_name=map,
             deleted=None if include_deleted else deleted)]
 
-    @r.get("/api/episodes/{episode_id}")
+    @r.get("/api/episodes/{episode_id}", response_model=EpisodeOut)
     def episode(episode_id: str):
         return data.catalog.episode(episode_id).to_json()
 
-    @r.patch("/api/episodes/{episode_id}")
+    @r.patch("/api/episodes/{episode_id}", response_model=EpisodeOut)
     def patch_episode(episode_id: str, body: EpisodePatch):
         """Every edit in the body is checked before any is saved: one that does not fit the
         episode is a 422 that changes nothing."""

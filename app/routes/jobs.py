@@ -11,6 +11,7 @@ from fastapi import APIRouter, HTTPException
 from fastapi.responses import PlainTextResponse, StreamingResponse
 from pydantic import BaseModel, ConfigDict, ValidationError
 
+from app.api_models import JobOut
 from app.http_edge import error_detail
 from app.jobs import FINAL, JOB_KINDS, JobRunner, job_json
 
@@ -25,15 +26,15 @@ class JobBody(BaseModel):
 def router(runner: JobRunner, auth) -> APIRouter:
     r = APIRouter(dependencies=[auth])
 
-    @r.post("/api/jobs")
+    @r.post("/api/jobs", response_model=JobOut)
     def start_job(body: JobBody):
         return submit(runner, body.kind, body.model_extra or {})
 
-    @r.get("/api/jobs")
+    @r.get("/api/jobs", response_model=list[JobOut])
     def jobs():
         return [job_json(j) for j in reversed(runner.data.catalog.jobs())]
 
-    @r.get("/api/jobs/{job_id}")
+    @r.get("/api/jobs/{job_id}", response_model=JobOut)
     def job(job_id: str):
         return job_json(runner.data.catalog.job(job_id))
 
@@ -42,7 +43,7 @@ def router(runner: JobRunner, auth) -> APIRouter:
         runner.data.catalog.job(job_id)
         return runner.log_tail(job_id)
 
-    @r.delete("/api/jobs/{job_id}")
+    @r.delete("/api/jobs/{job_id}", response_model=JobOut)
     def cancel_job(job_id: str):
         return job_json(runner.cancel(job_id))
 

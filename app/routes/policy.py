@@ -12,6 +12,7 @@ from datetime import UTC, datetime
 
 from fastapi import APIRouter, HTTPException, Request
 
+from app.api_models import CheckpointOut
 from app.control_loop import ControlLoop
 from app.deploy import deploy_checkpoint
 from app.http_edge import Name, StrictBody
@@ -30,13 +31,13 @@ def router(runner: JobRunner, loop: ControlLoop, auth) -> APIRouter:
     r = APIRouter(dependencies=[auth])
     catalog = runner.data.catalog
 
-    @r.get("/api/checkpoints")
+    @r.get("/api/checkpoints", response_model=list[CheckpointOut])
     def checkpoints():
         deployed = loop.policy.current.checkpoint_id if loop.policy.current else None
         return [c.model_dump(mode="json") | {"deployed": c.id == deployed}
                 for c in reversed(catalog.checkpoints())]
 
-    @r.post("/api/checkpoints")
+    @r.post("/api/checkpoints", response_model=CheckpointOut)
     async def upload_checkpoint(request: Request, name: str | None = None):
         """The request body is the checkpoint file (application/octet-stream). It is
         listed only after it loads as a SMIL checkpoint: safetensors, never a pickle."""

@@ -364,3 +364,31 @@ def test_training_selects_by_floor_as_by_task(server):
         c.delete(f"/api/jobs/{job['id']}")
     argv = json.loads((server.state.data.root / "jobs" / job["id"] / "argv.json").read_text())
     assert argv[argv.index("--maps") + 1] == "floor3"
+
+
+def test_real_answers_validate_against_the_servers_own_openapi_document(server, trained):
+    """/openapi.json describes what the routes answer: the responses of a server that has
+    trained, evaluated and estimated (the tests above) validate against it, and each of
+    these routes documents a response schema rather than "anything"."""
+    import schemathesis
+    from schemathesis.core.transport import Response
+
+    with server.client() as c:
+        doc = c.get("/openapi.json").json()
+        schema = schemathesis.openapi.from_dict(doc)
+        episode = c.get("/api/episodes").json()[0]["id"]
+        checked = set()
+        for path, concrete in [("/api/status", None), ("/api/meta", None), ("/api/jobs", None),
+                               ("/api/checkpoints", None), ("/api/dart", None),
+                               ("/api/episodes", None),
+                               ("/api/episodes/{episode_id}", f"/api/episodes/{episode}"),
+                               ("/api/jobs/{job_id}", f"/api/jobs/{trained[1]['id']}")]:
+            documented = doc["paths"][path]["get"]["responses"]["200"]["content"]["application/json"]
+            assert documented["schema"], f"{path} documents no response schema"
+            r = c.get(concrete or path)
+            assert r.status_code == 200, (path, r.text)
+            schema[path]["GET"].validate_response(Response.from_any(r))
+            checked.add(path)
+        kinds = {j["kind"] for j in c.get("/api/jobs").json()}
+    assert {"train", "eval", "dart_estimate"} <= kinds  # a result of every kind was validated
+    assert len(checked) == 8

@@ -1,0 +1,131 @@
+"""Response models of the catalog routes (jobs, checkpoints, episodes, DART), so that
+`/openapi.json` describes what they answer; `app/status.py` has the status document's.
+Job kinds and statuses are Literals; a job's result is a union by kind, told apart by
+the fields only that kind's result has."""
+
+from __future__ import annotations
+
+import typing
+from datetime import datetime
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict
+
+JobKind = Literal["train", "eval", "dart_estimate"]
+JobStatus = Literal["queued", "running", "done", "failed", "cancelled", "interrupted"]
+JOB_STATUSES: tuple[str, ...] = typing.get_args(JobStatus)
+
+
+class Open(BaseModel):
+    """A document that may carry more than its declared fields (what a command printed)."""
+
+    model_config = ConfigDict(extra="allow")
+
+
+class TrainResult(Open):
+    checkpoint_id: str
+    metrics: dict[str, float | int | str | None]
+    deployed: bool | None = None  # "train and deploy" only
+    deploy_error: str | None = None
+
+
+class TaskRate(Open):
+    trials: int
+    success_rate: float
+    ci95: list[float]
+    mean_duration_s: float
+    std_duration_s: float
+
+
+class EvalResult(Open):
+    """`smil eval --json`: per task pooled over the floors, and per floor."""
+
+    map: str
+    tasks: dict[str, TaskRate]
+    floors: dict[str, dict[str, TaskRate]]
+
+
+class DartEstimateResult(Open):
+    """`smil dart-estimate --json`: Σ̂ and Σ_α for the next iteration, not yet applied."""
+
+    next_iteration: int
+    alpha: float
+    horizon: float
+    sigma_hat: list[list[float]]
+    sigma_alpha: list[list[float]]
+    samples: int
+    episodes: list[str]
+
+
+class JobOut(BaseModel):
+    id: str
+    kind: JobKind
+    status: JobStatus
+    params: dict
+    checkpoint_id: str | None
+    error: str | None
+    log_path: str | None
+    result: TrainResult | EvalResult | DartEstimateResult | None
+    pid: int | None
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+
+
+class CheckpointOut(BaseModel):
+    id: str
+    path: str
+    variant: str
+    preset: str
+    metrics: dict
+    dataset_hash: str
+    size: int
+    source: Literal["trained", "uploaded"]
+    created_at: datetime
+    deployed: bool = False  # the one that drives in autonomous mode
+
+
+class EpisodeOut(BaseModel):
+    id: str
+    task: str
+    task_index: int
+    mode: str
+    robot: str
+    map: str
+    dart_iteration: int
+    start_time: datetime
+    duration_s: float
+    frames: int
+    dropped: int
+    trim_start: int
+    trim_end: int | None
+    used_frames: tuple[int, int]
+    deleted: bool
+    deleted_at: datetime | None
+    recovered: bool
+    outcome: str | None
+    notes: str
+    relabels: list[list[int | str]]  # [from_frame, task, task_index] each
+    env_change: dict | None
+    file: str
+    file_size: int
+    updated_at: datetime
+
+
+class DartIterationOut(BaseModel):
+    iteration: int
+    alpha: float
+    horizon: float
+    sigma_hat: list[list[float]]
+    sigma_alpha: list[list[float]]
+    checkpoint_id: str | None
+    samples: int
+    episodes: int  # how many were held out
+
+
+class DartOut(BaseModel):
+    enabled: bool
+    alpha: float
+    iteration: int
+    sigma: list[list[float]]
+    history: list[DartIterationOut]
