@@ -189,7 +189,11 @@ def test_an_eval_job_reports_the_success_table(server, trained):
     assert done["status"] == "done", done
     table = done["result"]["tasks"]  # pooled over the floors
     assert set(table) == set(TASKS)
-    assert all(row["trials"] == 2 and 0 <= row["success_rate"] <= 1 for row in table.values())
+    floors = done["result"]["floors"]
+    for task, row in table.items():  # pooled: one trial per floor, so the mean of the floors
+        assert row["trials"] == 2
+        assert row["success_rate"] == pytest.approx(sum(floors[f][task]["success_rate"] for f in floors) / 2,
+                                                     abs=1e-3)
     assert all(row["ci95"][0] <= row["success_rate"] <= row["ci95"][1] for row in table.values())
     assert done["result"]["map"] == "floor1,generated:3"
     assert list(done["result"]["floors"]) == ["floor1", "generated:3"]

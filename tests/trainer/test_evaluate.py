@@ -29,8 +29,11 @@ def test_evaluate_reports_every_trial_under_the_rules(runtime):
     for r in results:
         assert r.success or r.failure_reason in {"second_collision", "timeout"}
         assert r.duration_s <= 60.0
-    s = summarize(results)
-    assert s["to_hallway"]["trials"] == 3 and 0 <= s["to_hallway"]["success_rate"] <= 1
+    s = summarize(results)["to_hallway"]  # the table is what the trials say
+    assert s["trials"] == 3
+    assert s["success_rate"] == pytest.approx(sum(r.success for r in results) / 3, abs=1e-4)
+    assert s["ci95"][0] <= s["success_rate"] <= s["ci95"][1]
+    assert s["mean_duration_s"] == pytest.approx(sum(r.duration_s for r in results) / 3, abs=1e-2)
 
 
 def test_every_task_drives_at_once_and_results_keep_task_then_seed_order(runtime):
