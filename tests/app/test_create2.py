@@ -184,6 +184,27 @@ def test_a_server_drives_an_emulated_create2(create2_live):
         assert cam.recv(timeout=5)[24:26] == b"\xff\xd8"  # the emulator's rendered view
 
 
+def test_teleop_on_a_create2_reaches_the_wheels_through_the_loop_with_dart_noise(create2_live):
+    """The socket only stores the driver's command: the control loop adds the DART noise,
+    and what the wheels are sent is what is recorded as executed, not the clean label."""
+    live = create2_live
+    robot = live.state.robot
+    with live.client() as c:
+        c.put("/api/dart", json={"enabled": True, "sigma": [[0.09, 0.0], [0.0, 0.0]], "seed": 3})
+        try:
+            with connect(f"{live.ws_url}/ws/teleop?token={TOKEN}", open_timeout=5) as sock:
+                for _ in range(20):
+                    sock.send(json.dumps({"steering": 0.0, "throttle": 0.5}))
+                    time.sleep(1 / 30)
+                executed, label = live.state.loop.last_action, live.state.loop.last_label
+                time.sleep(0.1)  # the writer thread sends the change
+                sent = robot.sent[-1]
+        finally:
+            c.put("/api/dart", json={"enabled": False, "sigma": [[0, 0], [0, 0]]})
+    assert label == Action(0.0, 0.5) and executed.steering != 0.0  # noise, in steering only
+    assert sent[0] != sent[1]  # the wheels turn: the noisy command, not the straight label
+
+
 def test_the_drive_page_on_a_create2(browser, create2_live):
     live = create2_live
     for page in open_page(browser, live):
