@@ -12,6 +12,7 @@ import sys
 from dataclasses import dataclass
 
 from app.checkpoints import checkpoint_path, new_id, register_checkpoint
+from app.collection import collect_episodes, set_aside
 from app.dart_iterations import ZERO, from_estimate, record_iteration, settings_for
 from app.dart_noise import MAX_ALPHA
 from errors import UsageError
@@ -39,18 +40,12 @@ class DartPlan:
 def collect_iteration(data: DataDir, floors: list, plan: DartPlan, k: int, log=sys.stderr) -> dict:
     """Iteration k's expert episodes, spread over the floors. Episodes of k left by an
     interrupted run are set aside first (deleted, restorable), so k is collected whole."""
-    from app.commands.collect_cmd import collect_episodes
     from sim.tasks import TASKS
 
     if k == 0 and not data.catalog.dart_iterations():  # the noise-free iteration, on record
         record_iteration(data, DartIteration(iteration=0, alpha=plan.alpha, horizon=0.0,
                                              sigma_hat=ZERO, sigma_alpha=ZERO))
-    stale = [e.id for e in data.catalog.episodes() if e.dart_iteration == k]
-    for eid in stale:
-        data.set_deleted(eid, True)
-    if stale:
-        print(f"DART {k}: {len(stale)} episodes of an unfinished collection set aside",
-              file=log)
+    set_aside(data, [e.id for e in data.catalog.episodes() if e.dart_iteration == k], f"DART {k}", log)
     outcomes = collect_episodes(data, floors, plan.episodes, TASKS, settings_for(data, k),
                                 seed=plan.seed + 100_000 * k, size=plan.size,
                                 appearance=plan.appearance, log=log, desc=f"DART {k}: collect")

@@ -191,7 +191,7 @@ def _collect_steps(plan: Plan, data_dir: Path, spec: str, out: Path, log):
 def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, episodes: int,
                   log) -> dict:
     """DART iteration k; for all but the last, Σ_α for the next from a short training."""
-    from app.commands.collect_cmd import load_spec
+    from app.collection import load_spec
     from app.dart_loop import DartPlan, collect_iteration, estimate_iteration
     from storage.datadir import DataDir
 
@@ -210,16 +210,11 @@ def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, epis
 
 
 def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
-    from app.commands.collect_cmd import collect_episodes, load_spec, noise_settings
+    from app.collection import collect_episodes, load_spec, noise_settings, set_aside
     from storage.datadir import DataDir
 
-    data = DataDir(data_dir)
-    before = {e.id for e in data.catalog.episodes(deleted=None)}
-    if before:  # a collection cut short: start it again on a clean slate of its own
-        for eid in before:
-            data.set_deleted(eid, True)
-        print(f"table2: {len(before)} episodes of an unfinished collection set aside (deleted, "
-              "restorable)", file=log)
+    data = DataDir(data_dir)  # a collection cut short starts again on a clean slate of its own
+    set_aside(data, [e.id for e in data.catalog.episodes(deleted=None)], "table2", log)
     counts = collect_episodes(data, load_spec(spec, data_dir / "maps", log), plan.episodes, TASKS,
                               noise_settings(plan.noise), seed=0, size=plan.size,
                               appearance=plan.appearance, log=log)

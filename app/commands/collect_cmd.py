@@ -4,18 +4,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from tqdm import tqdm
-
+from app.collection import collect_episodes, load_spec, noise_settings
 from app.commands.common import add_data_arg, image_size, positive_int, task_list
 from app.dart_iterations import settings_for
 from app.dart_noise import DartSettings
-from app.expert_recording import Demo, record_demos
 from errors import UsageError
-from sim.floors import load_floors, parse_floor_spec
 from sim.mapfile import load_map
-from sim.tasks import TASK_INDEX, TASKS
+from sim.tasks import TASKS
 from storage.datadir import DataDir
 
 
@@ -63,48 +59,10 @@ def run(args) -> int:
     return 0
 
 
-def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,
-                     seed: int = 0, size: tuple[int, int] = (320, 240), appearance: str = "fixed",
-                     log=sys.stderr, desc: str = "collect") -> dict[str, int]:
-    """`episodes` expert episodes per task, spread over the floors (episode k of a task on
-    floor k mod the count, its seed seed + 1000 * task index + k), each floor's driven many
-    robots at a time (app/expert_recording.py); their outcomes counted."""
-    demos: list[list[Demo]] = [[] for _ in floors]
-    for task in tasks:
-        for k in range(episodes):
-            demos[k % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + k))
-    outcomes: dict[str, int] = {}
-    with tqdm(total=episodes * len(tasks), desc=desc, unit="episode", file=log,
-              disable=None) as bar:
-        def count(ep) -> None:
-            outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
-            bar.set_postfix_str(f"{ep.task} {ep.outcome} {ep.frames} frames")
-            bar.update()
-
-        for spec, floor_demos in zip(floors, demos):
-            record_demos(data, spec, floor_demos, settings, size, appearance, on_done=count)
-    return outcomes
-
-
-def noise_settings(noise: tuple[float, float]) -> DartSettings:
-    """Executed-noise standard deviations (steering, throttle) as DART settings."""
-    sx, sy = noise
-    return DartSettings(enabled=any(noise), sigma=((sx * sx, 0.0), (0.0, sy * sy)))
-
-
 def _floors(args, data: DataDir):
     if args.map is not None:
         return [load_map(args.map)]
     return load_spec(args.floors, data.root / "maps")
-
-
-def load_spec(spec: str, cache: Path, log=sys.stderr) -> list:
-    """A SPEC's floors with a bar, those not yet generated made in parallel and kept in
-    `cache` (sim/floors.load_floors)."""
-    floors = parse_floor_spec(spec)
-    with tqdm(total=len(floors), desc="floors", unit="floor", file=log,
-              disable=None if len(floors) > 1 else True) as bar:
-        return load_floors(floors, cache, on_loaded=lambda _f: bar.update())
 
 
 def _settings(args, data: DataDir) -> DartSettings:

@@ -5,7 +5,7 @@ own look, and each episode is catalogued with its outcome."""
 import numpy as np
 import simplejpeg
 
-from app.commands.collect_cmd import noise_settings
+from app.collection import noise_settings
 from app.expert_recording import Demo, record_demos
 from sim.mapfile import load_map
 from storage.datadir import DataDir

@@ -1,0 +1,68 @@
+"""Collecting expert demonstrations over floors: the service `smil collect`, `smil dart`
+and `smil experiment table2` share. Each floor's demonstrations drive many robots at a
+time (app/expert_recording.py); a collection cut short is set aside here before it is
+collected again."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+
+from tqdm import tqdm
+
+from app.dart_noise import DartSettings
+from app.expert_recording import Demo, record_demos
+from sim.floors import load_floors, parse_floor_spec
+from sim.tasks import TASK_INDEX
+from storage.datadir import DataDir
+
+
+def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,
+                     seed: int = 0, size: tuple[int, int] = (320, 240), appearance: str = "fixed",
+                     log=sys.stderr, desc: str = "collect") -> dict[str, int]:
+    """`episodes` expert episodes per task, spread over the floors (episode k of a task on
+    floor k mod the count, its seed seed + 1000 * task index + k), each floor's driven many
+    robots at a time (app/expert_recording.py); their outcomes counted."""
+    demos: list[list[Demo]] = [[] for _ in floors]
+    for task in tasks:
+        for k in range(episodes):
+            demos[k % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + k))
+    outcomes: dict[str, int] = {}
+    with tqdm(total=episodes * len(tasks), desc=desc, unit="episode", file=log,
+              disable=None) as bar:
+        def count(ep) -> None:
+            outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
+            bar.set_postfix_str(f"{ep.task} {ep.outcome} {ep.frames} frames")
+            bar.update()
+
+        for spec, floor_demos in zip(floors, demos):
+            record_demos(data, spec, floor_demos, settings, size, appearance, on_done=count)
+    return outcomes
+
+
+def noise_settings(noise: tuple[float, float]) -> DartSettings:
+    """Executed-noise standard deviations (steering, throttle) as DART settings."""
+    sx, sy = noise
+    return DartSettings(enabled=any(noise), sigma=((sx * sx, 0.0), (0.0, sy * sy)))
+
+
+def load_spec(spec: str, cache: Path, log=sys.stderr) -> list:
+    """A SPEC's floors with a bar, those not yet generated made in parallel and kept in
+    `cache` (sim/floors.load_floors)."""
+    floors = parse_floor_spec(spec)
+    with tqdm(total=len(floors), desc="floors", unit="floor", file=log,
+              disable=None if len(floors) > 1 else True) as bar:
+        return load_floors(floors, cache, on_loaded=lambda _f: bar.update())
+
+
+def set_aside(data: DataDir, episode_ids: Iterable[str], what: str, log=sys.stderr) -> int:
+    """Soft-delete (restorable) the episodes an interrupted collection left, so the
+    collection starts again whole; how many were set aside."""
+    ids = list(episode_ids)
+    for eid in ids:
+        data.set_deleted(eid, True)
+    if ids:
+        print(f"{what}: {len(ids)} episodes of an unfinished collection set aside (deleted, "
+              "restorable)", file=log)
+    return len(ids)
