@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import typing
 from datetime import datetime
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 JobKind = Literal["train", "eval", "dart_estimate"]
 JobStatus = Literal["queued", "running", "done", "failed", "cancelled", "interrupted"]
@@ -99,7 +99,7 @@ class EpisodeOut(BaseModel):
     dropped: int
     trim_start: int
     trim_end: int | None
-    used_frames: tuple[int, int]
+    used_frames: Annotated[list[int], Field(min_length=2, max_length=2)]  # [first, one past last]
     deleted: bool
     deleted_at: datetime | None
     recovered: bool

@@ -5,9 +5,9 @@ and what the server adds around it. `/openapi.json` describes it from these."""
 from __future__ import annotations
 
 import typing
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 Mode = Literal["manual", "expert", "autonomous"]
 MODES: tuple[str, ...] = typing.get_args(Mode)
@@ -80,7 +80,7 @@ class LoopSnapshot(BaseModel):
 class RobotStatus(BaseModel):
     kind: str
     map: str
-    pose: tuple[float, float, float]
+    pose: Annotated[list[float], Field(min_length=3, max_length=3)]  # x, y, yaw
     environment: str | None
     collisions: int
     details: dict[str, str | int | float | bool | None]

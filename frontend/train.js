@@ -217,6 +217,7 @@ let trainTimer = null;
 window.addEventListener(VIEW_CHANGED, (e) => {
   clearInterval(trainTimer);
   if (e.detail !== "train") return;
-  refreshFloors().then(refreshSelection); refreshJobs(); refreshCheckpoints();
+  // after the task boxes exist (META's first callback builds them)
+  META.then(refreshFloors).then(refreshSelection); refreshJobs(); refreshCheckpoints();
   trainTimer = setInterval(refreshJobs, 3000);
 });

@@ -258,7 +258,7 @@ def check_floor(doc: dict, trials: int = 20, seed: int = 0) -> dict[str, float]:
     return rates
 
 
-class GenerationError(SmilError, RuntimeError):
+class GenerationError(SmilError, ValueError):
     """No draw of a seed made a floor the expert drives well enough."""
 
 
