@@ -6,9 +6,7 @@ const token = new URLSearchParams(location.search).get("token") || "";
 const $ = (id) => document.getElementById(id);
 // The enumerations the selectors are built from (GET /api/meta: tasks, modes, variants,
 // presets, ...), defined once in Python; every view builds its own once they arrive.
-let TASKS = [];
-const META = api("GET", "/api/meta", undefined, { quiet: true })
-  .then((meta) => { TASKS = meta.tasks; return meta; });
+const META = api("GET", "/api/meta", undefined, { quiet: true });
 const titled = (name) => name.charAt(0).toUpperCase() + name.slice(1).replaceAll("_", " ");
 const fillSelect = (select, values) => { for (const v of values) select.add(new Option(v, v)); };
 const VIEW_CHANGED = "smil:view";

@@ -203,7 +203,9 @@ window.addEventListener("keydown", (e) => {
   if (DRIVE_KEYS.has(k)) { keys.add(k); e.preventDefault(); return; }
   if (e.repeat) return;
   if (k === " ") { setEstop(true); e.preventDefault(); } // Space only engages: release by clicking
-  else if (k >= "1" && k <= String(TASKS.length)) setTask(TASKS[Number(k) - 1]);
+  else if (/^[1-9]$/.test(k)) { // key N is the N-th task; a key pressed before the lists arrive waits for them
+    META.then((meta) => { if (meta.tasks[Number(k) - 1]) setTask(meta.tasks[Number(k) - 1]); });
+  }
   else if (k === "r") toggleRecord();
 });
 window.addEventListener("keyup", (e) => keys.delete(e.key.length === 1 ? e.key.toLowerCase() : e.key));
