@@ -12,6 +12,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from app.dart_noise import DartSettings
+from app.episode_ops import Delete
 from app.expert_recording import Demo, record_demos
 from sim.floors import load_floors, parse_floor_spec
 from sim.tasks import TASK_INDEX
@@ -61,7 +62,7 @@ def set_aside(data: DataDir, episode_ids: Iterable[str], what: str, log=sys.stde
     collection starts again whole; how many were set aside."""
     ids = list(episode_ids)
     for eid in ids:
-        data.set_deleted(eid, True)
+        data.edit(eid, Delete())
     if ids:
         print(f"{what}: {len(ids)} episodes of an unfinished collection set aside (deleted, "
               "restorable)", file=log)

@@ -207,14 +207,16 @@ async function patchEpisode(body) {
 }
 
 // ---- the other edits ------------------------------------------------------------------------
-$("ep-relabel").onclick = () => patchEpisode({
-  task: $("ep-task").value, relabel_from: $("ep-relabel-from").checked ? review.idx : 0,
+// each edit is one operation of app/episode_ops.py, sent in the PATCH body's `ops`
+const edit = (...ops) => patchEpisode({ ops });
+$("ep-relabel").onclick = () => edit({
+  op: "relabel", task: $("ep-task").value, from_frame: $("ep-relabel-from").checked ? review.idx : 0,
 }).then((ep) => ep && refreshSeries());
-$("ep-env-mark").onclick = () => patchEpisode({ environment_frame: review.idx }).then((ep) => ep && refreshSeries());
-$("ep-env-clear").onclick = () => patchEpisode({ clear_environment: true }).then((ep) => ep && refreshSeries());
+$("ep-env-mark").onclick = () => edit({ op: "mark-env", frame: review.idx }).then((ep) => ep && refreshSeries());
+$("ep-env-clear").onclick = () => edit({ op: "mark-env", clear: true }).then((ep) => ep && refreshSeries());
 $("ep-delete").onclick = () => patchEpisode({ deleted: !review.ep.deleted })
   .then((ep) => ep && say(ep.deleted ? `${ep.id} deleted (restore it any time)` : `${ep.id} restored`));
-$("ep-notes").onchange = () => patchEpisode({ notes: $("ep-notes").value });
+$("ep-notes").onchange = () => edit({ op: "notes", text: $("ep-notes").value });
 $("ep-back").onclick = () => { stopPlaying(); $("episode-view").hidden = true; $("episode-list").hidden = false; loadEpisodes(); };
 $("ep-download").onclick = async () => {
   const res = await fetch(`/api/episodes/${review.ep.id}/file`, { headers: { "Authorization": `Bearer ${token}` } });

@@ -8,14 +8,14 @@ import logging
 import secrets
 import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
 from errors import SmilError
 from storage.catalog import Catalog, NotFound, database_url
-from storage.edits import Edits, load_edits, save_edits
+from storage.edits import Change, Edits, load_edits, save_edits
 from storage.mcap_file import EpisodeFile
 from storage.models import DartIteration, Episode, utcnow
 from storage.reader import EpisodeFileError, EpisodeReader, Frame
@@ -126,16 +126,12 @@ class DataDir:
              edits: Edits | None = None) -> Episode:
         start = datetime.fromtimestamp(meta.start_time_ns / 1e9, UTC) if meta.start_time_ns \
             else utcnow()
-        e = edits or Edits()
-        task, task_index = e.task_from_start() or (meta.task, meta.task_index)
-        return Episode(id=meta.id, task=task, task_index=task_index, mode=meta.mode,
-                       robot=meta.robot, map=meta.map, dart_iteration=meta.dart_iteration,
-                       start_time=start, duration_s=end.duration_s, frames=end.frames,
-                       dropped=end.dropped, recovered=end.recovered, outcome=end.outcome,
-                       file=str(path.relative_to(self.root)), file_size=size,
-                       trim_start=e.trim_start, trim_end=e.trim_end, relabels=e.relabels,
-                       env_change=e.env_change, deleted=e.deleted, notes=e.notes,
-                       deleted_at=datetime.fromisoformat(e.deleted_at) if e.deleted_at else None)
+        row = Episode(id=meta.id, task=meta.task, task_index=meta.task_index, mode=meta.mode,
+                      robot=meta.robot, map=meta.map, dart_iteration=meta.dart_iteration,
+                      start_time=start, duration_s=end.duration_s, frames=end.frames,
+                      dropped=end.dropped, recovered=end.recovered, outcome=end.outcome,
+                      file=str(path.relative_to(self.root)), file_size=size)
+        return (edits or Edits()).onto_row(row)
 
     def recover(self) -> list[Episode]:
         """Salvage every leftover `.part` file and catalogue it as recovered."""
@@ -185,42 +181,20 @@ class DataDir:
 
     def open_episode(self, episode_id: str) -> EpisodeView:
         ep = self.catalog.episode(episode_id)
-        return EpisodeView(ep, EpisodeReader(self.path_of(ep)), edits_of(ep))
+        return EpisodeView(ep, EpisodeReader(self.path_of(ep)), Edits.of_row(ep))
 
     # -- edits: all non-destructive ----------------------------------------------------------
     def edit(self, episode_id: str, *changes: Change) -> Episode:
-        """Apply the changes (from `trim_change`, `relabel_change`, ...) together: all are
+        """Apply the changes (`app.episode_ops`: Trim, Relabel, ...) together: all are
         checked before anything is saved, so one that does not fit changes nothing."""
         ep = self.catalog.episode(episode_id)
-        edits = edits_of(ep)
+        edits = Edits.of_row(ep)
         for change in changes:
-            change(ep, edits)
+            change.apply(ep, edits)
         if edits.deleted != ep.deleted:
             edits.deleted_at = utcnow().isoformat() if edits.deleted else None
         save_edits(self.path_of(ep), edits)
-        ep.trim_start, ep.trim_end = edits.trim_start, edits.trim_end
-        ep.relabels, ep.env_change, ep.notes = list(edits.relabels), edits.env_change, edits.notes
-        ep.deleted = edits.deleted
-        ep.deleted_at = datetime.fromisoformat(edits.deleted_at) if edits.deleted_at else None
-        return self.catalog.put_episode(ep)
-
-    def trim(self, episode_id: str, start: int, end: int | None) -> Episode:
-        return self.edit(episode_id, trim_change(start, end))
-
-    def relabel(self, episode_id: str, task: str, task_index: int, from_frame: int = 0) -> Episode:
-        """The task from `from_frame` on (0: the whole episode)."""
-        return self.edit(episode_id, relabel_change(task, task_index, from_frame))
-
-    def mark_environment(self, episode_id: str, frame: int | None, before: str = "hallway",
-                         after: str = "classroom") -> Episode:
-        """Frames from `frame` on are `after`, earlier ones `before`; None clears the mark."""
-        return self.edit(episode_id, environment_change(frame, before, after))
-
-    def set_deleted(self, episode_id: str, deleted: bool) -> Episode:
-        return self.edit(episode_id, deleted_change(deleted))
-
-    def set_notes(self, episode_id: str, notes: str) -> Episode:
-        return self.edit(episode_id, notes_change(notes))
+        return self.catalog.put_episode(edits.onto_row(ep))
 
     # -- whole-folder operations -----------------------------------------------------------
     def rebuild_catalog(self) -> Rebuilt:
@@ -270,54 +244,6 @@ class DataDir:
                 w.write(fr)
             w.finish(EpisodeEnd(len(frames), 0, w.duration_s(), ep.outcome))
         return out
-
-
-Change = Callable[[Episode, Edits], None]  # checks, then changes the episode's edits
-
-
-def trim_change(start: int, end: int | None) -> Change:
-    def change(ep: Episode, e: Edits) -> None:
-        stop = ep.frames if end is None else end
-        if not 0 <= start < stop <= ep.frames:
-            raise EditError(f"trim {start}..{end} does not fit episode {ep.id} "
-                            f"({ep.frames} frames): need 0 <= start < end <= {ep.frames}")
-        e.trim_start, e.trim_end = start, (None if stop == ep.frames else stop)
-    return change
-
-
-def relabel_change(task: str, task_index: int, from_frame: int = 0) -> Change:
-    def change(ep: Episode, e: Edits) -> None:
-        if not 0 <= from_frame < max(ep.frames, 1):
-            raise EditError(f"frame {from_frame} is not in episode {ep.id} ({ep.frames} frames)")
-        e.relabels = [r for r in e.relabels if r[0] < from_frame] + [[from_frame, task, task_index]]
-        if from_frame == 0:
-            ep.task, ep.task_index = task, task_index
-    return change
-
-
-def environment_change(frame: int | None, before: str = "hallway", after: str = "classroom") -> Change:
-    def change(ep: Episode, e: Edits) -> None:
-        if frame is not None and not 0 <= frame < ep.frames:
-            raise EditError(f"frame {frame} is not in episode {ep.id} ({ep.frames} frames)")
-        e.env_change = None if frame is None else {"frame": frame, "before": before, "after": after}
-    return change
-
-
-def deleted_change(deleted: bool) -> Change:
-    def change(_ep: Episode, e: Edits) -> None:
-        e.deleted = deleted
-    return change
-
-
-def notes_change(notes: str) -> Change:
-    def change(_ep: Episode, e: Edits) -> None:
-        e.notes = notes
-    return change
-
-
-def edits_of(ep: Episode) -> Edits:
-    return Edits(ep.trim_start, ep.trim_end, [list(r) for r in ep.relabels], ep.env_change,
-                 ep.deleted, ep.deleted_at.isoformat() if ep.deleted_at else None, ep.notes)
 
 
 __all__ = ["DataDir", "EditError", "EpisodeView", "NotFound", "Rebuilt"]

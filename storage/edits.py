@@ -8,8 +8,11 @@ import dataclasses
 import json
 import os
 from dataclasses import dataclass, field
+from datetime import datetime
 from pathlib import Path
+from typing import Protocol
 
+from storage.models import Episode
 from storage.reader import Frame
 
 
@@ -68,6 +71,33 @@ class Edits:
 
     def is_default(self) -> bool:
         return self == Edits()
+
+    # The one mapping between the catalog row and these edits: the row has a column of the
+    # same name for every field (the sidecar is `asdict`, the API is the row).
+    @classmethod
+    def of_row(cls, ep: Episode) -> Edits:
+        values = {f.name: getattr(ep, f.name) for f in dataclasses.fields(cls)}
+        values["relabels"] = [list(r) for r in ep.relabels]
+        values["deleted_at"] = ep.deleted_at.isoformat() if ep.deleted_at else None
+        return cls(**values)
+
+    def onto_row(self, ep: Episode) -> Episode:
+        """Write these edits into the row; a relabel from frame 0 is the episode's task."""
+        for f in dataclasses.fields(self):
+            setattr(ep, f.name, getattr(self, f.name))
+        ep.relabels = [list(r) for r in self.relabels]
+        ep.deleted_at = datetime.fromisoformat(self.deleted_at) if self.deleted_at else None
+        first = self.task_from_start()
+        if first is not None:
+            ep.task, ep.task_index = first
+        return ep
+
+
+class Change(Protocol):
+    """One edit (see `app.episode_ops`): checks itself against the episode, then changes
+    the edits; `DataDir.edit` applies several at once."""
+
+    def apply(self, ep: Episode, edits: Edits) -> None: ...
 
 
 def sidecar_path(mcap_path: Path) -> Path:

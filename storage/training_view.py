@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from errors import SmilError
-from storage.datadir import DataDir, edits_of
+from storage.datadir import DataDir
+from storage.edits import Edits
 from storage.images import decode_resize
 from storage.models import Episode
 
@@ -107,7 +108,7 @@ def selection_summary(data: DataDir, selection: Selection) -> dict:
     frames = 0
     episodes = selected_episodes(data, selection)
     for ep in episodes:
-        edits = edits_of(ep)
+        edits = Edits.of_row(ep)
         start, end = edits.used_range(ep.frames)
         frames += max(0, end - start)
         for task, n in edits.task_counts(ep.task, start, end).items():
@@ -187,7 +188,7 @@ def _build(data, episodes, path, size, environments, val_fraction, seed, progres
 
 
 def _used(ep: Episode) -> tuple[int, int]:
-    return edits_of(ep).used_range(ep.frames)
+    return Edits.of_row(ep).used_range(ep.frames)
 
 
 def _load(path: Path, built: bool) -> TrainingView:

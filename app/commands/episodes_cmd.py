@@ -1,4 +1,5 @@
-"""`smil episodes list|show|trim|relabel|mark-env|delete|restore|rebuild|export`."""
+"""`smil episodes list|show|rebuild|export`, and one subcommand per edit operation
+(`trim`, `relabel`, `mark-env`, `delete`, `restore`, `notes`), made from `app.episode_ops`."""
 
 from __future__ import annotations
 
@@ -8,7 +9,9 @@ from pathlib import Path
 
 from app.commands import repair_cmd
 from app.commands.common import add_data_arg
-from sim.tasks import ENVIRONMENTS, TASK_INDEX, TASKS
+from app.dataclass_flags import add_flags, from_flags
+from app.episode_ops import OPERATIONS, op_name
+from sim.tasks import TASKS
 from storage.catalog import NotFound
 from storage.datadir import DataDir, EditError
 from storage.models import Episode
@@ -36,19 +39,8 @@ def register(sub) -> None:
     c.add_argument("--dart-iteration", type=int)
     c.add_argument("--deleted", action="store_true", help="show deleted episodes instead")
     cmd("show", show, "one episode")
-    c = cmd("trim", trim, "use frames START..END-1 only")
-    c.add_argument("--start", type=int, required=True)
-    c.add_argument("--end", type=int, default=None, help="one past the last frame (default: the end)")
-    c = cmd("relabel", relabel, "set the task, for the whole episode or from a frame on")
-    c.add_argument("--task", choices=TASKS, required=True)
-    c.add_argument("--from-frame", type=int, default=0)
-    c = cmd("mark-env", mark_env, "mark the frame where the environment changes")
-    c.add_argument("--frame", type=int, help="first frame in the new environment")
-    c.add_argument("--before", choices=ENVIRONMENTS, default="hallway")
-    c.add_argument("--after", choices=ENVIRONMENTS, default="classroom")
-    c.add_argument("--clear", action="store_true", help="remove the mark")
-    cmd("delete", lambda d, a: d.set_deleted(a.id, True), "soft-delete (restore undoes it)")
-    cmd("restore", lambda d, a: d.set_deleted(a.id, False), "undo a delete")
+    for op in OPERATIONS:
+        add_flags(cmd(op_name(op), _edit(op), op.__doc__), op, skip=("op",))
     c = s.add_parser("rebuild", help="rebuild the catalog from the files (as `smil repair`)")
     add_data_arg(c)
     c.add_argument("--json", action="store_true", help="print one JSON document on stdout")
@@ -68,6 +60,12 @@ def _guard(fn):
             return 2
         _print(result, args.json)
         return 0
+    return run
+
+
+def _edit(op: type):
+    def run(data: DataDir, a) -> Episode:
+        return data.edit(a.id, from_flags(op, a, skip=("op",)))
     return run
 
 
@@ -97,20 +95,6 @@ def list_(data: DataDir, a) -> list[dict]:
 
 def show(data: DataDir, a) -> Episode:
     return data.catalog.episode(a.id)
-
-
-def trim(data: DataDir, a) -> Episode:
-    return data.trim(a.id, a.start, a.end)
-
-
-def relabel(data: DataDir, a) -> Episode:
-    return data.relabel(a.id, a.task, TASK_INDEX[a.task], a.from_frame)
-
-
-def mark_env(data: DataDir, a) -> Episode:
-    if a.clear == (a.frame is not None):
-        raise EditError("give either --frame K or --clear")
-    return data.mark_environment(a.id, None if a.clear else a.frame, a.before, a.after)
 
 
 def export(data: DataDir, a) -> dict:

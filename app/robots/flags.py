@@ -8,16 +8,9 @@ import argparse
 import dataclasses
 import typing
 
+from app.dataclass_flags import flag, flag_kwargs, from_flags
 from app.robots import ROBOTS
 from app.robots.base import RobotConfig
-
-
-def _flag(name: str) -> str:
-    return "--" + name.replace("_", "-")
-
-
-def _choices(annotation) -> tuple | None:
-    return typing.get_args(annotation) if typing.get_origin(annotation) is typing.Literal else None
 
 
 def add_robot_flags(parser: argparse.ArgumentParser, default: str = "sim") -> None:
@@ -33,9 +26,7 @@ def add_robot_flags(parser: argparse.ArgumentParser, default: str = "sim") -> No
         defaults = {f.default for _, f, _ in owners}
         if len(defaults) > 1:  # one flag, one default: backends that share a field agree on it
             raise TypeError(f"backends disagree on the default of {name}: {sorted(map(str, defaults))}")
-        parser.add_argument(_flag(name), dest=name, type=annotation if annotation in (int, float) else str,
-                            default=first.default, choices=_choices(annotation),
-                            help=f"{_help(owners)} (default: {first.default})")
+        parser.add_argument(flag(name), **flag_kwargs(first, annotation, _help(owners)))
 
 
 def _help(owners: list[tuple[str, dataclasses.Field, object]]) -> str:
@@ -49,5 +40,4 @@ def _help(owners: list[tuple[str, dataclasses.Field, object]]) -> str:
 
 def robot_config(args: argparse.Namespace) -> RobotConfig:
     """The chosen backend's config from the parsed flags."""
-    config_class = ROBOTS[args.robot].config_class
-    return config_class(**{f.name: getattr(args, f.name) for f in dataclasses.fields(config_class)})
+    return from_flags(ROBOTS[args.robot].config_class, args)

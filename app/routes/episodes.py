@@ -11,18 +11,12 @@ from fastapi.responses import FileResponse, Response
 from pydantic import Field
 
 from app.api_models import EpisodeOut
+from app.episode_ops import Delete, Operation, Relabel, Restore, Trim
 from app.http_edge import FrameIndex, Name, StrictBody
 from app.routes.common import check_task
-from sim.tasks import ENVIRONMENTS, TASK_INDEX
-from storage.datadir import (
-    DataDir,
-    deleted_change,
-    edits_of,
-    environment_change,
-    notes_change,
-    relabel_change,
-    trim_change,
-)
+from sim.tasks import ENVIRONMENTS
+from storage.datadir import DataDir
+from storage.edits import Edits
 from storage.reader import EpisodeFileError, EpisodeReader
 from storage.schema import MAX_DART_ITERATION
 from storage.training_view import Selection, selection_summary
@@ -30,15 +24,31 @@ from storage.training_view import Selection, selection_summary
 OPEN_READERS = 8  # episodes kept open for frame requests (review scrubs one at a time)
 
 
+MAX_OPS = 32  # operations in one request
+
+
 class EpisodePatch(StrictBody):
+    """`ops`: the edits (`app.episode_ops`), applied in order. `trim_start`, `trim_end`,
+    `task` and `deleted` are shorthands for a trim (the end not given is kept), a relabel of
+    the whole episode and a delete or restore, applied before `ops`."""
+
     trim_start: FrameIndex | None = None
     trim_end: FrameIndex | None = None
     task: Name | None = None
-    relabel_from: FrameIndex = 0
-    environment_frame: FrameIndex | None = None  # where hallway turns to classroom
-    clear_environment: bool = False
     deleted: bool | None = None
-    notes: str | None = Field(default=None, max_length=10_000)
+    ops: list[Operation] = Field(default_factory=list, max_length=MAX_OPS)
+
+    def operations(self, ep) -> list:
+        ops = []
+        if self.trim_start is not None or self.trim_end is not None:
+            ops.append(Trim(ep.trim_start if self.trim_start is None else self.trim_start,
+                            ep.trim_end if self.trim_end is None else self.trim_end))
+        if self.task is not None:
+            check_task(self.task)
+            ops.append(Relabel(self.task))
+        if self.deleted is not None:
+            ops.append(Delete() if self.deleted else Restore())
+        return ops + list(self.ops)
 
 
 class ReaderCache:
@@ -116,23 +126,8 @@ def router(data: DataDir, auth) -> APIRouter:
         """Every edit in the body is checked before any is saved: one that does not fit the
         episode is a 422 that changes nothing."""
         ep = data.catalog.episode(episode_id)
-        if body.task is not None:
-            check_task(body.task)
-        changes = []
-        if body.trim_start is not None or body.trim_end is not None:
-            start = ep.trim_start if body.trim_start is None else body.trim_start
-            end = ep.trim_end if body.trim_end is None else body.trim_end
-            changes.append(trim_change(start, end))
-        if body.task is not None:
-            changes.append(relabel_change(body.task, TASK_INDEX[body.task], body.relabel_from))
-        if body.environment_frame is not None or body.clear_environment:
-            changes.append(environment_change(None if body.clear_environment
-                                              else body.environment_frame, *ENVIRONMENTS))
-        if body.deleted is not None:
-            changes.append(deleted_change(body.deleted))
-        if body.notes is not None:
-            changes.append(notes_change(body.notes))
-        return (data.edit(episode_id, *changes) if changes else ep).to_json()
+        ops = body.operations(ep)
+        return (data.edit(episode_id, *ops) if ops else ep).to_json()
 
     @r.get("/api/episodes/{episode_id}/frames/{index}.jpg")
     def frame_jpeg(episode_id: str, index: FrameIndex):
@@ -149,7 +144,7 @@ def router(data: DataDir, auth) -> APIRouter:
     def series(episode_id: str):
         """Per recorded frame: time, label and executed commands, and the environment and
         task as training sees them (relabels and the environment mark applied)."""
-        edits = edits_of(data.catalog.episode(episode_id))
+        edits = Edits.of_row(data.catalog.episode(episode_id))
         try:
             s = edits.apply_to_series(readers.series(episode_id))
         except EpisodeFileError as e:

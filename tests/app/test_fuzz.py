@@ -255,8 +255,8 @@ def test_a_patch_with_one_edit_that_does_not_fit_changes_nothing(live):
 
     ep = record(live.state.data, n=20, task="to_hallway")
     with httpx.Client(base_url=live.url, headers=HEADERS) as c:
-        r = c.patch(f"/api/episodes/{ep.id}", json={"trim_start": 2, "notes": "kept?",
-                                                    "environment_frame": 999})
+        r = c.patch(f"/api/episodes/{ep.id}", json={"trim_start": 2, "ops": [
+            {"op": "notes", "text": "kept?"}, {"op": "mark-env", "frame": 999}]})
         assert r.status_code == 422 and "999" in r.json()["detail"]
         after = c.get(f"/api/episodes/{ep.id}").json()
     assert (after["trim_start"], after["notes"], after["env_change"]) == (0, "", None)

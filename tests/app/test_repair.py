@@ -11,6 +11,7 @@ import sys
 
 import pytest
 
+from app.episode_ops import Delete, Notes, Trim
 from app.repair import repair
 from bench.faults import DAMAGE, damage_catalog
 from storage.catalog import CatalogDamaged
@@ -34,9 +35,9 @@ def folder(tmp_path):
     data = DataDir(tmp_path / "data")
     eps = [record(data, n=12, task=t) for t in ("traverse_hallway", "to_classroom")]
     record(data, n=8, task="to_hallway", dart_iteration=1)
-    data.set_notes(eps[0].id, "bumped the bin")
-    data.trim(eps[1].id, 2, 10)
-    data.set_deleted(eps[0].id, True)
+    data.edit(eps[0].id, Notes("bumped the bin"))
+    data.edit(eps[1].id, Trim(2, 10))
+    data.edit(eps[0].id, Delete())
     save_checkpoint(data.root / "checkpoints" / "train-1.safetensors",
                     build_model(make_config(input_size=(32, 24))), {"val_loss": 0.1}, "abc")
     data.catalog.engine.dispose()

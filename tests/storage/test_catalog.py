@@ -2,6 +2,7 @@
 
 import sqlalchemy
 
+from app.episode_ops import Delete, MarkEnvironment, Notes, Relabel, Trim
 from storage.catalog import Catalog
 from storage.datadir import DataDir
 from tests.storage.helpers import record
@@ -15,12 +16,12 @@ def test_rebuilt_catalog_equals_the_original(data):
     a = record(data, n=30, task="traverse_hallway")
     b = record(data, n=20, task="to_hallway", mode="manual", dart_iteration=2, outcome="timeout")
     record(data, n=10)
-    data.trim(a.id, 3, 25)
-    data.relabel(a.id, "to_classroom", 2, from_frame=10)
-    data.relabel(b.id, "traverse_classroom", 1)
-    data.mark_environment(a.id, 7)
-    data.set_deleted(b.id, True)
-    data.set_notes(a.id, "bumped the bin")
+    data.edit(a.id, Trim(3, 25))
+    data.edit(a.id, Relabel("to_classroom", from_frame=10))
+    data.edit(b.id, Relabel("traverse_classroom"))
+    data.edit(a.id, MarkEnvironment(7))
+    data.edit(b.id, Delete())
+    data.edit(a.id, Notes("bumped the bin"))
     original = _rows(data)
     (data.root / "smil.db").unlink()
     for extra in data.root.glob("smil.db-*"):

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from app.episode_ops import Delete, Relabel, Trim
 from storage.training_view import Selection, selection_summary, split_by_episode, training_view
 from tests.storage.helpers import frame, record
 
@@ -12,7 +13,7 @@ ENVS = ("hallway", "classroom")
 def test_view_holds_the_used_frames_decoded_and_resized(data):
     a = record(data, n=40, task="traverse_hallway")
     record(data, n=20, task="to_hallway")
-    data.trim(a.id, 5, 35)
+    data.edit(a.id, Trim(5, 35))
     v = training_view(data, Selection(), (32, 24), ENVS)
     assert len(v) == 30 + 20 and v.images.shape == (50, 24, 32, 3) and v.images.dtype == np.uint8
     rows = np.flatnonzero(v.episode_index == v.episode_ids.index(a.id))
@@ -30,7 +31,7 @@ def test_selection_by_task_iteration_mode_and_deleted(data):
     a = record(data, n=10, task="traverse_hallway")
     b = record(data, n=10, task="to_hallway", dart_iteration=1)
     c = record(data, n=10, task="to_hallway", mode="manual")
-    data.set_deleted(c.id, True)
+    data.edit(c.id, Delete())
     assert training_view(data, Selection(tasks=("to_hallway",)), (16, 12), ENVS).episode_ids == [b.id]
     assert training_view(data, Selection(dart_iterations=(0,)), (16, 12), ENVS).episode_ids == [a.id]
     assert training_view(data, Selection(modes=("expert",)), (16, 12), ENVS).episode_ids == sorted(
@@ -46,11 +47,11 @@ def test_cache_is_rebuilt_only_when_it_must_be(data):
     assert first.built
     again = training_view(data, Selection(), (16, 12), ENVS)
     assert not again.built and again.key == first.key
-    data.trim(a.id, 2, 18)  # an edit changes what training sees
+    data.edit(a.id, Trim(2, 18))  # an edit changes what training sees
     trimmed = training_view(data, Selection(), (16, 12), ENVS)
     assert trimmed.built and trimmed.key != first.key and len(trimmed) == 36
     assert training_view(data, Selection(), (24, 18), ENVS).built  # another size
-    data.relabel(a.id, "to_hallway", 3, from_frame=5)
+    data.edit(a.id, Relabel("to_hallway", from_frame=5))
     relabelled = training_view(data, Selection(), (16, 12), ENVS)
     assert relabelled.built and 3 in relabelled.task_index
 
@@ -81,9 +82,9 @@ def test_the_summary_counts_what_the_view_will_hold(data):
     a = record(data, n=40, task="traverse_hallway")
     b = record(data, n=30, task="to_hallway")
     c = record(data, n=10, task="to_hallway")
-    data.trim(a.id, 5, 35)
-    data.relabel(b.id, "to_classroom", 2, from_frame=10)
-    data.set_deleted(c.id, True)
+    data.edit(a.id, Trim(5, 35))
+    data.edit(b.id, Relabel("to_classroom", from_frame=10))
+    data.edit(c.id, Delete())
     summary = selection_summary(data, Selection())
     v = training_view(data, Selection(), (32, 24), ENVS)
     assert summary["episodes"] == len(v.episode_ids) == 2
