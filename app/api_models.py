@@ -11,6 +11,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.status import Mode
+
 JobKind = Literal["train", "eval", "dart_estimate"]
 JobStatus = Literal["queued", "running", "done", "failed", "cancelled", "interrupted"]
 JOB_STATUSES: tuple[str, ...] = typing.get_args(JobStatus)
@@ -129,3 +131,64 @@ class DartOut(BaseModel):
     iteration: int
     sigma: list[list[float]]
     history: list[DartIterationOut]
+
+
+# -- the control routes (app/server.py) and the review and training-form routes -------------
+class Health(BaseModel):
+    ok: bool
+
+
+class TaskSet(BaseModel):
+    task: str
+    index: int
+    finished_episode: str | None = None  # a recording ended by the task change...
+    episode_id: str | None = None  # ...and the one that continues under the new task
+
+
+class ModeSet(BaseModel):
+    mode: Mode
+
+
+class RobotReset(BaseModel):
+    pose: Annotated[list[float], Field(min_length=3, max_length=3)]  # x, y (m), heading (rad)
+    task: str
+
+
+class RecordingStarted(BaseModel):
+    episode_id: str
+
+
+class RecordingStopped(BaseModel):
+    episode_id: str
+    frames: int
+
+
+class Estop(BaseModel):
+    engaged: bool
+
+
+class TeleopLimits(BaseModel):
+    max_throttle: float
+
+
+class EpisodeSeries(BaseModel):
+    """Per recorded frame of an episode, the edits applied: the review chart's data."""
+
+    t: list[float]  # s from the first frame
+    label_steering: list[float]
+    label_throttle: list[float]
+    executed_steering: list[float]
+    executed_throttle: list[float]
+    task_index: list[int]
+    environment: list[int]  # index into /api/meta's environments
+
+
+class SelectionSummary(BaseModel):
+    episodes: int
+    frames: int
+    frames_by_task: dict[str, int]
+
+
+class FloorCount(BaseModel):
+    name: str
+    episodes: int

@@ -19,6 +19,16 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import Field
 from sqlalchemy.exc import DatabaseError
 
+from app.api_models import (
+    Estop,
+    Health,
+    ModeSet,
+    RecordingStarted,
+    RecordingStopped,
+    RobotReset,
+    TaskSet,
+    TeleopLimits,
+)
 from app.auth import Guard
 from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop, ModeError, RecordingError
@@ -151,7 +161,7 @@ def create_app(state: AppState) -> FastAPI:
     app.mount("/static", StaticFiles(directory=FRONTEND), name="static")
 
     # -- status and control --------------------------------------------------------------------
-    @app.get("/api/health")
+    @app.get("/api/health", response_model=Health)
     def health():
         return {"ok": True}
 
@@ -159,7 +169,7 @@ def create_app(state: AppState) -> FastAPI:
     def status():
         return status_of(state)
 
-    @app.post("/api/task", dependencies=[auth])
+    @app.post("/api/task", dependencies=[auth], response_model=TaskSet)
     def set_task(body: TaskBody):
         check_task(body.task)
         finished = state.loop.set_task(body.task)
@@ -170,7 +180,7 @@ def create_app(state: AppState) -> FastAPI:
             out["episode_id"] = rec.episode_id if rec else None
         return out
 
-    @app.post("/api/mode", dependencies=[auth])
+    @app.post("/api/mode", dependencies=[auth], response_model=ModeSet)
     def set_mode(body: ModeBody):
         try:
             state.loop.set_mode(body.mode)
@@ -180,42 +190,42 @@ def create_app(state: AppState) -> FastAPI:
             raise HTTPException(422, str(e)) from None
         return {"mode": body.mode}
 
-    @app.post("/api/robot/reset", dependencies=[auth])
+    @app.post("/api/robot/reset", dependencies=[auth], response_model=RobotReset)
     def reset_robot(body: ResetBody):
         if body.task is not None:
             check_task(body.task)
         pose = state.loop.reset_robot(body.task, body.seed)
         return {"pose": list(pose), "task": state.loop.task}
 
-    @app.post("/api/recording/start", dependencies=[auth])
+    @app.post("/api/recording/start", dependencies=[auth], response_model=RecordingStarted)
     def start_recording(body: RecordingBody | None = None):
         task = body.task if body else None
         if task is not None:
             check_task(task)
         return {"episode_id": state.loop.start_recording(task)}
 
-    @app.post("/api/recording/stop", dependencies=[auth])
+    @app.post("/api/recording/stop", dependencies=[auth], response_model=RecordingStopped)
     def stop_recording():
         ep = state.loop.stop_recording("stopped")
         if state.scene is not None:
             state.scene.add_past_episode(ep.id)
         return {"episode_id": ep.id, "frames": ep.frames}
 
-    @app.put("/api/estop", dependencies=[auth])
+    @app.put("/api/estop", dependencies=[auth], response_model=Estop)
     def put_estop(body: EstopBody):
         """Engaged: the robot stops in every mode and is held until released."""
         state.loop.set_estop(body.engaged)
         return {"engaged": state.loop.estopped}
 
-    @app.get("/api/estop", dependencies=[auth])
+    @app.get("/api/estop", dependencies=[auth], response_model=Estop)
     def get_estop():
         return {"engaged": state.loop.estopped}
 
-    @app.get("/api/teleop", dependencies=[auth])
+    @app.get("/api/teleop", dependencies=[auth], response_model=TeleopLimits)
     def teleop_settings():
         return {"max_throttle": state.teleop.max_throttle}
 
-    @app.put("/api/teleop", dependencies=[auth])
+    @app.put("/api/teleop", dependencies=[auth], response_model=TeleopLimits)
     def put_teleop(body: TeleopSettings):
         state.teleop.max_throttle = body.max_throttle
         return {"max_throttle": body.max_throttle}

@@ -10,7 +10,7 @@ from fastapi import APIRouter, HTTPException, Query
 from fastapi.responses import FileResponse, Response
 from pydantic import Field
 
-from app.api_models import EpisodeOut
+from app.api_models import EpisodeOut, EpisodeSeries, FloorCount, SelectionSummary
 from app.episode_ops import Delete, Operation, Relabel, Restore, Trim
 from app.http_edge import FrameIndex, Name, StrictBody
 from app.routes.common import check_task
@@ -140,7 +140,7 @@ def router(data: DataDir, auth) -> APIRouter:
         return Response(jpeg, media_type="image/jpeg",
                         headers={"Cache-Control": "private, max-age=3600"})
 
-    @r.get("/api/episodes/{episode_id}/series")
+    @r.get("/api/episodes/{episode_id}/series", response_model=EpisodeSeries)
     def series(episode_id: str):
         """Per recorded frame: time, label and executed commands, and the environment and
         task as training sees them (relabels and the environment mark applied)."""
@@ -159,7 +159,7 @@ def router(data: DataDir, auth) -> APIRouter:
         return FileResponse(data.path_of(ep), media_type="application/octet-stream",
                             filename=f"{ep.id}.mcap")
 
-    @r.get("/api/training/selection")
+    @r.get("/api/training/selection", response_model=SelectionSummary)
     def training_selection(tasks: str | None = Query(None, max_length=1000),
                            dart_iterations: str | None = Query(None, max_length=1000),
                            maps: str | None = Query(None, max_length=2000)):
@@ -172,7 +172,7 @@ def router(data: DataDir, auth) -> APIRouter:
                         maps=floors)
         return selection_summary(data, sel)
 
-    @r.get("/api/training/floors")
+    @r.get("/api/training/floors", response_model=list[FloorCount])
     def training_floors():
         """The floors episodes were recorded on, with how many (not deleted) each."""
         counts: dict[str, int] = {}

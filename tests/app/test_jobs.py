@@ -392,7 +392,37 @@ def test_real_answers_validate_against_the_servers_own_openapi_document(server, 
             r = c.get(concrete or path)
             assert r.status_code == 200, (path, r.text)
             schema[path]["GET"].validate_response(Response.from_any(r))
-            checked.add(path)
+            checked.add(("GET", path))
+        for path, concrete in [("/api/health", None), ("/api/estop", None), ("/api/teleop", None),
+                               ("/api/training/floors", None),
+                               ("/api/training/selection", "/api/training/selection?tasks=to_hallway"),
+                               ("/api/episodes/{episode_id}/series",
+                                f"/api/episodes/{episode}/series")]:
+            r = c.get(concrete or path)
+            assert r.status_code == 200, (path, r.text)
+            schema[path]["GET"].validate_response(Response.from_any(r))
+            checked.add(("GET", path))
+        # the control routes, called as the page calls them, the robot left as it was
+        mode = c.get("/api/status").json()["mode"]
+        for method, path, body in [
+                ("POST", "/api/task", {"task": "to_hallway"}), ("POST", "/api/mode", {"mode": "expert"}),
+                ("POST", "/api/robot/reset", {"seed": 3}), ("POST", "/api/recording/start", None),
+                ("POST", "/api/task", {"task": "to_classroom"}),  # ends one recording, starts one
+                ("POST", "/api/recording/stop", None), ("POST", "/api/mode", {"mode": mode}),
+                ("PUT", "/api/estop", {"engaged": True}), ("PUT", "/api/estop", {"engaged": False}),
+                ("PUT", "/api/teleop", {"max_throttle": 0.5})]:
+            r = c.request(method, path, json=body)
+            assert r.status_code == 200, (method, path, r.text)
+            schema[path][method].validate_response(Response.from_any(r))
+            checked.add((method, path))
+        # and no JSON route leaves its answer undescribed
+        streams = {"/api/jobs/{job_id}/events", "/api/episodes/{episode_id}/frames/{index}.jpg",
+                   "/api/episodes/{episode_id}/file", "/api/jobs/{job_id}/log", "/"}
+        for path, methods in doc["paths"].items():
+            for method, op in methods.items():
+                content = op["responses"].get("200", {}).get("content", {})
+                if path not in streams and "application/json" in content:
+                    assert content["application/json"]["schema"], f"{method} {path}: no schema"
         kinds = {j["kind"] for j in c.get("/api/jobs").json()}
     assert {"train", "eval", "dart_estimate"} <= kinds  # a result of every kind was validated
-    assert len(checked) == 8
+    assert len(checked) == 21
