@@ -6,6 +6,7 @@ import json
 import math
 import threading
 import time
+from collections.abc import Callable
 
 from errors import SmilError
 from sim.actions import Action
@@ -61,10 +62,11 @@ class Teleop:
     """The latest human command and who may send it. Thread-safe: the server writes, the
     control loop reads. A command older than DEADMAN_S, or none, reads as a stop."""
 
-    def __init__(self, max_throttle: float = 1.0):
+    def __init__(self, max_throttle: float = 1.0, clock: Callable[[], float] = time.monotonic):
+        self._clock = clock  # seconds; the deadman's time (a test's clock in the tests)
         self._lock = threading.Lock()
         self._action = Action(0.0, 0.0)
-        self._at = 0.0
+        self._at = -math.inf  # never
         self._driver: str | None = None
         self.max_throttle = max_throttle
         self.refused = 0
@@ -75,7 +77,7 @@ class Teleop:
         with self._lock:
             if self._driver is None or take_over or self._driver == client_id:
                 if self._driver != client_id:
-                    self._action, self._at = Action(0.0, 0.0), 0.0
+                    self._action, self._at = Action(0.0, 0.0), -math.inf
                 self._driver = client_id
                 return True
             return False
@@ -84,7 +86,7 @@ class Teleop:
         with self._lock:
             if self._driver == client_id:
                 self._driver = None
-                self._action, self._at = Action(0.0, 0.0), 0.0  # socket closed: stop
+                self._action, self._at = Action(0.0, 0.0), -math.inf  # socket closed: stop
 
     def driver(self) -> str | None:
         with self._lock:
@@ -97,7 +99,7 @@ class Teleop:
                 return False
             limit = self.max_throttle  # enforced here, whatever the page sends
             self._action = Action(action.steering, max(-limit, min(limit, action.throttle)))
-            self._at = time.monotonic()
+            self._at = self._clock()
             self.accepted += 1
             return True
 
@@ -105,9 +107,9 @@ class Teleop:
         with self._lock:
             self.refused += 1
 
-    def current(self, now: float | None = None) -> tuple[Action, bool]:
+    def current(self) -> tuple[Action, bool]:
         """(command, alive): a stop when the deadman has expired."""
-        now = time.monotonic() if now is None else now
+        now = self._clock()
         with self._lock:
             if self._driver is None or now - self._at > DEADMAN_S:
                 return Action(0.0, 0.0), False

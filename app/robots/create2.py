@@ -13,6 +13,7 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import serial
@@ -42,12 +43,14 @@ class Create2Robot(Robot):
     kind = "create2"
     config_class = Create2Config
 
-    def __init__(self, port: str, camera: Camera, start_pose=(0.0, 0.0, 0.0), on_close=None):
+    def __init__(self, port: str, camera: Camera, start_pose=(0.0, 0.0, 0.0), on_close=None,
+                 clock: Callable[[], float] = time.monotonic):
         self.port_name = port
         self.camera = camera
         self._on_close = on_close  # e.g. an emulator to shut down with the robot
+        self._clock = clock  # seconds; the watchdog's time (a test's clock in the tests)
         self._lock = threading.Lock()
-        self._command, self._command_t = STOP, time.monotonic()
+        self._command, self._command_t = STOP, clock()
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._pose = start_pose
@@ -128,7 +131,7 @@ class Create2Robot(Robot):
         """The robot moves in real time: nothing to step; the writer sends the change."""
         with self._lock:
             changed = action != self._command
-            self._command, self._command_t = action, time.monotonic()
+            self._command, self._command_t = action, self._clock()
         if changed:
             self._wake.set()
 
@@ -154,7 +157,7 @@ class Create2Robot(Robot):
         while not self._stop.is_set():
             self._wake.wait(0.05)
             self._wake.clear()
-            now = time.monotonic()
+            now = self._clock()
             with self._lock:
                 stale = now - self._command_t > WATCHDOG_S
                 action = STOP if stale else self._command

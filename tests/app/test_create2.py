@@ -12,7 +12,7 @@ from websockets.sync.client import connect
 
 from app.robots import create2_protocol as oi
 from app.robots.cameras import RenderedCamera
-from app.robots.create2 import Create2Config, Create2Robot
+from app.robots.create2 import WATCHDOG_S, Create2Config, Create2Robot
 from app.robots.create2_emulator import Create2Emulator
 from sim.actions import Action
 from tests.app.conftest import TOKEN, open_page, start_server
@@ -115,12 +115,40 @@ def test_odometry_is_continuous_when_the_encoders_roll_over():
         r.disconnect()
 
 
-def test_the_watchdog_stops_the_wheels_when_commands_stop(robot, emulator):
-    robot.send_command(Action(0.0, 1.0), 0.05)  # one command, then silence (a stalled loop)
-    time.sleep(0.2)
-    assert emulator.wheels == (500, 500)
-    time.sleep(0.6)
-    assert emulator.wheels == (0, 0) and robot.sent[-1] == (0, 0)
+class StepClock:
+    """The watchdog's time, moved by the test: real time passing changes nothing."""
+
+    def __init__(self):
+        self.now = 1000.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def until(condition, timeout=5.0):
+    """Wait for the other threads (serial I/O) to make `condition` true."""
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return condition()
+
+
+def test_the_watchdog_stops_the_wheels_when_commands_stop(emulator):
+    clock = StepClock()
+    robot = Create2Robot(emulator.port, blank_camera(emulator), clock=clock)
+    robot.connect()
+    try:
+        robot.send_command(Action(0.0, 1.0), 0.05)  # one command, then silence (a stalled loop)
+        assert until(lambda: emulator.wheels == (500, 500))
+        clock.now += WATCHDOG_S - 0.01  # not yet stale on its clock, whatever real time says:
+        time.sleep(WATCHDOG_S + 0.2)  # the wheels keep turning
+        assert emulator.wheels == (500, 500)
+        clock.now += 0.02  # past the watchdog
+        assert until(lambda: emulator.wheels == (0, 0)) and robot.sent[-1] == (0, 0)
+        robot.send_command(Action(0.0, 0.5), 0.05)  # a fresh command drives again
+        assert until(lambda: emulator.wheels == (250, 250))
+    finally:
+        robot.disconnect()
 
 
 def test_bumper_presses_count_as_collisions(robot, emulator):
