@@ -47,15 +47,20 @@ class EvalResult(Open):
     floors: dict[str, dict[str, TaskRate]]
 
 
-class DartEstimateResult(Open):
-    """`smil dart-estimate --json`: Σ̂ and Σ_α for the next iteration, not yet applied."""
+class DartNoiseFields(BaseModel):
+    """An estimate of the supervisor's noise: Σ̂ over `samples`, and Σ_α = α / (T tr Σ̂) Σ̂."""
 
-    next_iteration: int
     alpha: float
     horizon: float
     sigma_hat: list[list[float]]
     sigma_alpha: list[list[float]]
     samples: int
+
+
+class DartEstimateResult(Open, DartNoiseFields):
+    """`smil dart-estimate --json`: Σ̂ and Σ_α for the next iteration, not yet applied."""
+
+    next_iteration: int
     episodes: list[str]
 
 
@@ -114,14 +119,9 @@ class EpisodeOut(BaseModel):
     updated_at: datetime
 
 
-class DartIterationOut(BaseModel):
+class DartIterationOut(DartNoiseFields):
     iteration: int
-    alpha: float
-    horizon: float
-    sigma_hat: list[list[float]]
-    sigma_alpha: list[list[float]]
     checkpoint_id: str | None
-    samples: int
     episodes: int  # how many were held out
 
 

@@ -101,21 +101,19 @@ class Delete:
     """soft-delete: training leaves it out, the file stays (restore undoes it)"""
 
     __pydantic_config__: ClassVar = STRICT
+    deleted: ClassVar[bool] = True
     op: Literal["delete"] = field(default="delete", kw_only=True)
 
     def apply(self, _ep: Episode, edits: Edits) -> None:
-        edits.deleted = True
+        edits.deleted = self.deleted
 
 
 @dataclass(frozen=True)
-class Restore:
+class Restore(Delete):
     """undo a delete"""
 
-    __pydantic_config__: ClassVar = STRICT
+    deleted: ClassVar[bool] = False
     op: Literal["restore"] = field(default="restore", kw_only=True)
-
-    def apply(self, _ep: Episode, edits: Edits) -> None:
-        edits.deleted = False
 
 
 @dataclass(frozen=True)

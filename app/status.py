@@ -103,22 +103,14 @@ class CameraStatus(BaseModel):
     stale_frames: int
 
 
-class Status(BaseModel):
+class Status(LoopSnapshot):
+    """`GET /api/status` and the teleop socket's status messages: the loop's snapshot and
+    what the server knows beside it."""
+
     robot: RobotStatus
-    mode: Mode
-    estop: bool
-    task: str
-    task_index: int
-    recording: RecordingStatus | None
-    recording_error: str | None
     storage: StorageStatus
-    loop: LoopTiming
     driver: bool
     teleop: TeleopStatus
-    command: CommandValue
-    label: CommandValue
-    dart: DartStatus
-    policy: PolicyStatus | None
     jobs: list[str]
     camera: CameraStatus
     viser_url: str | None

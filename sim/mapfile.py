@@ -120,6 +120,11 @@ class MapSpec:
         return min(xs), min(ys), max(xs), max(ys)
 
 
+def builtin_maps() -> list[str]:
+    """The names of the maps that ship in `sim/maps/`."""
+    return sorted(p.stem for p in MAPS_DIR.glob("*.json"))
+
+
 def resolve_map_path(name_or_path: str) -> Path:
     """A NAME is looked up in `sim/maps/`; anything with a suffix or a slash is a path."""
     p = Path(name_or_path)
@@ -134,7 +139,7 @@ def load_map(name_or_path: str | Path) -> MapSpec:
     try:
         text = path.read_text()
     except FileNotFoundError:
-        available = ", ".join(sorted(p.stem for p in MAPS_DIR.glob("*.json")))
+        available = ", ".join(builtin_maps())
         raise MapError(source, "$", f"no such map file (built-in maps: {available})") from None
     except OSError as e:
         raise MapError(source, "$", f"cannot read: {e.strerror}") from None

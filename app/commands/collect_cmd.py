@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 from app.collection import collect_episodes, load_spec, noise_settings
-from app.commands.common import add_data_arg, image_size, positive_int, task_list
+from app.commands.common import add_data_arg, image_size, noise_pair, positive_int, task_list
 from app.dart_iterations import settings_for
 from app.dart_noise import DartSettings
 from errors import UsageError
@@ -27,7 +26,7 @@ def register(sub) -> None:
     p.add_argument("--tasks", type=task_list, default=TASKS, help="all, or names separated by commas")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
-    p.add_argument("--noise", type=_noise, default=(0.0, 0.0), metavar="STEER[,THROTTLE]",
+    p.add_argument("--noise", type=noise_pair, default=(0.0, 0.0), metavar="STEER[,THROTTLE]",
                    help="standard deviations of Gaussian noise added to what the robot "
                         "executes (DART-style); the recorded label stays the expert's")
     p.add_argument("--dart-iteration", type=int, metavar="K",
@@ -38,16 +37,6 @@ def register(sub) -> None:
                         "colour and camera mounting (sim/appearance.py); evaluation never does")
     add_data_arg(p)
     p.set_defaults(run=run)
-
-
-def _noise(text: str) -> tuple[float, float]:
-    try:
-        parts = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected STEER[,THROTTLE] numbers, got {text!r}") from None
-    if len(parts) not in (1, 2) or any(p < 0 for p in parts):
-        raise argparse.ArgumentTypeError(f"expected one or two non-negative numbers, got {text!r}")
-    return (parts[0], parts[1] if len(parts) == 2 else 0.0)
 
 
 def run(args) -> int:

@@ -83,3 +83,14 @@ def image_size(text: str) -> tuple[int, int]:
     if w < 8 or h < 8:
         raise argparse.ArgumentTypeError(f"size must be at least 8x8, got {text!r}")
     return w, h
+
+
+def noise_pair(text: str) -> tuple[float, float]:
+    """`--noise STEER[,THROTTLE]`: standard deviations of the supervisor's noise."""
+    try:
+        parts = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected STEER[,THROTTLE] numbers, got {text!r}") from None
+    if len(parts) not in (1, 2) or any(p < 0 for p in parts):
+        raise argparse.ArgumentTypeError(f"expected one or two non-negative numbers, got {text!r}")
+    return (parts[0], parts[1] if len(parts) == 2 else 0.0)

@@ -5,12 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from app.commands.collect_cmd import _noise
 from app.commands.common import (
     FLIP_HELP,
     flip_list,
     image_size,
     names_from,
+    noise_pair,
     non_negative_int,
     positive_int,
     task_list,
@@ -43,7 +43,7 @@ def register(sub) -> None:
     t.add_argument("--alpha", type=float, default=50.0, help="DART's α (tr Σ_α = α / T)")
     t.add_argument("--dart-epochs", type=positive_int, default=3,
                    help="epochs of the policy each iteration's Σ̂ is estimated with")
-    t.add_argument("--noise", type=_noise, default=(0.25, 0.05), metavar="STEER[,THROTTLE]",
+    t.add_argument("--noise", type=noise_pair, default=(0.25, 0.05), metavar="STEER[,THROTTLE]",
                    help="fixed executed noise, with --dart-iterations 0 only")
     t.add_argument("--appearance", choices=("fixed", "random"), default="random")
     t.add_argument("--epochs", type=positive_int, help="instead of the preset's")

@@ -10,7 +10,7 @@ from pydantic import BaseModel
 from app.jobs import JOB_KINDS
 from app.robots import ROBOTS
 from app.status import MODES
-from sim.mapfile import MAPS_DIR
+from sim.mapfile import builtin_maps
 from sim.tasks import ENVIRONMENTS, TASKS
 from trainer.config import PRESETS, VARIANTS, TrainConfig
 
@@ -32,7 +32,7 @@ def router(robot_kind: str, auth) -> APIRouter:
     meta = Meta(tasks=list(TASKS), environments=list(ENVIRONMENTS), modes=list(MODES),
                 variants=list(VARIANTS), robots=list(ROBOTS),
                 presets=sorted(PRESETS, key=lambda p: p != TrainConfig.preset),  # default first
-                floors=sorted(p.stem for p in MAPS_DIR.glob("*.json")),
+                floors=builtin_maps(),
                 job_kinds=list(JOB_KINDS), robot=robot_kind)
 
     @r.get("/api/meta", response_model=Meta)
