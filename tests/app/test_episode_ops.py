@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from typing import Literal
 
 import httpx
 
@@ -99,3 +100,27 @@ def test_the_notes_and_clear_subcommands(collected):  # noqa: F811 - the fixture
     assert shown["env_change"] is None
     p = smil("episodes", "mark-env", eid, "--data", d, check=False)
     assert p.returncode == 2 and "give either" in p.stderr
+
+
+@dataclasses.dataclass(frozen=True)
+class Star:
+    """a test-only operation: star the episode (in its notes)"""
+
+    stars: int = dataclasses.field(default=1, metadata={"help": "how many"})
+    op: Literal["star"] = dataclasses.field(default="star", kw_only=True)
+
+    def apply(self, _ep, edits) -> None:
+        edits.notes = "*" * self.stars
+
+
+def test_a_new_operation_is_one_class_and_one_entry(monkeypatch, tmp_path, capsys):
+    """What CONTRIBUTING.md says: the class and its OPERATIONS entry make the subcommand."""
+    from app import cli
+    from app.commands import episodes_cmd
+
+    data = DataDir(tmp_path / "data")
+    ep = record(data, n=5)
+    monkeypatch.setattr(episodes_cmd, "OPERATIONS", (*OPERATIONS, Star))
+    assert cli.main(["episodes", "star", ep.id, "--stars", "3", "--data", str(data.root),
+                     "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["notes"] == "***"
