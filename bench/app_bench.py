@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench import Benchmark, Result
+from bench import Benchmark, Result, rate
 
 SECONDS = 6.0
 
@@ -203,5 +203,28 @@ def bench_loop_beside_training() -> list[Result]:
                    details=details)]
 
 
-BENCHMARKS = [Benchmark("app.server", bench_server),
+def bench_status() -> list[Result]:
+    """The status document (10 a second to each page) built from typed models and encoded,
+    against encoding the same document held as a plain dict: what the types cost."""
+    import json
+
+    from app.assembly import ServeConfig, build
+    from app.server import STATUS_HZ, status_of
+
+    with tempfile.TemporaryDirectory() as tmp:
+        _, state, _ = build(ServeConfig(data=Path(tmp) / "data", viser=False), "bench")
+        try:
+            plain = status_of(state).model_dump(mode="json")
+            typed_rate = rate(lambda: json.dumps(status_of(state).model_dump(mode="json")))
+            plain_rate = rate(lambda: json.dumps(plain))
+        finally:
+            state.robot.disconnect()
+    share = 8 * STATUS_HZ / typed_rate  # of one core, with eight pages open
+    return [Result("app.status messages/s (typed, built and encoded)", typed_rate, plain_rate,
+                   "msg/s", "encoding the same dict", target="a small share of a core",
+                   details={"ms_per_message": round(1e3 / typed_rate, 3),
+                            "core_share_8_pages": round(share, 4)})]
+
+
+BENCHMARKS = [Benchmark("app.server", bench_server), Benchmark("app.status", bench_status),
               Benchmark("app.loop_beside_training", bench_loop_beside_training)]
