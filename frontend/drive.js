@@ -84,7 +84,9 @@ function setupJoystick() {
   if (!window.nipplejs) return;
   const manager = nipplejs.create({ zone: $("joystick"), mode: "static",
                                     position: { left: "50%", top: "50%" }, color: "#4fa3ff" });
-  manager.on("move", (_e, data) => {
+  // nipplejs 1.x calls a handler with one event, {type, target, data}
+  manager.on("move", (evt) => {
+    const data = evt && evt.data;
     if (!data || !data.vector) return;
     stick.steering = -data.vector.x * Math.min(1, data.force);
     stick.throttle = data.vector.y * Math.min(1, data.force);

@@ -1,5 +1,6 @@
 """The drive page in real headless Chromium (Debian's, driven by Playwright)."""
 
+import math
 import time
 
 import pytest
@@ -47,6 +48,27 @@ def test_task_key_and_arrow_drive_the_robot(page, live):
     page.keyboard.up("ArrowUp")
     after = live.status()["robot"]["pose"]
     assert after[0] - before[0] > 0.3  # forward along the hallway
+
+
+def test_dragging_the_on_screen_stick_drives_the_robot(page, live):
+    with live.client() as c:
+        c.post("/api/robot/reset", json={"task": "traverse_hallway"})
+    box = page.locator("#joystick").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    before = live.status()["robot"]["pose"]
+    page.mouse.move(cx, cy)
+    page.mouse.down()
+    page.mouse.move(cx, cy - 40, steps=5)  # up: forward
+    for _ in range(15):  # held: nipplejs reports moves, the page sends 30 a second
+        page.mouse.move(cx + (_ % 2), cy - 40)
+        page.wait_for_timeout(100)
+    moving = live.status()
+    page.mouse.up()
+    assert moving["label"]["throttle"] > 0.5 and abs(moving["label"]["steering"]) < 0.1
+    after = live.status()["robot"]["pose"]
+    assert math.hypot(after[0] - before[0], after[1] - before[1]) > 0.2
+    page.wait_for_timeout(500)  # let go: the stick springs back, the robot stops
+    assert live.status()["label"] == {"steering": 0.0, "throttle": 0.0}
 
 
 def test_recording_from_the_page_lands_in_the_catalog(page, live):
