@@ -69,16 +69,28 @@ async function followEvents(path, onEvent, signal) {
 // ---- tabs ------------------------------------------------------------------------------
 function currentView() { return document.body.dataset.view || "drive"; }
 
-function showView(name) {
+// The URL's hash names the view (#drive, #episodes, #train): a tab click is a history
+// entry, so back and forward move between views; an unknown hash shows Drive.
+function viewFromHash() {
+  const name = location.hash.slice(1);
+  const known = [...document.querySelectorAll("#tabs button")].map((b) => b.dataset.view);
+  return known.includes(name) ? name : "drive";
+}
+
+function showView(name, { push = false } = {}) {
   document.body.dataset.view = name;
   for (const s of document.querySelectorAll(".view")) s.hidden = s.dataset.view !== name;
   for (const b of document.querySelectorAll("#tabs button")) b.classList.toggle("active", b.dataset.view === name);
-  if (location.hash !== `#${name}`) history.replaceState(null, "", `${location.search}#${name}`);
+  if (location.hash !== `#${name}`) {
+    const url = `${location.search}#${name}`;
+    if (push) history.pushState(null, "", url); else history.replaceState(null, "", url);
+  }
   window.dispatchEvent(new CustomEvent(VIEW_CHANGED, { detail: name }));
 }
 
-for (const b of document.querySelectorAll("#tabs button")) b.onclick = () => showView(b.dataset.view);
-window.addEventListener("DOMContentLoaded", () => showView((location.hash || "#drive").slice(1)));
+for (const b of document.querySelectorAll("#tabs button")) b.onclick = () => showView(b.dataset.view, { push: true });
+window.addEventListener("popstate", () => showView(viewFromHash()));
+window.addEventListener("DOMContentLoaded", () => showView(viewFromHash()));
 
 // ---- charts ----------------------------------------------------------------------------
 const COLORS = ["#4fa3ff", "#ffb74d", "#81c784", "#e57373", "#ba68c8", "#cccccc"];

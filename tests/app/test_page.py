@@ -131,3 +131,28 @@ def test_without_chromium_the_browser_tests_fail_saying_how_to_install_it(tmp_pa
     assert p.returncode == 1, p.stdout
     assert "apt-get install chromium" in p.stdout and "1 error" in p.stdout
     assert "skipped" not in p.stdout
+
+
+def test_the_header_stays_in_view_and_the_hash_selects_the_view(browser, live):
+    for pg in open_page(browser, live, "drive"):
+        pg.wait_for_function("document.getElementById('conn').textContent === 'online'")
+        pg.wait_for_timeout(300)  # a browser that scrolls to an id named by the hash has done so
+        top = lambda sel: pg.locator(sel).first.bounding_box()["y"]  # noqa: E731
+        assert top("#tabs") < 60 and top("p.message") < 120
+        pg.mouse.wheel(0, 3000)
+        pg.wait_for_timeout(300)
+        assert top("#tabs") < 60 and top("p.message") < 120  # sticky while the page scrolls
+        visible = lambda: pg.evaluate(  # noqa: E731
+            "[...document.querySelectorAll('.view')].filter((v) => !v.hidden).map((v) => v.dataset.view)")
+        pg.locator("#tabs button[data-view='episodes']").click()
+        pg.locator("#tabs button[data-view='train']").click()
+        assert visible() == ["train"] and pg.url.endswith("#train")
+        pg.go_back()
+        pg.wait_for_function("document.body.dataset.view === 'episodes'")
+        assert visible() == ["episodes"]
+        pg.go_back()
+        pg.wait_for_function("document.body.dataset.view === 'drive'")
+        pg.go_forward()
+        pg.wait_for_function("document.body.dataset.view === 'episodes'")
+        pg.goto(pg.url.split("#")[0] + "#nowhere")
+        pg.wait_for_function("document.body.dataset.view === 'drive'")
