@@ -39,9 +39,9 @@ from app.http_edge import BodyLimit, CatchAll, Name, Seed, StrictBody, validatio
 from app.jobs import JobError, JobRunner, ParamsError
 from app.robots.base import Robot
 from app.routes import dart, episodes, jobs, meta, policy, viser_proxy
-from app.routes.common import check_task
+from app.routes.common import check_task, driver_check
 from app.status import CameraStatus, RobotStatus, Status, TeleopStatus
-from app.teleop import CommandError, Teleop, decode_message, parse_command
+from app.teleop import CommandError, NotDriver, Teleop, decode_message, parse_command
 from errors import SmilError
 from sim.tasks import TASK_INDEX
 from storage.catalog import NotFound
@@ -92,6 +92,7 @@ class EstopBody(StrictBody):
 
 
 ERROR_CODES: dict[type[Exception], int] = {ModeError: 409, JobError: 409, NotFound: 404,
+                                           NotDriver: 409,
                                            IterationExists: 409,
                                            EditError: 422, DartSettingsError: 422,
                                            ParamsError: 422, DeployError: 422,
@@ -132,6 +133,9 @@ def create_app(state: AppState) -> FastAPI:
                   openapi_url=None)
     app.state.smil = state
     auth = Depends(state.guard.require)
+    # what changes the robot belongs to the page that drives it (the emergency stop aside)
+    may_change = driver_check(state.teleop)
+    driver = Depends(may_change)
 
     for error, code in ERROR_CODES.items():  # our errors, as {"detail"} with their code
         app.add_exception_handler(error, _json_error(code))
@@ -169,7 +173,7 @@ def create_app(state: AppState) -> FastAPI:
     def status():
         return status_of(state)
 
-    @app.post("/api/task", dependencies=[auth], response_model=TaskSet)
+    @app.post("/api/task", dependencies=[auth, driver], response_model=TaskSet)
     def set_task(body: TaskBody):
         check_task(body.task)
         finished = state.loop.set_task(body.task)
@@ -180,7 +184,7 @@ def create_app(state: AppState) -> FastAPI:
             out["episode_id"] = rec.episode_id if rec else None
         return out
 
-    @app.post("/api/mode", dependencies=[auth], response_model=ModeSet)
+    @app.post("/api/mode", dependencies=[auth, driver], response_model=ModeSet)
     def set_mode(body: ModeBody):
         try:
             state.loop.set_mode(body.mode)
@@ -190,21 +194,21 @@ def create_app(state: AppState) -> FastAPI:
             raise HTTPException(422, str(e)) from None
         return {"mode": body.mode}
 
-    @app.post("/api/robot/reset", dependencies=[auth], response_model=RobotReset)
+    @app.post("/api/robot/reset", dependencies=[auth, driver], response_model=RobotReset)
     def reset_robot(body: ResetBody):
         if body.task is not None:
             check_task(body.task)
         pose = state.loop.reset_robot(body.task, body.seed)
         return {"pose": list(pose), "task": state.loop.task}
 
-    @app.post("/api/recording/start", dependencies=[auth], response_model=RecordingStarted)
+    @app.post("/api/recording/start", dependencies=[auth, driver], response_model=RecordingStarted)
     def start_recording(body: RecordingBody | None = None):
         task = body.task if body else None
         if task is not None:
             check_task(task)
         return {"episode_id": state.loop.start_recording(task)}
 
-    @app.post("/api/recording/stop", dependencies=[auth], response_model=RecordingStopped)
+    @app.post("/api/recording/stop", dependencies=[auth, driver], response_model=RecordingStopped)
     def stop_recording():
         ep = state.loop.stop_recording("stopped")
         if state.scene is not None:
@@ -225,16 +229,16 @@ def create_app(state: AppState) -> FastAPI:
     def teleop_settings():
         return {"max_throttle": state.teleop.max_throttle}
 
-    @app.put("/api/teleop", dependencies=[auth], response_model=TeleopLimits)
+    @app.put("/api/teleop", dependencies=[auth, driver], response_model=TeleopLimits)
     def put_teleop(body: TeleopSettings):
         state.teleop.max_throttle = body.max_throttle
         return {"max_throttle": body.max_throttle}
 
     app.include_router(meta.router(state.robot.kind, auth))
     app.include_router(episodes.router(state.data, auth))
-    app.include_router(jobs.router(state.jobs, auth))
-    app.include_router(policy.router(state.jobs, state.loop, auth))
-    app.include_router(dart.router(state.loop, state.jobs, auth))
+    app.include_router(jobs.router(state.jobs, auth, may_change))
+    app.include_router(policy.router(state.jobs, state.loop, auth, driver))
+    app.include_router(dart.router(state.loop, state.jobs, auth, driver))
     app.include_router(viser_proxy.router(
         state.guard, lambda: state.scene.server.get_port() if state.scene and state.scene.server else None))
 
@@ -312,7 +316,8 @@ async def _send_status(ws: WebSocket, state: AppState, client: str) -> None:
     try:
         while True:
             message = status_of(state).model_dump(mode="json")
-            message |= {"type": "status", "you_drive": state.teleop.driver() == client}
+            message |= {"type": "status", "you_drive": state.teleop.driver() == client,
+                        "client_id": client}  # the page names itself with it (X-Smil-Client)
             await ws.send_json(message)
             await asyncio.sleep(1 / STATUS_HZ)
     except (WebSocketDisconnect, RuntimeError, asyncio.CancelledError):

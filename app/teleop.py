@@ -18,6 +18,13 @@ class CommandError(SmilError, ValueError):
     pass
 
 
+class NotDriver(SmilError):
+    """A change to the robot from a page that does not drive it."""
+
+
+CLIENT_HEADER = "X-Smil-Client"  # the page's teleop client id, sent with its API requests
+
+
 MAX_MESSAGE_CHARS = 1024  # a command is ~40 characters
 
 
@@ -91,6 +98,15 @@ class Teleop:
     def driver(self) -> str | None:
         with self._lock:
             return self._driver
+
+    def check_may_change(self, client: str | None) -> None:
+        """Mode, task, recording, reset, deploy and DART belong to the driver: a page that
+        watches (its client id is not the driver's) is refused. A request that names no
+        page (a script, the command line) acts as an operator, like the token it holds."""
+        with self._lock:
+            driver = self._driver
+        if client is not None and driver is not None and client != driver:
+            raise NotDriver("someone else is driving: press Take over to change the robot")
 
     def submit(self, client_id: str, action: Action) -> bool:
         """Store a validated command from a client; False if it is not the driver."""

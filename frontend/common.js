@@ -4,6 +4,9 @@
 
 const token = new URLSearchParams(location.search).get("token") || "";
 const $ = (id) => document.getElementById(id);
+// This page's teleop client id (from the socket's status): the server lets only the page
+// that drives change the robot, and tells a watching page so.
+let clientId = null;
 // The enumerations the selectors are built from (GET /api/meta: tasks, modes, variants,
 // presets, ...), defined once in Python; every view builds its own once they arrive.
 const META = api("GET", "/api/meta", undefined, { quiet: true });
@@ -14,6 +17,7 @@ const VIEW_CHANGED = "smil:view";
 async function api(method, path, body, { raw = false, quiet = false } = {}) {
   const headers = { "Authorization": `Bearer ${token}`,
                     "Content-Type": raw ? "application/octet-stream" : "application/json" };
+  if (clientId) headers["X-Smil-Client"] = clientId;
   const res = await fetch(path, {
     method, headers,
     body: body === undefined ? undefined : (raw ? body : JSON.stringify(body)),
@@ -115,3 +119,26 @@ function makeChart(el, series, data, { height = 220, xLabel = "", scales = {}, a
 
 const fmt = (v, d = 3) => (v === null || v === undefined || Number.isNaN(v)) ? "–" : Number(v).toFixed(d);
 const esc = (s) => String(s ?? "").replace(/[&<>"]/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" }[c]));
+
+// ---- controls that belong to the driver ------------------------------------------------------
+// Elements marked data-driver-only (mode, task, recording, reset, deploy, DART) are shown
+// disabled, with the reason, while this page only watches; a click on one says why.
+const WATCHING_WHY = "someone else is driving: press Take over to change the robot";
+
+function setWatching(watching) {  // called with every status; touches only what changes
+  document.body.classList.toggle("watching", watching);
+  for (const el of document.querySelectorAll("[data-driver-only]")) {
+    if (el.getAttribute("aria-disabled") === String(watching)) continue;
+    if (watching) { el.dataset.title = el.title || ""; el.title = WATCHING_WHY; }
+    else el.title = el.dataset.title || "";
+    el.setAttribute("aria-disabled", watching ? "true" : "false");
+    if (el.tagName === "INPUT") el.disabled = watching;
+  }
+}
+
+document.addEventListener("click", (e) => {
+  const el = e.target.closest && e.target.closest("[data-driver-only]");
+  if (el && document.body.classList.contains("watching")) {
+    e.preventDefault(); e.stopImmediatePropagation(); say(WATCHING_WHY);
+  }
+}, true);

@@ -129,6 +129,8 @@ let lastStatus = null;
 function showStatus(s) {
   lastStatus = s;
   youDrive = s.you_drive;
+  clientId = s.client_id;
+  setWatching(!youDrive);
   $("robot").textContent = `${s.robot.kind} robot on ${s.robot.map || s.robot.details?.port || "?"}`;
   $("driver").textContent = youDrive ? "you drive" : (s.driver ? "someone else drives" : "nobody drives");
   $("driver").classList.toggle("ok", youDrive);
@@ -183,12 +185,14 @@ META.then((meta) => {  // a button per task (key 1 is the first) and per mode
   meta.tasks.forEach((task, i) => {
     const b = Object.assign(document.createElement("button"), { textContent: `${i + 1} ${titled(task)}` });
     b.dataset.task = task;
+    b.dataset.driverOnly = "";
     b.onclick = () => setTask(task);
     $("tasks").append(b);
   });
   for (const mode of meta.modes) {
     const b = Object.assign(document.createElement("button"), { textContent: titled(mode) });
     b.dataset.mode = mode;
+    b.dataset.driverOnly = "";
     b.onclick = () => api("POST", "/api/mode", { mode }).catch(() => {});
     $("modes").append(b);
   }
@@ -204,8 +208,9 @@ window.addEventListener("keydown", (e) => {
   const k = e.key.length === 1 ? e.key.toLowerCase() : e.key;
   if (DRIVE_KEYS.has(k)) { keys.add(k); e.preventDefault(); return; }
   if (e.repeat) return;
-  if (k === " ") { setEstop(true); e.preventDefault(); } // Space only engages: release by clicking
-  else if (/^[1-9]$/.test(k)) { // key N is the N-th task; a key pressed before the lists arrive waits for them
+  if (k === " ") { setEstop(true); e.preventDefault(); return; } // Space only engages: release by clicking
+  if ((/^[1-9]$/.test(k) || k === "r") && lastStatus && !youDrive) { say(WATCHING_WHY); return; }
+  if (/^[1-9]$/.test(k)) { // key N is the N-th task; a key pressed before the lists arrive waits for them
     META.then((meta) => { if (meta.tasks[Number(k) - 1]) setTask(meta.tasks[Number(k) - 1]); });
   }
   else if (k === "r") toggleRecord();

@@ -178,7 +178,7 @@ async function refreshCheckpoints() {
     return `<tr data-id="${esc(c.id)}" class="${c.deployed ? "deployed" : ""}"><td>${esc(c.id)}</td><td>${c.variant}</td>` +
       `<td>${c.preset}</td><td>${fmt(m.val_loss, 4)}</td><td>${fmt(m.baseline_val_loss, 4)}</td>` +
       `<td>${fmt(m.env_accuracy, 2)}</td><td>${m.steps ?? ""}</td><td>${c.source}</td>` +
-      `<td><button class="deploy">${c.deployed ? "Driving" : "Deploy"}</button> <button class="evaluate">Evaluate</button></td></tr>`;
+      `<td><button class="deploy" data-driver-only>${c.deployed ? "Driving" : "Deploy"}</button> <button class="evaluate">Evaluate</button></td></tr>`;
   }).join("");
   for (const tr of $("checkpoints-table").tBodies[0].rows) {
     tr.querySelector(".deploy").onclick = () => api("POST", "/api/deploy", { checkpoint_id: tr.dataset.id })

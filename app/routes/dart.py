@@ -49,7 +49,7 @@ def dart_json(loop: ControlLoop, runner: JobRunner) -> dict:
             "sigma": [list(r) for r in s.sigma], "history": history}
 
 
-def router(loop: ControlLoop, runner: JobRunner, auth) -> APIRouter:
+def router(loop: ControlLoop, runner: JobRunner, auth, driver) -> APIRouter:
     r = APIRouter(dependencies=[auth])
     catalog = runner.data.catalog
 
@@ -57,7 +57,7 @@ def router(loop: ControlLoop, runner: JobRunner, auth) -> APIRouter:
     def get_dart():
         return dart_json(loop, runner)
 
-    @r.put("/api/dart", response_model=DartOut)
+    @r.put("/api/dart", response_model=DartOut, dependencies=[driver])
     def put_dart(body: DartBody):
         cur = loop.dart.settings
         sigma = cur.sigma if body.sigma is None else tuple(tuple(r) for r in body.sigma)
@@ -82,7 +82,7 @@ def router(loop: ControlLoop, runner: JobRunner, auth) -> APIRouter:
         alpha = loop.dart.settings.alpha if body.alpha is None else body.alpha
         return submit(runner, "dart_estimate", {"checkpoint_id": ckpt_id, "alpha": alpha})
 
-    @r.post("/api/dart/apply", response_model=DartOut)
+    @r.post("/api/dart/apply", response_model=DartOut, dependencies=[driver])
     def apply(body: ApplyBody):
         """Record the estimate as the next iteration and collect with its Σ_α from now on."""
         job = catalog.job(body.job_id)

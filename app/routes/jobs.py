@@ -7,7 +7,7 @@ from __future__ import annotations
 import asyncio
 import json
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import PlainTextResponse, StreamingResponse
 from pydantic import BaseModel, ConfigDict, ValidationError
 
@@ -23,12 +23,15 @@ class JobBody(BaseModel):
     kind: str
 
 
-def router(runner: JobRunner, auth) -> APIRouter:
+def router(runner: JobRunner, auth, may_change) -> APIRouter:
     r = APIRouter(dependencies=[auth])
 
     @r.post("/api/jobs", response_model=JobOut)
-    def start_job(body: JobBody):
-        return submit(runner, body.kind, body.model_extra or {})
+    def start_job(body: JobBody, request: Request):
+        params = body.model_extra or {}
+        if params.get("deploy"):  # "train and deploy" puts its checkpoint on the robot
+            may_change(request)
+        return submit(runner, body.kind, params)
 
     @r.get("/api/jobs", response_model=list[JobOut])
     def jobs():

@@ -27,7 +27,7 @@ class DeployBody(StrictBody):
     checkpoint_id: Name
 
 
-def router(runner: JobRunner, loop: ControlLoop, auth) -> APIRouter:
+def router(runner: JobRunner, loop: ControlLoop, auth, driver) -> APIRouter:
     r = APIRouter(dependencies=[auth])
     catalog = runner.data.catalog
 
@@ -75,11 +75,11 @@ def router(runner: JobRunner, loop: ControlLoop, auth) -> APIRouter:
             part.unlink(missing_ok=True)
         return row.model_dump(mode="json")
 
-    @r.post("/api/deploy", response_model=Deployment)
+    @r.post("/api/deploy", response_model=Deployment, dependencies=[driver])
     def deploy(body: DeployBody):
         return deploy_checkpoint(catalog, runner.data.root, loop, body.checkpoint_id)
 
-    @r.post("/api/deploy/rollback", response_model=Deployment)
+    @r.post("/api/deploy/rollback", response_model=Deployment, dependencies=[driver])
     def rollback():
         try:
             loop.rollback()

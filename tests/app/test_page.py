@@ -156,3 +156,34 @@ def test_the_header_stays_in_view_and_the_hash_selects_the_view(browser, live):
         pg.wait_for_function("document.body.dataset.view === 'episodes'")
         pg.goto(pg.url.split("#")[0] + "#nowhere")
         pg.wait_for_function("document.body.dataset.view === 'drive'")
+
+
+def test_a_page_that_watches_cannot_change_the_drivers_robot(page, browser, live):
+    page.wait_for_function("document.getElementById('driver').textContent === 'you drive'")
+    for watcher in open_page(browser, live):
+        watcher.wait_for_function(
+            "document.getElementById('driver').textContent === 'someone else drives'")
+        expert = watcher.locator("#modes button[data-mode='expert']")
+        assert "press Take over" in expert.get_attribute("title")
+        watcher.keyboard.press("r")
+        watcher.wait_for_function("document.querySelector('p.message').textContent.includes('Take over')")
+        assert expert.get_attribute("aria-disabled") == "true"
+        watcher.evaluate("document.querySelector('p.message').textContent = ''")
+        expert.click(force=True)  # a person may click it anyway: it says why and does nothing
+        watcher.wait_for_function("document.querySelector('p.message').textContent.includes('Take over')")
+        watcher.locator("#tasks button").nth(3).click(force=True)
+        watcher.wait_for_timeout(500)
+        s = live.status()
+        assert (s["recording"], s["mode"], s["task"]) == (None, "manual", "traverse_hallway")
+        watcher.locator("#estop").click()  # anyone may stop the robot
+        watcher.wait_for_function("document.getElementById('estop').classList.contains('active')")
+        assert live.status()["estop"]
+        watcher.locator("#estop").click()
+        watcher.locator("#takeover").click()
+        watcher.wait_for_function("document.getElementById('driver').textContent === 'you drive'")
+        assert expert.get_attribute("title") in (None, "")
+        expert.click()
+        watcher.wait_for_function("document.querySelector('#modes .active')?.dataset.mode === 'expert'")
+        assert live.status()["mode"] == "expert"
+        with live.client() as c:
+            c.post("/api/mode", json={"mode": "manual"})

@@ -212,6 +212,39 @@ def test_one_driver_at_a_time_and_explicit_take_over(live):
         assert moved(start, live.status()["robot"]["pose"], 0.05)
 
 
+def _client_id(sock) -> str:
+    while (msg := json.loads(sock.recv(timeout=5)))["type"] != "status":
+        pass
+    return msg["client_id"]
+
+
+def test_only_the_page_that_drives_changes_the_robot(live):
+    with ws(live, "/ws/teleop") as first, ws(live, "/ws/teleop") as second:
+        a, b = _client_id(first), _client_id(second)
+        with live.client() as c:
+            as_ = lambda who: {"X-Smil-Client": who}  # noqa: E731
+            for method, path, body in [("POST", "/api/mode", {"mode": "expert"}),
+                                       ("POST", "/api/task", {"task": "to_hallway"}),
+                                       ("POST", "/api/recording/start", {}),
+                                       ("POST", "/api/robot/reset", {}),
+                                       ("PUT", "/api/dart", {"enabled": True}),
+                                       ("POST", "/api/deploy/rollback", {}),
+                                       ("POST", "/api/jobs", {"kind": "train", "deploy": True})]:
+                r = c.request(method, path, json=body, headers=as_(b))
+                assert r.status_code == 409 and "press Take over" in r.json()["detail"], path
+            after = live.status()
+            assert (after["mode"], after["task"], after["recording"]) == ("manual", "traverse_hallway", None)
+            assert c.put("/api/estop", json={"engaged": True}, headers=as_(b)).json()["engaged"]
+            assert c.put("/api/estop", json={"engaged": False}, headers=as_(b)).status_code == 200
+            assert c.post("/api/mode", json={"mode": "expert"}, headers=as_(a)).status_code == 200
+            second.send(json.dumps({"take_over": True}))
+            time.sleep(0.2)
+            assert c.post("/api/mode", json={"mode": "manual"}, headers=as_(a)).status_code == 409
+            assert c.post("/api/mode", json={"mode": "manual"}, headers=as_(b)).status_code == 200
+            # a request that names no page (a script with the token) acts as an operator
+            assert c.post("/api/task", json={"task": "traverse_hallway"}).status_code == 200
+
+
 def test_server_enforces_the_throttle_limit(live):
     with live.client() as c:
         c.put("/api/teleop", json={"max_throttle": 0.3})
