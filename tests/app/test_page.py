@@ -137,12 +137,12 @@ def test_the_header_stays_in_view_and_the_hash_selects_the_view(browser, live):
     for pg in open_page(browser, live, "drive"):
         pg.wait_for_function("document.getElementById('conn').textContent === 'online'")
         pg.wait_for_timeout(300)  # a browser that scrolls to an id named by the hash has done so
-        top = lambda sel: pg.locator(sel).first.bounding_box()["y"]  # noqa: E731
+        top = lambda sel, pg=pg: pg.locator(sel).first.bounding_box()["y"]  # noqa: E731
         assert top("#tabs") < 60 and top("p.message") < 120
         pg.mouse.wheel(0, 3000)
         pg.wait_for_timeout(300)
         assert top("#tabs") < 60 and top("p.message") < 120  # sticky while the page scrolls
-        visible = lambda: pg.evaluate(  # noqa: E731
+        visible = lambda pg=pg: pg.evaluate(  # noqa: E731
             "[...document.querySelectorAll('.view')].filter((v) => !v.hidden).map((v) => v.dataset.view)")
         pg.locator("#tabs button[data-view='episodes']").click()
         pg.locator("#tabs button[data-view='train']").click()
