@@ -183,10 +183,17 @@ class EpisodeSeries(BaseModel):
     environment: list[int]  # index into /api/meta's environments
 
 
+class SplitCount(BaseModel):
+    train: int
+    val: int
+
+
 class SelectionSummary(BaseModel):
     episodes: int
     frames: int
     frames_by_task: dict[str, int]
+    split: dict[str, SplitCount]  # per task: frames in the training and validation split
+    problems: list[str]  # what to know before training, in plain words
 
 
 class FloorCount(BaseModel):

@@ -147,6 +147,8 @@ class ControlLoop:
         new task, so every episode holds one task (relabel in review to change that)."""
         if task not in TASK_INDEX:
             raise ValueError(f"unknown task {task!r}")
+        if self.mode == "autonomous" and self.policy.current is not None:
+            _check_trained(self.policy.current, task)  # before a recording is ended for it
         switching = self._recorder is not None and task != self.task
         finished = self.stop_recording("task_switched") if switching else None
         self._switch(self.mode, task)
@@ -175,14 +177,18 @@ class ControlLoop:
             return ExpertSource(expert)
         if self.policy.current is None:
             raise ModeError("no policy is deployed: train one and deploy it first")
+        _check_trained(self.policy.current, task)
         return self.policy.current
 
     def deploy(self, source: PolicySource) -> None:
         """Put a loaded policy in the slot and drive with it (mode autonomous)."""
+        _check_trained(source, self.task)
         self.policy.put(source)
         self._switch("autonomous", self.task)
 
     def rollback(self) -> PolicySource:
+        if self.mode == "autonomous" and self.policy.previous is not None:
+            _check_trained(self.policy.previous, self.task)
         source = self.policy.rollback()
         if self.mode == "autonomous":
             self._switch("autonomous", self.task)
@@ -336,3 +342,12 @@ class ControlLoop:
         self.last_action, self.last_label = action, label
         self.cycles += 1
         t.cycle_done()
+
+
+def _check_trained(source: PolicySource, task: str) -> None:
+    """A policy drives only the tasks it was trained on (a head never trained, or a task
+    input never seen, gives commands with no meaning)."""
+    if task not in source.tasks:
+        raise ModeError(f"the policy {source.checkpoint_id} was not trained on {task} (it drives "
+                        f"{', '.join(source.tasks)}): pick one of those, or train with {task}'s "
+                        "episodes")

@@ -31,6 +31,7 @@ from sim.tasks import TASK_INDEX, TASKS
 from storage.datadir import DataDir
 from storage.models import Checkpoint, Job
 from storage.schema import MAX_DART_ITERATION
+from storage.training_view import Selection, selection_summary
 
 log = logging.getLogger(__name__)
 FINAL = ("done", "failed", "cancelled", "interrupted")
@@ -152,10 +153,33 @@ def floors_for_job(spec: str, data: DataDir) -> str:
     return ",".join(e if e.startswith("generated:") else map_for_job(e, data) for e in entries)
 
 
+def train_selection(p: TrainParams) -> Selection:
+    return Selection(tasks=tuple(p.tasks) if p.tasks else None,
+                     dart_iterations=tuple(p.dart_iterations) if p.dart_iterations else None,
+                     maps=tuple(p.maps) if p.maps else None)
+
+
+def selection_for_form(p: TrainParams, data: DataDir) -> dict:
+    """What training with these parameters would use (the form shows it), split as the
+    training will split it."""
+    from trainer.config import make_config
+
+    cfg = make_config(p.variant, p.preset, seed=p.seed)
+    return selection_summary(data, train_selection(p), cfg.val_fraction, cfg.seed)
+
+
+def check_training_selection(p: TrainParams, data: DataDir) -> None:
+    summary = selection_for_form(p, data)
+    if not any(part["train"] for part in summary["split"].values()):
+        raise ParamsError("nothing to train on: no training frames in the selected episodes "
+                          "(record episodes of the selected tasks, or select others)")
+
+
 class TrainJob:
     Params = TrainParams
 
     def argv(self, p: TrainParams, paths: JobPaths, runner: JobRunner) -> list[str]:
+        check_training_selection(p, runner.data)  # refused now, not after the job started
         out = runner.checkpoint_path(paths.dir.name)
         argv = ["train", "--data", str(runner.data.root), "--variant", p.variant, "--preset",
                 p.preset, "--events", str(paths.events), "--out", str(out)]

@@ -44,6 +44,11 @@ class PolicySource:
         source.runtime.act_batch(np.zeros((1, h, w, 3), np.uint8), np.zeros(1, np.int64))  # warm up
         return source
 
+    @property
+    def tasks(self) -> list[str]:
+        """The tasks it was trained on: the only ones it may drive."""
+        return self.runtime.ckpt.trained_tasks
+
     def decide(self, obs: Observation) -> Action:
         t = time.perf_counter()
         action = self.runtime.act(obs.task, jpeg=obs.jpeg)
@@ -54,7 +59,8 @@ class PolicySource:
         cfg = self.runtime.ckpt.config
         return PolicyStatus(checkpoint_id=self.checkpoint_id, variant=cfg.variant,
                             preset=cfg.preset, input_size=list(cfg.input_size),
-                            inference_ms=round(self.inference_ms, 2), previous_id=previous_id)
+                            inference_ms=round(self.inference_ms, 2), previous_id=previous_id,
+                            tasks=list(self.tasks))
 
 
 class PolicySlot:

@@ -51,6 +51,7 @@ class PolicyStatus(BaseModel):
     input_size: list[int]
     inference_ms: float
     previous_id: str | None
+    tasks: list[str]  # the tasks it was trained on; it drives no other
 
 
 class Deployment(BaseModel):

@@ -138,7 +138,15 @@ function showStatus(s) {
   $("hud-hz").textContent = s.loop.hz.toFixed(1);
   $("hud-p99").textContent = s.loop.period_p99_ms.toFixed(1);
   $("max-throttle").textContent = s.teleop.max_throttle;
-  for (const b of document.querySelectorAll("#tasks button")) b.classList.toggle("active", b.dataset.task === s.task);
+  for (const b of document.querySelectorAll("#tasks button")) {
+    b.classList.toggle("active", b.dataset.task === s.task);
+    // a policy drives only the tasks it was trained on (the server refuses the others)
+    const untrained = s.mode === "autonomous" && s.policy && !s.policy.tasks.includes(b.dataset.task);
+    if (b.classList.contains("untrained") !== untrained && youDrive) {
+      b.title = untrained ? `the policy ${s.policy.checkpoint_id} was not trained on this task` : "";
+    }
+    b.classList.toggle("untrained", !!untrained);
+  }
   for (const b of document.querySelectorAll("#modes button")) b.classList.toggle("active", b.dataset.mode === s.mode);
   const rec = s.recording;
   $("record").classList.toggle("active", !!rec);

@@ -12,6 +12,10 @@ META.then((meta) => {
   fillSelect($("f-task"), meta.tasks);
   fillSelect($("ep-task"), meta.tasks);
   fillSelect($("f-mode"), meta.modes);
+  for (const id of ["ep-env-before", "ep-env-after"]) {
+    $(id).add(new Option("as recorded", ""));
+    fillSelect($(id), meta.environments);
+  }
 });
 
 // ---- the list -----------------------------------------------------------------------------
@@ -82,7 +86,9 @@ function showEpisode(ep) {
     ` · ${ep.outcome || "no outcome"}${ep.recovered ? " · recovered" : ""}${ep.deleted ? " · DELETED" : ""}`;
   $("ep-task").value = ep.task;
   $("ep-delete").textContent = ep.deleted ? "Restore" : "Delete";
-  $("ep-env").textContent = ep.env_change ? `classroom from frame ${ep.env_change.frame}` : "as recorded";
+  const m = ep.env_change;
+  $("ep-env").textContent = m ? `${m.after} from frame ${m.frame}` : "as recorded";
+  $("ep-env").title = m ? `${m.before} before it` : "";
   if (document.activeElement !== $("ep-notes")) $("ep-notes").value = ep.notes || "";
   drawTimeline();
 }
@@ -212,7 +218,18 @@ const edit = (...ops) => patchEpisode({ ops });
 $("ep-relabel").onclick = () => edit({
   op: "relabel", task: $("ep-task").value, from_frame: $("ep-relabel-from").checked ? review.idx : 0,
 }).then((ep) => ep && refreshSeries());
-$("ep-env-mark").onclick = () => edit({ op: "mark-env", frame: review.idx }).then((ep) => ep && refreshSeries());
+// The environment on each side of the mark: what the person picks, or else what the
+// episode shows just before the frame, and the other one from the frame on (it changes
+// here): marking an episode recorded wholly in a classroom keeps its start a classroom.
+async function markEnvironment() {
+  const envs = (await META).environments;
+  const shown = review.series ? envs[review.series.environment[Math.max(0, review.idx - 1)]] : null;
+  const before = $("ep-env-before").value || shown || envs[0];
+  const after = $("ep-env-after").value || envs.find((e) => e !== before);
+  const ep = await edit({ op: "mark-env", frame: review.idx, before, after });
+  if (ep) { say(`environment: ${before} before frame ${review.idx}, ${after} from it on`); refreshSeries(); }
+}
+$("ep-env-mark").onclick = markEnvironment;
 $("ep-env-clear").onclick = () => edit({ op: "mark-env", clear: true }).then((ep) => ep && refreshSeries());
 $("ep-delete").onclick = () => patchEpisode({ deleted: !review.ep.deleted })
   .then((ep) => ep && say(ep.deleted ? `${ep.id} deleted (restore it any time)` : `${ep.id} restored`));

@@ -39,20 +39,30 @@ function selectionQuery() {
 
 async function refreshSelection() {
   const { tasks, iterations, maps } = selectionQuery();
-  if (maps && !maps.length) { // no floor ticked: nothing to train on
-    $("t-selection").textContent = "no floor ticked: nothing will be used";
-    $("t-selection").dataset.frames = "0";
-    return;
-  }
-  const q = new URLSearchParams({ tasks: tasks.join(",") });
+  const show = (text, frames, problems = [], trainFrames = frames) => {
+    $("t-selection").innerHTML = text;
+    $("t-selection").dataset.frames = frames;  // all used frames; and those the training split has
+    $("t-selection").dataset.trainFrames = trainFrames;
+    $("t-problems").innerHTML = problems.map((p) => `<li>${esc(p)}</li>`).join("");
+  };
+  if (!tasks.length) { show("no task ticked: nothing will be used", "0", ["pick at least one task"]); return; }
+  if (maps && !maps.length) { show("no floor ticked: nothing will be used", "0", ["pick at least one floor"]); return; }
+  const q = new URLSearchParams({ tasks: tasks.join(","), variant: $("t-variant").value || "smil",
+                                  preset: $("t-preset").value || "cpu-quick" });
   if (iterations) q.set("dart_iterations", iterations.join(","));
   if (maps) q.set("maps", maps.join(","));
   const s = await api("GET", `/api/training/selection?${q}`, undefined, { quiet: true }).catch(() => null);
-  $("t-selection").textContent = s
-    ? `${s.episodes} episodes, ${s.frames} frames will be used (` +
-      Object.entries(s.frames_by_task).map(([t, n]) => `${t} ${n}`).join(", ") + ")"
-    : "—";
-  $("t-selection").dataset.frames = s ? s.frames : "";
+  if (!s) { show("—", ""); return; }
+  // frames per task in the training and the validation split, as the job will split them
+  const rows = tasks.map((t) => {
+    const part = s.split[t] || { train: 0, val: 0 };
+    return `<tr><td>${esc(titled(t))}</td><td>${part.train}</td><td>${part.val}</td></tr>`;
+  }).join("");
+  const train = Object.values(s.split).reduce((n, p) => n + p.train, 0);
+  show(`${s.episodes} episodes, ${s.frames} frames will be used` +
+       `<table class="grid" id="t-split"><thead><tr><th>task</th><th>training frames</th>` +
+       `<th>validation frames</th></tr></thead><tbody>${rows}</tbody></table>`, String(s.frames),
+       s.problems, String(train));
 }
 
 $("train-form").onchange = refreshSelection;
@@ -61,6 +71,9 @@ async function startTraining(deploy) {
   const { tasks, iterations, maps } = selectionQuery();
   if (!tasks.length) { say("pick at least one task"); return; }
   if (maps && !maps.length) { say("pick at least one floor"); return; }
+  if ($("t-selection").dataset.trainFrames === "0") {
+    say("nothing to train on: no training frames in the selected episodes"); return;
+  }
   const body = { kind: "train", variant: $("t-variant").value, preset: $("t-preset").value, tasks, deploy };
   if ($("t-epochs").value) body.epochs = parseInt($("t-epochs").value, 10);
   if (iterations) body.dart_iterations = iterations;

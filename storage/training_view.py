@@ -40,6 +40,11 @@ class Selection:
     maps: tuple[str, ...] | None = None
     episode_ids: tuple[str, ...] | None = None
 
+    def wants_task(self, task: str) -> bool:
+        """Frames of `task` go into the set (an episode relabelled part-way may hold frames
+        of a task that is not selected: those are left out)."""
+        return self.tasks is None or task in self.tasks
+
     def matches(self, ep: Episode) -> bool:
         return (not ep.deleted
                 and (self.tasks is None or ep.task in self.tasks)
@@ -92,7 +97,7 @@ def training_view(data: DataDir, selection: Selection, size: tuple[int, int],
     path = data.cache_dir / key
     if (path / "meta.json").exists():
         return _load(path, built=False)
-    _build(data, episodes, path, size, list(environments), val_fraction, seed, progress)
+    _build(data, episodes, selection, path, size, list(environments), val_fraction, seed, progress)
     return _load(path, built=True)
 
 
@@ -101,23 +106,48 @@ def selected_episodes(data: DataDir, selection: Selection) -> list[Episode]:
                   key=lambda e: e.id)
 
 
-def selection_summary(data: DataDir, selection: Selection) -> dict:
-    """What a training set of this selection holds, without building it: episodes and
-    used frames (trims applied), in all and per task (the task after relabels)."""
-    by_task: dict[str, int] = {}
-    frames = 0
+def selection_summary(data: DataDir, selection: Selection, val_fraction: float = 0.15,
+                      seed: int = 0) -> dict:
+    """What a training set of this selection holds, without building it: episodes and used
+    frames (trims applied; frames relabelled to a task not selected are left out, as
+    training leaves them out), in all and per task, and per task in the training and the
+    validation split (the split training makes). `problems`: what a person should know
+    before training, in plain words."""
     episodes = selected_episodes(data, selection)
+    val = split_by_episode([e.id for e in episodes], val_fraction, seed, [e.task for e in episodes])
+    split: dict[str, dict[str, int]] = {}
     for ep in episodes:
-        edits = Edits.of_row(ep)
-        start, end = edits.used_range(ep.frames)
-        frames += max(0, end - start)
-        for task, n in edits.task_counts(ep.task, start, end).items():
-            by_task[task] = by_task.get(task, 0) + n
-    return {"episodes": len(episodes), "frames": frames, "frames_by_task": by_task}
+        for task, n in _task_counts(ep).items():
+            if selection.wants_task(task):
+                part = split.setdefault(task, {"train": 0, "val": 0})
+                part["val" if ep.id in val else "train"] += n
+    by_task = {t: p["train"] + p["val"] for t, p in split.items()}
+    problems = []
+    if not sum(p["train"] for p in split.values()):
+        problems.append("no training frames: record episodes or select other ones")
+    for task in selection.tasks or ():
+        if task not in split:
+            problems.append(f"no frames of {task}: the policy will not drive it")
+    for task, part in split.items():
+        if part["train"] and not part["val"]:
+            problems.append(f"{task}: no validation frames (one episode); its validation loss "
+                            "is not measured")
+    return {"episodes": len(episodes), "frames": sum(by_task.values()), "frames_by_task": by_task,
+            "split": split, "problems": problems}
+
+
+def _task_counts(ep: Episode) -> dict[str, int]:
+    """Used frames per task (relabels applied)."""
+    edits = Edits.of_row(ep)
+    start, end = edits.used_range(ep.frames)
+    return edits.task_counts(ep.task, start, end)
 
 
 def _key(episodes, selection, size, environments, val_fraction, seed) -> str:
     content = {"v": CACHE_VERSION, "selection": asdict(selection), "size": list(size),
+               # since frames of tasks not selected are left out (a key of its own, so the
+               # views of selections of every task stay valid)
+               **({"only_selected_tasks": True} if selection.tasks is not None else {}),
                "environments": environments, "val_fraction": val_fraction, "seed": seed,
                "episodes": [[e.id, e.file_size, e.frames, e.trim_start, e.trim_end, e.relabels,
                              e.env_change] for e in episodes]}
@@ -142,10 +172,10 @@ def split_by_episode(ids: list[str], val_fraction: float, seed: int,
     return out
 
 
-def _build(data, episodes, path, size, environments, val_fraction, seed, progress) -> None:
+def _build(data, episodes, selection, path, size, environments, val_fraction, seed,
+           progress) -> None:
     w, h = size
-    counts = [_used(e) for e in episodes]
-    n = sum(b - a for a, b in counts)
+    n = sum(k for e in episodes for t, k in _task_counts(e).items() if selection.wants_task(t))
     tmp = path.with_name(path.name + ".building")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -161,6 +191,8 @@ def _build(data, episodes, path, size, environments, val_fraction, seed, progres
     for ei, ep in enumerate(episodes):
         with data.open_episode(ep.id) as view:
             for f in view.frames():
+                if not selection.wants_task(f.task):
+                    continue
                 images[k] = decode_resize(f.jpeg, w, h)
                 arrays["actions"][k] = (f.label.steering, f.label.throttle)
                 arrays["executed"][k] = (f.executed.steering, f.executed.throttle)
@@ -185,10 +217,6 @@ def _build(data, episodes, path, size, environments, val_fraction, seed, progres
     tmp.rename(path)
     if progress:
         progress(n, n)
-
-
-def _used(ep: Episode) -> tuple[int, int]:
-    return Edits.of_row(ep).used_range(ep.frames)
 
 
 def _load(path: Path, built: bool) -> TrainingView:

@@ -36,8 +36,9 @@ class LoadedCheckpoint:
     metrics: dict
     dataset_hash: str
     preprocess: dict
-    tasks: list[str]
+    tasks: list[str]  # the task map, in index order (this build's TASKS)
     environments: list[str]
+    trained_tasks: list[str]  # the tasks it had training frames of: the ones it can drive
 
     def model(self) -> SmilNet:
         net = build_model(_weights_only(self.config))
@@ -74,14 +75,16 @@ def preprocess_of(config: TrainConfig) -> dict:
             "layout": "NCHW RGB"}
 
 
-def save_checkpoint(path: Path | str, net: SmilNet, metrics: dict, dataset_hash: str) -> Path:
+def save_checkpoint(path: Path | str, net: SmilNet, metrics: dict, dataset_hash: str,
+                    trained_tasks: list[str] | None = None) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
     meta = {"format": FORMAT, "config": json.dumps(net.config.to_dict()),
             "preprocess": json.dumps(preprocess_of(net.config)), "tasks": json.dumps(list(TASKS)),
             "environments": json.dumps(list(ENVIRONMENTS)), "metrics": json.dumps(metrics),
-            "dataset_hash": dataset_hash}
+            "dataset_hash": dataset_hash,
+            "trained_tasks": json.dumps(list(TASKS) if trained_tasks is None else trained_tasks)}
     tmp = path.with_name(path.name + ".tmp")
     save_file(state, str(tmp), metadata=meta)
     tmp.replace(path)
@@ -111,11 +114,15 @@ def load_checkpoint(path: Path | str) -> LoadedCheckpoint:
         state = load_file(str(path))
         ckpt = LoadedCheckpoint(config, state, json.loads(meta.get("metrics", "{}")),
                           meta.get("dataset_hash", ""), json.loads(meta["preprocess"]),
-                          json.loads(meta["tasks"]), json.loads(meta["environments"]))
+                          json.loads(meta["tasks"]), json.loads(meta["environments"]),
+                          # a checkpoint from before the field was trained on every task
+                          json.loads(meta.get("trained_tasks", json.dumps(list(TASKS)))))
     except (KeyError, ValueError, TypeError, SafetensorError) as e:
         raise CheckpointError(f"{path}: damaged SMIL checkpoint ({e})") from None
     if ckpt.tasks != list(TASKS):
         raise CheckpointError(f"{path}: trained for tasks {ckpt.tasks}, this build has {list(TASKS)}")
+    if not ckpt.trained_tasks or not set(ckpt.trained_tasks) <= set(TASKS):
+        raise CheckpointError(f"{path}: damaged SMIL checkpoint (trained_tasks {ckpt.trained_tasks})")
     _check_fits(Path(path), config, state)
     try:
         ckpt.model()

@@ -1,5 +1,6 @@
-"""Batches that hold every task in exactly equal shares (B/4 each), or plain shuffled ones;
-either may draw turning frames more often than they occur (`steering_weights`)."""
+"""Batches that hold every task trained on in equal shares (B/4 each when all four are),
+or plain shuffled ones; either may draw turning frames more often than they occur
+(`steering_weights`)."""
 
 from __future__ import annotations
 
@@ -38,25 +39,28 @@ def steering_weights(steering: np.ndarray, task_index: np.ndarray, indices: np.n
 
 
 class BalancedBatches:
-    """Each batch: batch_size/4 samples of each task, drawn without replacement from each
-    task's pool and reshuffled when a pool runs out. An epoch is len(indices)/batch_size
-    batches, so the small tasks are seen more often than the large ones, never less."""
+    """Each batch: equal shares of each task that has frames (batch_size/4 each when all
+    four have; the remainder of an uneven split goes to the first tasks), drawn without
+    replacement from each task's pool and reshuffled when a pool runs out. An epoch is
+    len(indices)/batch_size batches, so the small tasks are seen more often than the large
+    ones, never less. A task without frames is not trained on (the checkpoint says so)."""
 
     def __init__(self, task_index: np.ndarray, indices: np.ndarray, batch_size: int, seed: int = 0,
                  weights: np.ndarray | None = None):
-        n_tasks = len(TASKS)
-        if batch_size % n_tasks:
-            raise ValueError(f"batch size {batch_size} is not divisible by {n_tasks}")
-        self.per_task = batch_size // n_tasks
-        masks = [task_index[indices] == t for t in range(n_tasks)]
+        masks = [task_index[indices] == t for t in range(len(TASKS))]
+        present = [t for t, m in enumerate(masks) if m.any()]
+        if not present:
+            raise SelectionError("no frames to train on: record or select episodes of a task")
+        if batch_size < len(present):
+            raise ValueError(f"batch size {batch_size} is smaller than the {len(present)} tasks")
+        self.tasks = [TASKS[t] for t in present]  # in task order
+        self.shares = [len(a) for a in np.array_split(np.arange(batch_size), len(present))]
+        masks = [masks[t] for t in present]
         self.pools = [indices[m] for m in masks]
-        empty = [TASKS[t] for t, p in enumerate(self.pools) if len(p) == 0]
-        if empty:
-            raise SelectionError(f"balanced batches need every task; no frames of {', '.join(empty)}")
         self.batches = max(1, len(indices) // batch_size)
         self.rng = np.random.default_rng(seed)
         self._orders = [self.rng.permutation(p) for p in self.pools]
-        self._pos = [0] * n_tasks
+        self._pos = [0] * len(present)
         self._p = None  # weighted: each task's draw probabilities, with replacement
         if weights is not None:
             self._p = [weights[m] / weights[m].sum() for m in masks]
@@ -66,9 +70,9 @@ class BalancedBatches:
 
     def _take(self, t: int) -> np.ndarray:
         if self._p is not None:
-            return self.rng.choice(self.pools[t], self.per_task, p=self._p[t])
+            return self.rng.choice(self.pools[t], self.shares[t], p=self._p[t])
         out = []
-        need = self.per_task
+        need = self.shares[t]
         while need:
             order, pos = self._orders[t], self._pos[t]
             k = min(need, len(order) - pos)

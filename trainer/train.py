@@ -17,6 +17,7 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
+from sim.tasks import TASKS
 from storage.training_view import SelectionError, TrainingView
 from trainer.augment import to_input
 from trainer.batches import BatchMaker, Images, model_layout
@@ -117,6 +118,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     train_idx, val_idx = view.train_indices, view.val_indices
     if len(train_idx) == 0:
         raise SelectionError("the training split is empty: record more episodes")
+    trained_tasks = [TASKS[t] for t in np.unique(view.task_index[train_idx])]  # what it can drive
     net = build_model(c).to(dev)
     if c.channels_last and dev.type == "cuda":
         net = net.to(memory_format=torch.channels_last)
@@ -143,7 +145,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                disable=not progress or None)
     emit({"type": "start", "variant": c.variant, "preset": c.preset, "device": str(dev),
           "train_frames": int(len(train_idx)), "val_frames": int(len(val_idx)),
-          "steps": total_steps, "baseline_val_loss": baseline})
+          "steps": total_steps, "baseline_val_loss": baseline, "tasks": trained_tasks})
     step, seen, train_time, data_time = 0, 0, 0.0, 0.0
     metrics: dict = {}
     net.train()
@@ -196,7 +198,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     metrics.update({"steps": step, "train_frames": int(len(train_idx)),
                     "val_frames": int(len(val_idx)), "train_time_s": train_time,
                     "device": str(dev)})
-    path = save_checkpoint(out, net.cpu().eval(), metrics, view.key)
+    path = save_checkpoint(out, net.cpu().eval(), metrics, view.key, trained_tasks)
     emit({"type": "done", "checkpoint": str(path), **metrics})
     if events:
         events.close()

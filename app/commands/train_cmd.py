@@ -56,7 +56,8 @@ def register(sub) -> None:
     add_data_arg(e)
     e.add_argument("--trials", type=positive_int, required=True, help="per task (and floor)")
     e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--tasks", type=task_list, default=TASKS)
+    e.add_argument("--tasks", type=task_list, default=None,
+                   help="tasks to drive (default: every task the checkpoint was trained on)")
     e.add_argument("--backend", choices=("eager", "torchscript", "onnx"), default="eager")
     e.add_argument("--export", type=Path, help="the exported file for torchscript or onnx")
     e.add_argument("--exact-camera", action="store_true",
@@ -141,10 +142,15 @@ def evaluate(args) -> int:
     from trainer.evaluate import evaluate as run_eval
     from trainer.runtime import PolicyRuntime
 
-    tasks = args.tasks
     floors = parse_floor_spec(args.floors) if args.floors else [Floor(source=args.map)]
     specs = load_floors(floors, Path(args.data) / "maps")
     rt = PolicyRuntime.load(args.checkpoint, args.backend, args.export)
+    trained = rt.ckpt.trained_tasks
+    tasks = args.tasks or tuple(t for t in TASKS if t in trained)
+    untrained = [t for t in tasks if t not in trained]
+    if untrained:
+        raise UsageError(f"{args.checkpoint} was not trained on {', '.join(untrained)} "
+                         f"(it drives {', '.join(trained)})")
     results, per_floor = [], {}
     with tqdm(total=args.trials * len(tasks) * len(floors), desc="eval", unit="trial",
               file=sys.stderr, disable=None) as bar:

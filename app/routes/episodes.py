@@ -8,18 +8,18 @@ from collections import OrderedDict
 
 from fastapi import APIRouter, HTTPException, Query
 from fastapi.responses import FileResponse, Response
-from pydantic import Field
+from pydantic import Field, ValidationError
 
 from app.api_models import EpisodeOut, EpisodeSeries, FloorCount, SelectionSummary
 from app.episode_ops import Delete, Operation, Relabel, Restore, Trim
-from app.http_edge import FrameIndex, Name, StrictBody
+from app.http_edge import FrameIndex, Name, Seed, StrictBody, error_detail
+from app.jobs import TrainParams, selection_for_form
 from app.routes.common import check_task
 from sim.tasks import ENVIRONMENTS
 from storage.datadir import DataDir
 from storage.edits import Edits
 from storage.reader import EpisodeFileError, EpisodeReader
 from storage.schema import MAX_DART_ITERATION
-from storage.training_view import Selection, selection_summary
 
 OPEN_READERS = 8  # episodes kept open for frame requests (review scrubs one at a time)
 
@@ -162,15 +162,23 @@ def router(data: DataDir, auth) -> APIRouter:
     @r.get("/api/training/selection", response_model=SelectionSummary)
     def training_selection(tasks: str | None = Query(None, max_length=1000),
                            dart_iterations: str | None = Query(None, max_length=1000),
-                           maps: str | None = Query(None, max_length=2000)):
-        """What training on this selection would use: episodes and frames, trims applied."""
-        names = tuple(t for t in (tasks or "").split(",") if t) or None
+                           maps: str | None = Query(None, max_length=2000),
+                           variant: str = Query("smil", max_length=100),
+                           preset: str = Query("cpu-quick", max_length=100),
+                           seed: Seed | None = None):
+        """What training with these parameters would use: episodes and frames (trims
+        applied), per task in the training and validation split, and what is missing."""
+        names = [t for t in (tasks or "").split(",") if t] or None
         for t in names or ():
             check_task(t)
-        floors = tuple(m for m in (maps or "").split(",") if m) or None
-        sel = Selection(tasks=names, dart_iterations=_int_list(dart_iterations, "dart_iterations"),
-                        maps=floors)
-        return selection_summary(data, sel)
+        floors = [m for m in (maps or "").split(",") if m] or None
+        iterations = _int_list(dart_iterations, "dart_iterations")
+        try:
+            params = TrainParams(tasks=names, dart_iterations=list(iterations) if iterations else None,
+                                 maps=floors, variant=variant, preset=preset, seed=seed)
+        except ValidationError as e:
+            raise HTTPException(422, error_detail(e.errors())) from None
+        return selection_for_form(params, data)
 
     @r.get("/api/training/floors", response_model=list[FloorCount])
     def training_floors():

@@ -426,3 +426,36 @@ def test_real_answers_validate_against_the_servers_own_openapi_document(server, 
         kinds = {j["kind"] for j in c.get("/api/jobs").json()}
     assert {"train", "eval", "dart_estimate"} <= kinds  # a result of every kind was validated
     assert len(checked) == 21
+
+
+def test_training_on_two_tasks_drives_only_those(server):
+    two = ["traverse_hallway", "to_classroom"]
+    with server.client() as c:
+        form = c.get("/api/training/selection", params={"tasks": ",".join(two)}).json()
+        assert set(form["split"]) == set(two) and form["problems"] == []
+        assert all(p["train"] == 30 and p["val"] == 30 for p in form["split"].values())  # 1 + 1 each
+        empty = c.get("/api/training/selection", params={"maps": "nowhere"}).json()
+        assert empty["split"] == {} and "no training frames" in empty["problems"][0]
+        r = c.post("/api/jobs", json={"kind": "train", "maps": ["nowhere"]})
+        assert r.status_code == 422 and "nothing to train on" in r.json()["detail"]
+        job = c.post("/api/jobs", json={"kind": "train", "tasks": two, "epochs": 1,
+                                        "max_steps": 3}).json()
+    events, end = follow(server, job["id"])
+    assert end["status"] == "done", end
+    assert events[0]["tasks"] == two
+    with server.client() as c:
+        c.post("/api/mode", json={"mode": "manual"})
+        c.post("/api/task", json={"task": "to_hallway"})
+        r = c.post("/api/deploy", json={"checkpoint_id": end["checkpoint_id"]})
+        assert r.status_code == 409 and "not trained on to_hallway" in r.json()["detail"]
+        c.post("/api/task", json={"task": "to_classroom"})
+        assert c.post("/api/deploy", json={"checkpoint_id": end["checkpoint_id"]}).status_code == 200
+        status = c.get("/api/status").json()
+        assert status["mode"] == "autonomous" and status["policy"]["tasks"] == two
+        r = c.post("/api/task", json={"task": "to_hallway"})
+        assert r.status_code == 409 and "not trained on to_hallway" in r.json()["detail"]
+        assert c.post("/api/task", json={"task": "traverse_hallway"}).status_code == 200
+        c.post("/api/mode", json={"mode": "manual"})
+        c.post("/api/task", json={"task": "to_hallway"})
+        r = c.post("/api/mode", json={"mode": "autonomous"})
+        assert r.status_code == 409 and "not trained on to_hallway" in r.json()["detail"]

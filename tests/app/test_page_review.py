@@ -6,9 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from app.episode_ops import Delete
 from sim.tasks import ENVIRONMENTS
 from storage.training_view import Selection, training_view
 from tests.app.conftest import open_page, server_with_episodes
+from tests.storage.helpers import frame, meta
 
 N = 40
 
@@ -115,3 +117,28 @@ def test_the_list_filters_and_sorts(page, server):
     first = page.locator("#episodes-table tbody tr").first.get_attribute("data-id")
     page.locator("#episodes-table th[data-key='task']").click()
     assert page.locator("#episodes-table tbody tr").first.get_attribute("data-id") != first
+
+
+def test_marking_an_episode_recorded_in_a_classroom_keeps_its_start_a_classroom(page, server):
+    data = server.state.data
+    rec = data.start_recording(meta(data, "traverse_classroom", "manual"))
+    for i in range(N):  # the whole recording in a classroom
+        rec.put(frame(i, "traverse_classroom", env="classroom", dart=(i == 0)))
+    ep = data.finish_recording(rec, "stopped")
+    page.reload()
+    page.wait_for_selector(f"#episodes-table tr[data-id='{ep.id}']")
+    open_episode(page, ep.id)
+    page.wait_for_function("review.series !== null")
+    page.locator("#ep-scrub").fill("30")
+    page.locator("#ep-env-mark").click()
+    page.wait_for_function("document.getElementById('ep-env').textContent === 'hallway from frame 30'")
+    mark = data.catalog.episode(ep.id).env_change
+    assert (mark["before"], mark["after"]) == ("classroom", "hallway")
+    page.wait_for_function("review.series.environment[30] === 0")
+    env = page.evaluate("() => review.series.environment")
+    assert env == [1] * 30 + [0] * (N - 30)  # frames 0-29 stay the classroom they were
+    page.locator("#ep-env-before").select_option("classroom")
+    page.locator("#ep-env-after").select_option("classroom")
+    page.locator("#ep-env-mark").click()  # a person's choice overrides the guess
+    page.wait_for_function("review.series.environment[30] === 1")
+    data.edit(ep.id, Delete())  # the other tests count two episodes

@@ -129,3 +129,33 @@ def test_the_form_selects_floors(page, server):
     page.wait_for_function("document.getElementById('t-selection').dataset.frames === '0'")
     page.locator("#t-floors input[value='floor3']").check()
     page.wait_for_function("document.getElementById('t-selection').dataset.frames === '480'")
+
+
+def test_the_form_shows_each_split_and_trains_the_tasks_ticked(page, server):
+    page.wait_for_function("document.getElementById('t-selection').dataset.frames === '480'")
+    for task in ("to_classroom", "to_hallway"):
+        page.locator(f"#t-tasks input[value='{task}']").uncheck()
+    page.wait_for_function("document.querySelectorAll('#t-split tbody tr').length === 2")
+    rows = [r.split("\t") for r in page.locator("#t-split tbody tr").all_inner_texts()]
+    assert [r[0] for r in rows] == ["Traverse hallway", "Traverse classroom"]
+    assert all(int(r[1]) > 0 and int(r[2]) > 0 for r in rows)  # training and validation frames
+    page.locator("#t-floors input[value='floor3']").uncheck()
+    page.wait_for_function("document.getElementById('t-problems').textContent.includes('floor')")
+    page.locator("#t-train").click()
+    page.wait_for_function("document.querySelector('p.message').textContent.includes('floor')")
+    page.locator("#t-floors input[value='floor3']").check()
+    page.wait_for_function("document.querySelectorAll('#t-split tbody tr').length === 2")
+    page.locator("#t-epochs").fill("1")
+    page.locator("#t-train").click()
+    page.wait_for_selector("#job-view:not([hidden])")
+    page.wait_for_function("document.getElementById('job-status').textContent === 'done'",
+                           timeout=240_000)
+    job_id = page.locator("#job-id").inner_text()
+    with server.client() as c:
+        ckpt = c.get(f"/api/jobs/{job_id}").json()["checkpoint_id"]
+    from trainer.checkpoint import load_checkpoint
+
+    path = server.state.data.root / "checkpoints" / f"{ckpt}.safetensors"
+    assert load_checkpoint(path).trained_tasks == ["traverse_hallway", "traverse_classroom"]
+    for task in ("to_classroom", "to_hallway"):
+        page.locator(f"#t-tasks input[value='{task}']").check()

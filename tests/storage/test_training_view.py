@@ -91,3 +91,19 @@ def test_the_summary_counts_what_the_view_will_hold(data):
     assert summary["frames"] == len(v) == 30 + 30
     assert summary["frames_by_task"] == {"traverse_hallway": 30, "to_hallway": 10, "to_classroom": 20}
     assert np.bincount(v.task_index, minlength=4).tolist() == [30, 0, 20, 10]
+
+
+def test_frames_of_a_task_not_selected_are_left_out_of_the_view_and_the_form(data):
+    a = record(data, n=40, task="traverse_hallway")
+    record(data, n=10, task="traverse_hallway")
+    data.edit(a.id, Relabel("to_classroom", from_frame=20))  # the second half is another task
+    only = Selection(tasks=("traverse_hallway",))
+    view = training_view(data, only, (32, 24), ENVS)
+    assert len(view) == 30 and set(view.task_index.tolist()) == {0}
+    everything = training_view(data, Selection(), (32, 24), ENVS)
+    assert len(everything) == 50 and set(everything.task_index.tolist()) == {0, 2}
+    form = selection_summary(data, only, val_fraction=0.5)
+    assert form["frames"] == 30 and form["frames_by_task"] == {"traverse_hallway": 30}
+    assert sum(form["split"]["traverse_hallway"].values()) == 30
+    asked = selection_summary(data, Selection(tasks=("traverse_hallway", "to_hallway")))
+    assert "no frames of to_hallway: the policy will not drive it" in asked["problems"]

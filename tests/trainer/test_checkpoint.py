@@ -8,7 +8,10 @@ import pytest
 import torch
 import torchvision
 
+from sim.tasks import ENVIRONMENTS, TASKS
 from storage.datadir import DataDir
+from storage.training_view import Selection, training_view
+from tests.storage.helpers import record
 from tests.trainer.conftest import SIZE, tiny_config
 from trainer.checkpoint import CheckpointError, load_checkpoint, read_metadata
 from trainer.models import ResNet18Backbone
@@ -110,3 +113,16 @@ def test_the_robot_side_runtime_does_not_import_the_catalog():
             "or m in ('storage.catalog', 'storage.training_view')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_checkpoint_knows_the_tasks_it_was_trained_on(ckpt, tmp_path):
+    assert load_checkpoint(ckpt).trained_tasks == list(TASKS)  # every task had frames
+    data = DataDir(tmp_path / "data")
+    for task in ("traverse_hallway", "to_hallway"):
+        for _ in range(2):
+            record(data, n=24, task=task)
+    view = training_view(data, Selection(tasks=("traverse_hallway", "to_hallway")), SIZE,
+                         ENVIRONMENTS, val_fraction=0.25)
+    out = tmp_path / "two.ckpt"
+    train(view, tiny_config(epochs=1), out, progress=False)
+    assert load_checkpoint(out).trained_tasks == ["traverse_hallway", "to_hallway"]

@@ -23,9 +23,14 @@ def test_balanced_batches_hold_exactly_a_quarter_of_each_task():
     assert seen == len(task) // 32
 
 
-def test_balanced_batches_need_every_task():
-    with pytest.raises(ValueError, match="no frames of to_hallway"):
-        BalancedBatches(np.array([0, 1, 2] * 10), np.arange(30), 8)
+def test_balanced_batches_share_out_the_tasks_that_have_frames():
+    task = np.array([0] * 50 + [2] * 9 + [3] * 30)  # no traverse_classroom
+    batches = BalancedBatches(task, np.arange(len(task)), 32, seed=1)
+    assert batches.tasks == ["traverse_hallway", "to_classroom", "to_hallway"]
+    for b in batches:
+        assert np.bincount(task[b], minlength=4).tolist() == [11, 0, 11, 10]
+    with pytest.raises(ValueError, match="no frames to train on"):
+        BalancedBatches(task, np.array([], dtype=np.int64), 32)
 
 
 def test_shuffled_batches_cover_the_data_unbalanced():
