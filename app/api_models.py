@@ -161,6 +161,7 @@ class RecordingStarted(BaseModel):
 class RecordingStopped(BaseModel):
     episode_id: str
     frames: int
+    discarded: bool = False  # shorter than the minimum: set aside (restorable in Episodes)
 
 
 class Estop(BaseModel):

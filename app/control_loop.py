@@ -17,17 +17,20 @@ import simplejpeg
 from app.camera_hub import CameraHub, EncodedFrame
 from app.cycle_timer import CycleTimer
 from app.dart_noise import DartNoiser
+from app.episode_ops import Delete, Notes
 from app.policy import Observation, PolicySlot, PolicySource
 from app.robots.base import Robot
 from app.status import (
     MODES,
     CommandValue,
     DartStatus,
+    EndedEpisode,
     LoopSnapshot,
     LoopTiming,
     Mode,
     RecordingStatus,
 )
+from app.task_watch import OUTCOME_WORDS, TaskEnd, TaskWatch
 from app.teleop import Teleop
 from errors import SmilError, UsageError
 from sim.actions import STOP, Action
@@ -40,6 +43,7 @@ from storage.schema import JPEG_QUALITY, Command, EpisodeMeta, FrameRecord
 
 log = logging.getLogger(__name__)
 SOURCE_OF_MODE: dict[Mode, str] = {"manual": "human", "expert": "expert", "autonomous": "policy"}
+MIN_EPISODE_S = 0.5  # of frames: a shorter recording (keys pressed in a row) is set aside
 
 
 class ModeError(SmilError, ValueError):
@@ -57,6 +61,8 @@ class RecordingState:
     frames: int
     dropped: int
     started: float  # time.monotonic()
+    time_limit_s: float | None = None  # the task's, where its rules end the recording
+    task_time_s: float | None = None  # simulated time under the task's rules
 
 
 class ManualSource:
@@ -104,6 +110,8 @@ class ControlLoop:
         self._last_seq: int | None = None
         self.stale_frames = 0  # camera frames handed back a second time (seq repeated)
         self.recording_error: str | None = None  # why the last recording stopped by itself
+        self._watch: TaskWatch | None = None  # the task's rules over the recording (simulator)
+        self.last_episode: EndedEpisode | None = None  # the recording that ended last
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -211,23 +219,55 @@ class ControlLoop:
             raise RecordingError(f"cannot start recording in {self.data.episodes_dir}: "
                                  f"{e.strerror or e}") from None
         self.recording_error = None
+        world = self.robot.world
+        watch = None if world is None else TaskWatch(world, self.task, self.robot.pose(),
+                                                     self.robot.collisions, self.period)
         with self._lock:
-            self._recorder = rec
+            self._recorder, self._watch = rec, watch
             self._dart_written = -1
             self._recording_started = time.monotonic()
         return meta.id
 
     def stop_recording(self, outcome: str | None = "stopped") -> Episode:
         with self._lock:
-            rec, self._recorder = self._recorder, None
+            rec, self._recorder, self._watch = self._recorder, None, None
         if rec is None:
             raise ModeError("not recording" + (f" (it stopped: {self.recording_error})"
                                                if self.recording_error else ""))
         try:
-            return self.data.finish_recording(rec, outcome)  # in the caller's thread
+            return self._finished(rec, outcome)  # in the caller's thread
         except RecordingFailed as e:
             self._salvage_later(e)
             raise RecordingError(f"{e}; the frames written so far are kept") from None
+
+    def _finished(self, rec: Recorder, outcome: str | None, by: str = "person") -> Episode:
+        """Close and catalogue the recording; one shorter than MIN_EPISODE_S is set aside
+        (soft-deleted, restorable): a key pressed twice is not a demonstration."""
+        ep = self.data.finish_recording(rec, outcome)
+        discarded = ep.frames * self.period < MIN_EPISODE_S
+        if discarded:
+            ep = self.data.edit(ep.id, Delete(), Notes(f"set aside: shorter than {MIN_EPISODE_S} s"))
+        self.last_episode = EndedEpisode(episode_id=ep.id, task=ep.task, outcome=outcome,
+                                         frames=ep.frames, duration_s=round(ep.duration_s, 2),
+                                         ended_by=by, discarded=discarded,
+                                         why=OUTCOME_WORDS.get(outcome or "") if by == "task" else None)
+        return ep
+
+    def _end_by_rule(self, rec: Recorder, end: TaskEnd) -> None:
+        """The task's rules ended the episode: stop recording now, close the file in the
+        background (the loop never waits on disk)."""
+        with self._lock:
+            if self._recorder is not rec:
+                return
+            self._recorder, self._watch = None, None
+        log.info("%s ended by its task: %s at %.1f s", rec.meta.id, end.outcome, end.t)
+
+        def finish():
+            try:
+                self._finished(rec, end.outcome, by="task")
+            except RecordingFailed as e:
+                self._salvage_later(e)
+        threading.Thread(target=finish, name="recording-ended", daemon=True).start()
 
     def _recording_failed(self, rec: Recorder) -> None:
         """The writer stopped by itself (a full disk): stop the recording now, say why on
@@ -258,8 +298,11 @@ class ControlLoop:
         rec = self._recorder
         if rec is None:
             return None
+        watch = self._watch
         return RecordingState(rec.meta.id, rec.meta.task, rec.accepted, rec.dropped,
-                              self._recording_started)
+                              self._recording_started,
+                              None if watch is None else watch.time_limit,
+                              None if watch is None else round(watch.t, 2))
 
     def snapshot(self) -> LoopSnapshot:
         """The loop's status now: mode, task, recording, timing, last commands, DART, policy."""
@@ -271,7 +314,9 @@ class ControlLoop:
             mode=mode, estop=self.estopped, task=task, task_index=TASK_INDEX[task],
             recording=None if rec is None else RecordingStatus(
                 episode_id=rec.episode_id, task=rec.task, frames=rec.frames, dropped=rec.dropped,
-                duration_s=round(time.monotonic() - rec.started, 2)),
+                duration_s=round(time.monotonic() - rec.started, 2),
+                time_limit_s=rec.time_limit_s, task_time_s=rec.task_time_s),
+            last_episode=self.last_episode,
             recording_error=self.recording_error,
             loop=LoopTiming(**timing, target_hz=round(1 / self.period, 3)),
             command=CommandValue(steering=self.last_action.steering, throttle=self.last_action.throttle),
@@ -319,6 +364,7 @@ class ControlLoop:
             self.hub.publish(EncodedFrame(frame.seq, frame.capture_ns, jpeg))
         with self._lock:
             source, mode, task, rec = self._source, self.mode, self.task, self._recorder
+            watch = self._watch
         if frame.seq == self._last_seq:
             self.stale_frames += 1  # the camera had nothing new: the same image again
         self._last_seq = frame.seq
@@ -339,6 +385,9 @@ class ControlLoop:
                                     Command(label.steering, label.throttle, src),
                                     Command(action.steering, action.throttle, src), task,
                                     TASK_INDEX[task], env, pose, noise, frame.capture_ns))
+                end = None if watch is None else watch.step(self.robot.pose(), self.robot.collisions)
+                if end is not None:
+                    self._end_by_rule(rec, end)
         self.last_action, self.last_label = action, label
         self.cycles += 1
         t.cycle_done()

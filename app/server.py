@@ -213,7 +213,7 @@ def create_app(state: AppState) -> FastAPI:
         ep = state.loop.stop_recording("stopped")
         if state.scene is not None:
             state.scene.add_past_episode(ep.id)
-        return {"episode_id": ep.id, "frames": ep.frames}
+        return {"episode_id": ep.id, "frames": ep.frames, "discarded": ep.deleted}
 
     @app.put("/api/estop", dependencies=[auth], response_model=Estop)
     def put_estop(body: EstopBody):

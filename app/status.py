@@ -24,6 +24,21 @@ class RecordingStatus(BaseModel):
     frames: int
     dropped: int
     duration_s: float
+    time_limit_s: float | None = None  # in the simulator: the task's time limit (Table I)
+    task_time_s: float | None = None  # and the time under its rules so far
+
+
+class EndedEpisode(BaseModel):
+    """The recording that ended last: by a person, a task switch or the task's own rules."""
+
+    episode_id: str
+    task: str
+    outcome: str | None  # "success", a failure reason, "stopped", "task_switched"
+    frames: int
+    duration_s: float
+    ended_by: Literal["person", "task"]
+    why: str | None  # the outcome in words, when the task's rules ended it
+    discarded: bool  # shorter than the minimum: set aside (soft-deleted)
 
 
 class SectionTiming(BaseModel):
@@ -70,6 +85,7 @@ class LoopSnapshot(BaseModel):
     task_index: int
     recording: RecordingStatus | None
     recording_error: str | None
+    last_episode: EndedEpisode | None
     loop: LoopTiming
     command: CommandValue  # what the robot executed last cycle
     label: CommandValue  # the supervisor's command it came from

@@ -159,9 +159,11 @@ function showStatus(s) {
   $("recording-error").hidden = !failed && !low;
   $("recording-error").textContent = failed ? `recording stopped: ${failed}` :
     (low ? `disk space low: ${((s.storage.free_bytes || 0) / 1e6).toFixed(0)} MB free` : "");
+  const timer = rec && rec.time_limit_s ? ` · task time ${rec.task_time_s.toFixed(1)} / ${rec.time_limit_s.toFixed(0)} s` : "";
   $("recording").textContent = rec
-    ? `recording ${rec.episode_id}: ${rec.frames} frames, ${rec.duration_s.toFixed(1)} s, ${rec.dropped} dropped`
+    ? `recording ${rec.episode_id}: ${rec.frames} frames, ${rec.duration_s.toFixed(1)} s, ${rec.dropped} dropped${timer}`
     : "not recording";
+  showLastEpisode(s.last_episode);
   const [x, y, yaw] = s.robot.pose;
   const rows = [
     ["task", `${s.task} (${s.task_index})`], ["mode", s.mode],
@@ -180,12 +182,36 @@ function showStatus(s) {
   }
 }
 
+// The recording that ended last: how (the task's own rule, or a person) and its outcome.
+let lastEpisodeShown = null;
+function showLastEpisode(last) {
+  $("discard").disabled = !last || last.discarded;
+  if (!last) return;
+  const how = last.ended_by === "task" ? `ended by its task: ${last.outcome}${last.why ? ` (${last.why})` : ""}`
+    : `stopped (${last.outcome})`;
+  const text = `last episode ${last.episode_id}: ${how}, ${last.frames} frames, ${last.duration_s.toFixed(1)} s` +
+    (last.discarded ? " · set aside" : "");
+  $("last-episode").textContent = text;
+  $("last-episode").dataset.outcome = last.outcome || "";
+  if (lastEpisodeShown !== null && lastEpisodeShown !== last.episode_id + last.discarded) say(text);
+  lastEpisodeShown = last.episode_id + last.discarded;
+}
+
+const discardLast = () => {
+  const last = lastStatus && lastStatus.last_episode;
+  if (!last || last.discarded) { say("no episode to discard"); return; }
+  api("PATCH", `/api/episodes/${last.episode_id}`, { ops: [{ op: "delete" }] })
+    .then(() => say(`${last.episode_id} set aside (restore it in Episodes)`)).catch(() => {});
+};
+
 // ---- buttons and keys ---------------------------------------------------------------------
 const setTask = (task) => api("POST", "/api/task", { task }).catch(() => {});
 const toggleRecord = () => {
   const recording = lastStatus && lastStatus.recording;
   api("POST", recording ? "/api/recording/stop" : "/api/recording/start", recording ? undefined : {})
-    .then((r) => say(recording ? `saved ${r.episode_id}: ${r.frames} frames` : `recording ${r.episode_id}`))
+    .then((r) => say(!recording ? `recording ${r.episode_id}`
+      : r.discarded ? `${r.episode_id} set aside: shorter than the minimum (${r.frames} frames)`
+        : `saved ${r.episode_id}: ${r.frames} frames`))
     .catch(() => {});
 };
 
@@ -207,6 +233,10 @@ META.then((meta) => {  // a button per task (key 1 is the first) and per mode
 });
 $("record").onclick = toggleRecord;
 $("reset").onclick = () => api("POST", "/api/robot/reset", {}).catch(() => {});
+$("discard").onclick = discardLast;
+// a clicked button gives the keys back: Space is the emergency stop, never "press the
+// button that has focus" (Record, after a recording was started with it)
+document.addEventListener("click", (e) => { const b = e.target.closest && e.target.closest("button"); if (b) b.blur(); });
 const setEstop = (engaged) => api("PUT", "/api/estop", { engaged }).catch(() => {});
 $("estop").onclick = () => setEstop(!(lastStatus && lastStatus.estop));
 
@@ -217,11 +247,12 @@ window.addEventListener("keydown", (e) => {
   if (DRIVE_KEYS.has(k)) { keys.add(k); e.preventDefault(); return; }
   if (e.repeat) return;
   if (k === " ") { setEstop(true); e.preventDefault(); return; } // Space only engages: release by clicking
-  if ((/^[1-9]$/.test(k) || k === "r") && lastStatus && !youDrive) { say(WATCHING_WHY); return; }
+  if ((/^[1-9]$/.test(k) || k === "r" || k === "x") && lastStatus && !youDrive) { say(WATCHING_WHY); return; }
   if (/^[1-9]$/.test(k)) { // key N is the N-th task; a key pressed before the lists arrive waits for them
     META.then((meta) => { if (meta.tasks[Number(k) - 1]) setTask(meta.tasks[Number(k) - 1]); });
   }
   else if (k === "r") toggleRecord();
+  else if (k === "x") discardLast();
 });
 window.addEventListener("keyup", (e) => keys.delete(e.key.length === 1 ? e.key.toLowerCase() : e.key));
 window.addEventListener("blur", () => keys.clear());

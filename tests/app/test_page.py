@@ -187,3 +187,37 @@ def test_a_page_that_watches_cannot_change_the_drivers_robot(page, browser, live
         assert live.status()["mode"] == "expert"
         with live.client() as c:
             c.post("/api/mode", json={"mode": "manual"})
+
+
+def test_an_expert_episode_ends_on_its_task_and_x_discards_it(page, live):
+    page.wait_for_function("document.getElementById('driver').textContent === 'you drive'")
+    page.keyboard.press("4")  # to hallway: from a classroom to the hallway
+    page.wait_for_function("document.querySelector('#tasks .active')?.dataset.task === 'to_hallway'")
+    page.locator("#reset").click()
+    page.locator("#modes button[data-mode='expert']").click()
+    page.keyboard.press("r")
+    page.wait_for_function("document.getElementById('recording').textContent.includes('/ 60 s')")
+    page.wait_for_function(
+        "document.getElementById('last-episode').textContent.includes('ended by its task: success')",
+        timeout=90_000)
+    eid = live.status()["last_episode"]["episode_id"]
+    with live.client() as c:
+        assert c.get(f"/api/episodes/{eid}").json()["outcome"] == "success"
+        c.post("/api/mode", json={"mode": "manual"})
+    page.keyboard.press("x")
+    page.wait_for_function("document.querySelector('p.message').textContent.includes('set aside')")
+    with live.client() as c:
+        assert c.get(f"/api/episodes/{eid}").json()["deleted"]
+
+
+def test_space_stops_the_robot_after_the_record_button_was_clicked(page, live):
+    page.wait_for_function("document.getElementById('driver').textContent === 'you drive'")
+    page.locator("#record").click()
+    page.wait_for_function("document.getElementById('rec-badge').hidden === false")
+    page.keyboard.press(" ")
+    page.wait_for_function("document.getElementById('estop').classList.contains('active')")
+    status = live.status()
+    assert status["estop"] and status["recording"] is not None  # the stop, not the button
+    with live.client() as c:
+        c.put("/api/estop", json={"engaged": False})
+        c.post("/api/recording/stop")
