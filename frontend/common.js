@@ -14,6 +14,16 @@ const titled = (name) => name.charAt(0).toUpperCase() + name.slice(1).replaceAll
 const fillSelect = (select, values) => { for (const v of values) select.add(new Option(v, v)); };
 const VIEW_CHANGED = "smil:view";
 
+// An error's detail as a person reads it: our routes send a sentence; anything else (a
+// list of {loc, msg}, an object) is turned into one, never "[object Object]".
+function detailText(detail) {
+  if (detail == null || typeof detail === "string") return detail;
+  if (Array.isArray(detail)) {
+    return detail.map((d) => (d && d.msg ? `${(d.loc || []).filter((x) => x !== "body").join(".")}: ${d.msg}` : String(d))).join("; ");
+  }
+  return typeof detail === "object" ? Object.entries(detail).map(([k, v]) => `${k}: ${v}`).join("; ") : String(detail);
+}
+
 async function api(method, path, body, { raw = false, quiet = false } = {}) {
   const headers = { "Authorization": `Bearer ${token}`,
                     "Content-Type": raw ? "application/octet-stream" : "application/json" };
@@ -25,7 +35,7 @@ async function api(method, path, body, { raw = false, quiet = false } = {}) {
   const type = res.headers.get("content-type") || "";
   const data = type.includes("json") ? await res.json().catch(() => ({})) : await res.text();
   if (!res.ok) {
-    const detail = (data && data.detail) || `${method} ${path}: ${res.status}`;
+    const detail = detailText(data && data.detail) || `${method} ${path}: ${res.status}`;
     if (!quiet) say(detail);
     throw new Error(detail);
   }
@@ -142,3 +152,10 @@ document.addEventListener("click", (e) => {
     e.preventDefault(); e.stopImmediatePropagation(); say(WATCHING_WHY);
   }
 }, true);
+
+// ---- the shortcuts overlay: ? shows it, ? or Escape hides it --------------------------------
+window.addEventListener("keydown", (e) => {
+  if (["INPUT", "SELECT", "TEXTAREA"].includes(e.target.tagName)) return;
+  if (e.key === "?") $("shortcuts").hidden = !$("shortcuts").hidden;
+  else if (e.key === "Escape") $("shortcuts").hidden = true;
+});

@@ -137,6 +137,15 @@ function showStatus(s) {
   $("takeover").hidden = youDrive;
   $("hud-hz").textContent = s.loop.hz.toFixed(1);
   $("hud-p99").textContent = s.loop.period_p99_ms.toFixed(1);
+  // behind: under 90 % of the target rate, or a p99 period half as long again as the target
+  const slow = s.loop.hz < 0.9 * s.loop.target_hz;
+  const jittery = s.loop.period_p99_ms > 1.5 * 1000 / s.loop.target_hz;
+  $("hud-hz").classList.toggle("behind", slow);
+  $("hud-p99").classList.toggle("behind", jittery);
+  $("hud-hz").title = slow || jittery
+    ? `the control loop is behind: ${s.loop.hz.toFixed(1)} of ${s.loop.target_hz} Hz, p99 period ${s.loop.period_p99_ms.toFixed(0)} ms` : "";
+  $("loop-behind").hidden = !(slow || jittery);
+  $("loop-behind").textContent = $("hud-hz").title;
   $("max-throttle").textContent = s.teleop.max_throttle;
   for (const b of document.querySelectorAll("#tasks button")) {
     b.classList.toggle("active", b.dataset.task === s.task);

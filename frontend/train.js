@@ -89,7 +89,7 @@ $("t-train-deploy").onclick = () => startTraining(true);
 function resultText(j) {
   if (!j.result) return esc(j.error || "");
   if (j.kind === "train") return `val ${fmt(j.result.metrics.val_loss, 4)} · env ${fmt(j.result.metrics.env_accuracy, 2)}`;
-  if (j.kind === "eval") return Object.entries(j.result.tasks).map(([t, r]) => `${t.split("_").map((w) => w[0]).join("")} ${(100 * r.success_rate).toFixed(0)}%`).join(" ");
+  if (j.kind === "eval") return Object.entries(j.result.tasks).map(([t, r]) => `${titled(t)} ${(100 * r.success_rate).toFixed(0)}%`).join(" · ");
   if (j.kind === "dart_estimate") return `next ${j.result.next_iteration}: tr Σ_α ${fmt(j.result.trace_alpha, 5)}`;
   return "";
 }
@@ -122,6 +122,7 @@ async function showJob(id) {
            { scale: "acc", side: 1, stroke: "#81c784", grid: { show: false } }],
   });
   jobsView.points = 0;
+  jobsView.run = null;
   $("job-chart").dataset.points = 0;
   $("job-speed").textContent = "";
   refreshLog(id);
@@ -135,14 +136,28 @@ async function showJob(id) {
   };
   followEvents(`/api/jobs/${id}/events`, (kind, ev) => {
     if (kind === "end") { showJobStatus(ev); clearInterval(jobsView.logTimer); refreshLog(id); refreshJobs(); refreshCheckpoints(); return; }
-    if (ev.type === "step") { add(ev.step, ev.train_loss, null, null); showSpeed(ev); }
+    if (ev.type === "start") jobsView.run = { steps: ev.steps, epochs: ev.epochs, t0: performance.now(), step0: 0 };
+    else if (ev.type === "step") {
+      if (jobsView.run && !jobsView.run.seen) { jobsView.run = { ...jobsView.run, seen: true, t0: performance.now(), step0: ev.step }; }
+      add(ev.step, ev.train_loss, null, null); showSpeed(ev);
+    }
     else if (ev.type === "epoch") add(ev.step, ev.train_loss, ev.val_loss ?? null, ev.env_accuracy ?? null);
   }, jobsView.abort.signal).catch(() => {});
 }
 
-// how fast a training job runs, and how much of its time goes to making batches
+// where a training job is (epoch x of y, the time left), how fast it runs and how much of
+// its time goes to making batches
 function showSpeed(ev) {
-  const parts = [`step ${ev.step}`, `${fmt(ev.images_per_s, 0)} images/s`];
+  const run = jobsView.run;
+  const parts = [`step ${ev.step}`];
+  if (run && run.steps) {
+    const elapsed = (performance.now() - run.t0) / 1000;
+    const left = ev.step > run.step0 ? (elapsed / (ev.step - run.step0)) * (run.steps - ev.step) : null;
+    parts.unshift(`epoch ${ev.epoch + 1} of ${run.epochs ?? "?"}`);
+    parts[1] = `step ${ev.step} of ${run.steps}`;
+    if (left != null) parts.push(`about ${left >= 90 ? `${Math.round(left / 60)} min` : `${Math.round(left)} s`} left`);
+  }
+  parts.push(`${fmt(ev.images_per_s, 0)} images/s`);
   if (ev.data_share != null) parts.push(`${fmt(100 * ev.data_share, 0)} % of the time making batches`);
   if (ev.lr != null) parts.push(`lr ${ev.lr}`);
   $("job-speed").textContent = parts.join(" · ");
@@ -154,12 +169,19 @@ function deployText(j) {
   return j.result.deployed ? "deployed" : "not deployed";
 }
 
+// failures by reason, in words: "collision × 2, timeout × 1"
+const failuresText = (failures) => Object.entries(failures || {})
+  .map(([why, n]) => `${esc(why.replaceAll("_", " "))} × ${n}`).join(", ") || "none";
+
 function showJobStatus(job) {
   const deployError = job.result && job.result.deploy_error;
   $("job-status").textContent = job.status + (job.error ? `: ${job.error}` : "") +
     (deployError ? `; not deployed: ${deployError}` : (job.result && job.result.deployed ? "; deployed" : ""));
   if (deployError) say(`job ${job.id} trained, but was not deployed: ${deployError}`);
   $("job-status").className = `status-${job.status}`;
+  $("job-what").textContent = job.kind === "eval" || job.kind === "dart_estimate"
+    ? `checkpoint ${job.params.checkpoint_id}${job.params.map ? ` on ${job.params.map}` : ""}` : "";
+  $("job-chart").hidden = job.kind !== "train";  // only training has a loss curve
   $("job-cancel").hidden = !["queued", "running"].includes(job.status);
   $("job-eval").hidden = !(job.kind === "eval" && job.result);
   if (job.kind === "eval" && job.result) {
@@ -170,7 +192,7 @@ function showJobStatus(job) {
       Object.entries(tasks).map(([t, r]) =>
         `<tr><td>${esc(floor)}</td><td>${t}</td><td>${(100 * r.success_rate).toFixed(0)}%</td>` +
         `<td>${r.ci95 ? `${(100 * r.ci95[0]).toFixed(0)}–${(100 * r.ci95[1]).toFixed(0)}%` : ""}</td><td>${r.trials}</td>` +
-        `<td>${fmt(r.mean_duration_s, 1)} ± ${fmt(r.std_duration_s, 1)}</td><td>${esc(JSON.stringify(r.failures || {}))}</td></tr>`).join("")).join("");
+        `<td>${fmt(r.mean_duration_s, 1)} ± ${fmt(r.std_duration_s, 1)}</td><td>${failuresText(r.failures)}</td></tr>`).join("")).join("");
   }
 }
 

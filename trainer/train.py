@@ -145,7 +145,8 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                disable=not progress or None)
     emit({"type": "start", "variant": c.variant, "preset": c.preset, "device": str(dev),
           "train_frames": int(len(train_idx)), "val_frames": int(len(val_idx)),
-          "steps": total_steps, "baseline_val_loss": baseline, "tasks": trained_tasks})
+          "steps": total_steps, "epochs": c.epochs, "baseline_val_loss": baseline,
+          "tasks": trained_tasks})
     step, seen, train_time, data_time = 0, 0, 0.0, 0.0
     metrics: dict = {}
     net.train()

@@ -221,3 +221,30 @@ def test_space_stops_the_robot_after_the_record_button_was_clicked(page, live):
     with live.client() as c:
         c.put("/api/estop", json={"engaged": False})
         c.post("/api/recording/stop")
+
+
+def test_question_mark_shows_the_keys_and_a_422_reads_as_words(page):
+    page.wait_for_function("document.getElementById('conn').textContent === 'online'")
+    page.keyboard.press("?")
+    assert page.locator("#shortcuts").is_visible() and "emergency stop" in page.locator("#shortcuts").inner_text()
+    page.keyboard.press("Escape")
+    assert not page.locator("#shortcuts").is_visible()
+    page.evaluate("api('PUT', '/api/teleop', { max_throttle: 3 }).catch(() => {})")
+    page.wait_for_function("document.querySelector('p.message').textContent.includes('max_throttle')")
+    assert "[object Object]" not in page.locator("p.message").inner_text()
+    listed = page.evaluate("detailText([{ loc: ['body', 'task'], msg: 'Field required' }, 'and this'])")
+    assert listed == "task: Field required; and this"
+
+
+def test_the_hud_turns_red_and_says_so_when_the_loop_falls_behind(page):
+    page.wait_for_function("lastStatus !== null")
+    # a status document as the server sends it, with the loop's figures set (this machine's
+    # own loop may be behind or not), read back before the next one arrives
+    shown = """(loop) => { showStatus({ ...lastStatus, loop: { ...lastStatus.loop, ...loop } });
+        return [document.getElementById('loop-behind').hidden,
+                document.getElementById('hud-hz').classList.contains('behind'),
+                document.getElementById('loop-behind').textContent]; }"""
+    hidden, red, _ = page.evaluate(shown, {"hz": 20, "period_p99_ms": 51})
+    assert hidden and not red
+    hidden, red, text = page.evaluate(shown, {"hz": 7.7, "period_p99_ms": 260})
+    assert not hidden and red and "7.7 of 20" in text

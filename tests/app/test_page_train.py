@@ -76,6 +76,10 @@ def test_evaluate_a_checkpoint_on_test_floors_including_a_generated_one(page, se
     floors = ["all floors"] * 4 + ["floor1"] * 4 + ["generated:3"] * 4
     assert [c[0] for c in cells] == floors and [c[1] for c in cells] == list(TASKS) * 3
     assert all(c[2].endswith("%") and "–" in c[3] for c in cells)  # rate and its interval
+    assert all("{" not in c[6] for c in cells)  # failures in words, not JSON
+    assert "Traverse hallway" in page.locator("#jobs-table").inner_text()  # full task names
+    assert page.locator("#job-what").inner_text().startswith("checkpoint ")
+    assert not page.locator("#job-chart").is_visible()  # an evaluation has no loss curve
 
 
 def test_estimate_sigma_for_the_next_iteration_and_apply_it(page, server):
