@@ -226,7 +226,8 @@ def test_space_stops_the_robot_after_the_record_button_was_clicked(page, live):
 def test_question_mark_shows_the_keys_and_a_422_reads_as_words(page):
     page.wait_for_function("document.getElementById('conn').textContent === 'online'")
     page.keyboard.press("?")
-    assert page.locator("#shortcuts").is_visible() and "emergency stop" in page.locator("#shortcuts").inner_text()
+    keys = page.locator("#shortcuts")
+    assert keys.is_visible() and "emergency stop" in keys.inner_text()
     page.keyboard.press("Escape")
     assert not page.locator("#shortcuts").is_visible()
     page.evaluate("api('PUT', '/api/teleop', { max_throttle: 3 }).catch(() => {})")
