@@ -44,15 +44,26 @@ function drawDart(d) {
   });
   ellipse(ctx, d.sigma, 1, "#ffb74d");
   ellipse(ctx, d.sigma, 2, "rgba(255,183,77,0.5)");
+  // axes: steering across, throttle up, in command units (±1 is full)
+  ctx.fillStyle = "#aaa"; ctx.font = "11px system-ui, sans-serif";
+  ctx.fillText(`steering +${DART_SCALE}`, w - 78, h / 2 - 4); ctx.fillText(`−${DART_SCALE}`, 2, h / 2 - 4);
+  ctx.fillText(`throttle +${DART_SCALE}`, w / 2 + 4, 12); ctx.fillText(`−${DART_SCALE}`, w / 2 + 4, h - 4);
+  // noise switched on with nothing to add: say so, not silence
+  $("dart-hint").hidden = !(d.enabled && trace(d.sigma) === 0);
   $("dart-history").tBodies[0].innerHTML = d.history.map((it) =>
-    `<tr><td>${it.iteration}</td><td>${it.horizon.toFixed(0)}</td><td>${trace(it.sigma_hat).toFixed(5)}</td>` +
+    `<tr><td>${it.iteration}</td><td>${fmt(it.alpha, 2)}</td><td>${it.horizon.toFixed(0)}</td><td>${trace(it.sigma_hat).toFixed(5)}</td>` +
     `<td>${trace(it.sigma_alpha).toFixed(6)}</td><td>${it.samples}</td></tr>`).join("");
   const data = [d.history.map((it) => it.iteration), d.history.map((it) => trace(it.sigma_hat)),
                 d.history.map((it) => trace(it.sigma_alpha))];
   if (!dartChart) {
     dartChart = makeChart($("dart-trace-chart"), [
       { label: "tr Σ̂ (estimated)", color: "#81c784", points: true },
-      { label: "tr Σ_α (collected with)", color: "#4fa3ff", points: true }], data, { height: 160, xLabel: "iteration" });
+      { label: "tr Σ_α (collected with)", color: "#4fa3ff", points: true }], data, {
+      height: 160, xLabel: "iteration",
+      // iterations are whole numbers: one tick each, never 0.5
+      axes: [{ stroke: "#aaa", grid: { stroke: "#333" }, label: "iteration", incrs: [1, 2, 5, 10, 20, 50], values: (_u, ticks) => ticks.map((v) => (Number.isInteger(v) ? v : "")) },
+             { stroke: "#aaa", grid: { stroke: "#333" }, label: "trace (command units²)" }],
+    });
   } else dartChart.setData(data);
 }
 

@@ -127,6 +127,9 @@ $("takeover").onclick = () => {
 let lastStatus = null;
 
 function showStatus(s) {
+  const driving = s.policy ? s.policy.checkpoint_id : null;  // a deploy from anywhere (a
+  if (lastStatus && driving !== (lastStatus.policy ? lastStatus.policy.checkpoint_id : null) &&
+      typeof refreshCheckpoints === "function") refreshCheckpoints();  // job, another page)
   lastStatus = s;
   youDrive = s.you_drive;
   clientId = s.client_id;

@@ -210,10 +210,15 @@ async function refreshCheckpoints() {
   const list = await api("GET", "/api/checkpoints", undefined, { quiet: true }).catch(() => []);
   $("checkpoints-table").tBodies[0].innerHTML = list.map((c) => {
     const m = c.metrics || {};
-    return `<tr data-id="${esc(c.id)}" class="${c.deployed ? "deployed" : ""}"><td>${esc(c.id)}</td><td>${c.variant}</td>` +
-      `<td>${c.preset}</td><td>${fmt(m.val_loss, 4)}</td><td>${fmt(m.baseline_val_loss, 4)}</td>` +
+    const created = new Date(c.created_at).toLocaleString([], { dateStyle: "short", timeStyle: "short" });
+    const data = [m.episodes != null ? `${m.episodes} episodes` : null,
+      m.train_frames != null ? `${m.train_frames + (m.val_frames || 0)} frames` : null,
+      m.tasks ? m.tasks.split(",").map(titled).join(", ") : null].filter(Boolean).join(" · ");
+    return `<tr data-id="${esc(c.id)}" class="${c.deployed ? "deployed" : ""}"><td>${esc(c.id)}</td>` +
+      `<td>${esc(created)}</td><td>${c.variant}</td><td>${c.preset}</td><td>${esc(data)}</td><td>${m.epoch ?? ""}</td>` +
+      `<td>${fmt(m.val_loss, 4)}</td><td>${fmt(m.baseline_val_loss, 4)}</td>` +
       `<td>${fmt(m.env_accuracy, 2)}</td><td>${m.steps ?? ""}</td><td>${c.source}</td>` +
-      `<td><button class="deploy" data-driver-only>${c.deployed ? "Driving" : "Deploy"}</button> <button class="evaluate">Evaluate</button></td></tr>`;
+      `<td><button class="deploy" data-driver-only ${c.deployed ? "disabled" : ""}>${c.deployed ? "Driving" : "Deploy"}</button> <button class="evaluate">Evaluate</button></td></tr>`;
   }).join("");
   for (const tr of $("checkpoints-table").tBodies[0].rows) {
     tr.querySelector(".deploy").onclick = () => api("POST", "/api/deploy", { checkpoint_id: tr.dataset.id })

@@ -198,7 +198,8 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
         bar.close()
     metrics.update({"steps": step, "train_frames": int(len(train_idx)),
                     "val_frames": int(len(val_idx)), "train_time_s": train_time,
-                    "device": str(dev)})
+                    "device": str(dev), "episodes": len(view.episode_ids),
+                    "tasks": ",".join(trained_tasks)})
     path = save_checkpoint(out, net.cpu().eval(), metrics, view.key, trained_tasks)
     emit({"type": "done", "checkpoint": str(path), **metrics})
     if events:

@@ -249,3 +249,15 @@ def test_the_hud_turns_red_and_says_so_when_the_loop_falls_behind(page):
     assert hidden and not red
     hidden, red, text = page.evaluate(shown, {"hz": 7.7, "period_p99_ms": 260})
     assert not hidden and red and "7.7 of 20" in text
+
+
+def test_the_dart_panel_says_when_noise_is_on_with_nothing_to_add(page, live):
+    with live.client() as c:
+        c.put("/api/dart", json={"enabled": True, "sigma": [[0, 0], [0, 0]]})
+    page.wait_for_function("document.getElementById('dart-hint').hidden === false", timeout=15000)
+    with live.client() as c:
+        c.put("/api/dart", json={"enabled": True, "sigma": [[0.01, 0], [0, 0.004]]})
+    page.wait_for_function("document.getElementById('dart-hint').hidden === true", timeout=15000)
+    assert page.locator("#dart-history thead").inner_text().split("\t")[:2] == ["k", "α"]
+    with live.client() as c:
+        c.put("/api/dart", json={"enabled": False, "sigma": [[0, 0], [0, 0]]})
