@@ -110,15 +110,16 @@ window.addEventListener("DOMContentLoaded", () => showView(viewFromHash()));
 const COLORS = ["#4fa3ff", "#ffb74d", "#81c784", "#e57373", "#ba68c8", "#cccccc"];
 
 // A uPlot chart filling `el`'s width. series: [{label, scale?, dash?}], data: [x, ...ys].
-function makeChart(el, series, data, { height = 220, xLabel = "", scales = {}, axes = null } = {}) {
+function makeChart(el, series, data, { height = 220, xLabel = "", scales = {}, axes = null, hooks = {} } = {}) {
   const opts = {
     width: Math.max(300, el.clientWidth || 600), height,
     scales: { x: { time: false }, ...scales },
     series: [{ label: xLabel }, ...series.map((s, i) => ({
       label: s.label, stroke: s.color || COLORS[i % COLORS.length], width: 1.5,
       scale: s.scale || "y", dash: s.dash, points: { show: s.points || false },
-      spanGaps: true,
+      spanGaps: true, ...(s.stepped ? { paths: uPlot.paths.stepped({ align: 1 }) } : {}),
     }))],
+    hooks,
     axes: axes || [{ stroke: "#aaa", grid: { stroke: "#333" } }, { stroke: "#aaa", grid: { stroke: "#333" } }],
     legend: { live: true },
   };

@@ -30,7 +30,9 @@ async function loadEpisodes() {
 }
 
 const flagsOf = (e) => [e.recovered ? "recovered" : "", e.deleted ? "deleted" : "",
-                        e.trim_start || e.trim_end !== null ? "trimmed" : ""].filter(Boolean).join(" ");
+                        e.trim_start || e.trim_end !== null ? "trimmed" : "",
+                        e.relabels && e.relabels.length ? "relabelled" : "", e.env_change ? "env-marked" : "",
+                        e.notes ? "notes" : ""].filter(Boolean).join(" ");
 
 function drawEpisodes() {
   const outcome = $("f-outcome").value.trim().toLowerCase();
@@ -93,17 +95,34 @@ function showEpisode(ep) {
   drawTimeline();
 }
 
+// Commands against time, with a lane for the task and one for the environment as training
+// sees them (relabels and the mark applied), and the trimmed-out ends shaded.
 function drawChart() {
   const s = review.series;
-  const data = [s.t, s.label_steering, s.executed_steering, s.label_throttle, s.executed_throttle, s.environment];
+  const data = [s.t, s.label_steering, s.executed_steering, s.label_throttle, s.executed_throttle,
+                s.environment, s.task_index];
+  const shadeTrimmed = (u) => {
+    const [first, end] = review.ep.used_frames;
+    const ctx = u.ctx, top = u.bbox.top, height = u.bbox.height;
+    ctx.save();
+    ctx.fillStyle = "rgba(0, 0, 0, 0.45)";
+    const x = (i) => u.valToPos(s.t[Math.max(0, Math.min(s.t.length - 1, i))], "x", true);
+    if (first > 0) ctx.fillRect(u.bbox.left, top, x(first) - u.bbox.left, height);
+    if (end < s.t.length) ctx.fillRect(x(end), top, u.bbox.left + u.bbox.width - x(end), height);
+    ctx.restore();
+  };
   if (review.chart) review.chart.destroy();
   review.chart = makeChart($("ep-chart"), [
     { label: "label steering", color: "#4fa3ff" },
     { label: "executed steering", color: "#4fa3ff", dash: [4, 3] },
     { label: "label throttle", color: "#ffb74d" },
     { label: "executed throttle", color: "#ffb74d", dash: [4, 3] },
-    { label: "classroom", color: "#81c784" }], data,
-  { height: 240, xLabel: "t (s)", scales: { y: { range: [-1.05, 1.05] } } });
+    { label: "environment (classroom = 1)", color: "#81c784", scale: "env", stepped: true },
+    { label: "task (index)", color: "#ba68c8", scale: "task", stepped: true }], data,
+  { height: 260, xLabel: "t (s)",
+    // the lanes: the environment in the top band, the task in the bottom one
+    scales: { y: { range: [-1.05, 1.05] }, env: { range: [-4, 1.2] }, task: { range: [-0.3, 12] } },
+    hooks: { draw: [shadeTrimmed] } });
   review.chart.over.addEventListener("click", () => {
     if (review.chart.cursor.idx !== null && review.chart.cursor.idx !== undefined) seek(review.chart.cursor.idx);
   });
@@ -215,9 +234,14 @@ async function patchEpisode(body) {
 // ---- the other edits ------------------------------------------------------------------------
 // each edit is one operation of app/episode_ops.py, sent in the PATCH body's `ops`
 const edit = (...ops) => patchEpisode({ ops });
-$("ep-relabel").onclick = () => edit({
-  op: "relabel", task: $("ep-task").value, from_frame: $("ep-relabel-from").checked ? review.idx : 0,
-}).then((ep) => ep && refreshSeries());
+$("ep-relabel").onclick = () => {
+  const from = $("ep-relabel-from").checked ? review.idx : 0;
+  edit({ op: "relabel", task: $("ep-task").value, from_frame: from }).then((ep) => {
+    if (!ep) return;
+    say(`relabelled: ${titled($("ep-task").value)} ${from ? `from frame ${from} on` : "for the whole episode"}`);
+    refreshSeries();
+  });
+};
 // The environment on each side of the mark: what the person picks, or else what the
 // episode shows just before the frame, and the other one from the frame on (it changes
 // here): marking an episode recorded wholly in a classroom keeps its start a classroom.
@@ -230,10 +254,11 @@ async function markEnvironment() {
   if (ep) { say(`environment: ${before} before frame ${review.idx}, ${after} from it on`); refreshSeries(); }
 }
 $("ep-env-mark").onclick = markEnvironment;
-$("ep-env-clear").onclick = () => edit({ op: "mark-env", clear: true }).then((ep) => ep && refreshSeries());
+$("ep-env-clear").onclick = () => edit({ op: "mark-env", clear: true })
+  .then((ep) => { if (ep) { say("environment mark cleared: as recorded"); refreshSeries(); } });
 $("ep-delete").onclick = () => patchEpisode({ deleted: !review.ep.deleted })
   .then((ep) => ep && say(ep.deleted ? `${ep.id} deleted (restore it any time)` : `${ep.id} restored`));
-$("ep-notes").onchange = () => edit({ op: "notes", text: $("ep-notes").value });
+$("ep-notes").onchange = () => edit({ op: "notes", text: $("ep-notes").value }).then((ep) => ep && say("notes saved"));
 $("ep-back").onclick = () => { stopPlaying(); $("episode-view").hidden = true; $("episode-list").hidden = false; loadEpisodes(); };
 $("ep-download").onclick = async () => {
   const res = await fetch(`/api/episodes/${review.ep.id}/file`, { headers: { "Authorization": `Bearer ${token}` } });

@@ -142,3 +142,23 @@ def test_marking_an_episode_recorded_in_a_classroom_keeps_its_start_a_classroom(
     page.locator("#ep-env-mark").click()  # a person's choice overrides the guess
     page.wait_for_function("review.series.environment[30] === 1")
     data.edit(ep.id, Delete())  # the other tests count two episodes
+
+
+def test_the_list_marks_edited_episodes_and_the_chart_has_task_and_environment_lanes(page, server):
+    from app.episode_ops import MarkEnvironment, Notes, Relabel
+
+    ep = server.episodes[0]
+    data = server.state.data
+    data.edit(ep.id, Relabel("to_hallway", from_frame=20), MarkEnvironment(15), Notes("wobbly"))
+    page.reload()
+    row = page.locator(f"#episodes-table tr[data-id='{ep.id}']")
+    row.wait_for()
+    assert all(w in row.inner_text() for w in ("relabelled", "env-marked", "notes"))
+    open_episode(page, ep.id)
+    page.wait_for_function("review.chart !== null && review.series !== null")
+    labels = page.evaluate("review.chart.series.map((s) => s.label)")
+    assert "task (index)" in labels and "environment (classroom = 1)" in labels
+    lanes = page.evaluate("[review.chart.data[5], review.chart.data[6]]")
+    assert lanes[0][14:16] == [0, 1] and lanes[1][19:21] == [0, 3]
+    page.locator("#ep-env-clear").click()
+    page.wait_for_function("document.querySelector('p.message').textContent.includes('mark cleared')")
