@@ -19,6 +19,20 @@ META.then((meta) => {
 });
 
 // ---- the list -----------------------------------------------------------------------------
+// A thumbnail per row: the middle used frame, fetched with the token (an <img> cannot send
+// it) once per episode and frame, and kept as an object URL.
+const thumbs = new Map();
+async function showThumb(img, id) {
+  const key = `${id}/${img.dataset.frame}`;
+  if (!thumbs.has(key)) {
+    thumbs.set(key, fetch(`/api/episodes/${id}/frames/${img.dataset.frame}.jpg`,
+                          { headers: { "Authorization": `Bearer ${token}` } })
+      .then((r) => (r.ok ? r.blob() : null)).then((b) => (b ? URL.createObjectURL(b) : "")).catch(() => ""));
+  }
+  const url = await thumbs.get(key);
+  if (url) img.src = url;
+}
+
 async function loadEpisodes() {
   const q = new URLSearchParams();
   if ($("f-task").value) q.set("task", $("f-task").value);
@@ -44,11 +58,14 @@ function drawEpisodes() {
   $("episodes-table").tBodies[0].innerHTML = rows.map((e) => {
     const [s, t] = e.used_frames;
     const frames = t - s === e.frames ? `${e.frames}` : `${t - s} of ${e.frames}`;
-    return `<tr data-id="${esc(e.id)}" class="${e.deleted ? "deleted" : ""}"><td>${esc(e.id)}</td><td>${esc(e.task)}</td>` +
+    return `<tr data-id="${esc(e.id)}" class="${e.deleted ? "deleted" : ""}"><td><img class="thumb" alt="" data-frame="${Math.floor((s + t) / 2)}"> ${esc(e.id)}</td><td>${esc(e.task)}</td>` +
       `<td>${esc(e.mode)}</td><td>${e.dart_iteration}</td><td>${e.duration_s.toFixed(1)} s</td>` +
       `<td>${frames}</td><td>${esc(e.outcome || "")}</td><td>${flagsOf(e)}</td></tr>`;
   }).join("");
-  for (const tr of $("episodes-table").tBodies[0].rows) tr.onclick = () => openEpisode(tr.dataset.id);
+  for (const tr of $("episodes-table").tBodies[0].rows) {
+    tr.onclick = () => openEpisode(tr.dataset.id);
+    showThumb(tr.querySelector("img.thumb"), tr.dataset.id);
+  }
   for (const th of $("episodes-table").tHead.rows[0].cells) {
     th.classList.toggle("sorted", th.dataset.key === key);
     th.dataset.dir = th.dataset.key === key ? (review.sortDir > 0 ? "▲" : "▼") : "";

@@ -162,3 +162,10 @@ def test_the_list_marks_edited_episodes_and_the_chart_has_task_and_environment_l
     assert lanes[0][14:16] == [0, 1] and lanes[1][19:21] == [0, 3]
     page.locator("#ep-env-clear").click()
     page.wait_for_function("document.querySelector('p.message').textContent.includes('mark cleared')")
+
+
+def test_the_list_shows_a_thumbnail_of_each_episode(page, server):
+    page.wait_for_selector("#episodes-table tbody tr")
+    page.wait_for_function("[...document.querySelectorAll('#episodes-table img.thumb')]"
+                           ".every((i) => i.complete && i.naturalWidth > 0)")
+    assert page.locator("#episodes-table img.thumb").count() >= 2
