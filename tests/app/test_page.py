@@ -261,3 +261,17 @@ def test_the_dart_panel_says_when_noise_is_on_with_nothing_to_add(page, live):
     assert page.locator("#dart-history thead").inner_text().split("\t")[:2] == ["k", "α"]
     with live.client() as c:
         c.put("/api/dart", json={"enabled": False, "sigma": [[0, 0], [0, 0]]})
+
+
+def test_on_a_1400x900_screen_the_camera_is_sharp_and_the_3d_view_in_sight(browser, live):
+    context = browser.new_context(viewport={"width": 1400, "height": 900})
+    try:
+        pg = context.new_page()
+        pg.goto(f"{live.url}/?token={live.token}#drive")
+        pg.wait_for_function("document.getElementById('conn').textContent === 'online'")
+        video = pg.locator("#video").bounding_box()
+        assert video["width"] <= 2 * 320 + 1  # at most twice the stream: whole pixels
+        view = pg.locator("#viser").bounding_box()
+        assert view["y"] >= 0 and view["y"] + view["height"] <= 900  # no scrolling to see it
+    finally:
+        context.close()
