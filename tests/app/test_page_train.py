@@ -21,6 +21,17 @@ def page(browser, server):
     yield from open_page(browser, server, "train")
 
 
+def start_from_the_form(page, epochs: int) -> None:
+    page.locator("#t-epochs").fill(str(epochs))
+    page.locator("#t-train").click()
+    page.wait_for_selector("#job-view:not([hidden])")
+
+
+def wait_done(page) -> None:
+    page.wait_for_function("document.getElementById('job-status').textContent === 'done'",
+                           timeout=240_000)
+
+
 def test_the_forms_selectors_come_from_the_servers_lists(page):
     from trainer.config import VARIANTS
 
@@ -32,13 +43,10 @@ def test_the_forms_selectors_come_from_the_servers_lists(page):
 
 def test_train_watch_the_curve_deploy_and_drive(page, server):
     page.wait_for_function("document.getElementById('t-selection').dataset.frames === '480'")
-    page.locator("#t-epochs").fill("4")
-    page.locator("#t-train").click()
-    page.wait_for_selector("#job-view:not([hidden])")
+    start_from_the_form(page, epochs=4)
     page.wait_for_function("Number(document.getElementById('job-chart').dataset.points) >= 2",
                            timeout=120_000)
-    page.wait_for_function("document.getElementById('job-status').textContent === 'done'",
-                           timeout=240_000)
+    wait_done(page)
     points = int(page.locator("#job-chart").get_attribute("data-points"))
     assert points >= 4  # a step or epoch point per event: the curve grew while it ran
     # the log is fetched again when the job ends; it may land just after the status
@@ -149,11 +157,8 @@ def test_the_form_shows_each_split_and_trains_the_tasks_ticked(page, server):
     page.wait_for_function("document.querySelector('p.message').textContent.includes('floor')")
     page.locator("#t-floors input[value='floor3']").check()
     page.wait_for_function("document.querySelectorAll('#t-split tbody tr').length === 2")
-    page.locator("#t-epochs").fill("1")
-    page.locator("#t-train").click()
-    page.wait_for_selector("#job-view:not([hidden])")
-    page.wait_for_function("document.getElementById('job-status').textContent === 'done'",
-                           timeout=240_000)
+    start_from_the_form(page, epochs=1)
+    wait_done(page)
     job_id = page.locator("#job-id").inner_text()
     with server.client() as c:
         ckpt = c.get(f"/api/jobs/{job_id}").json()["checkpoint_id"]
