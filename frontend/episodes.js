@@ -287,8 +287,18 @@ $("ep-download").onclick = async () => {
   setTimeout(() => URL.revokeObjectURL(a.href), 10000);
 };
 
+// the floor from above with the path driven (fetched with the token, shown as an object URL)
+async function showMap(id) {
+  const res = await fetch(`/api/episodes/${id}/map.png`, { headers: { "Authorization": `Bearer ${token}` } })
+    .catch(() => null);
+  if (!res || !res.ok || !review.ep || review.ep.id !== id) return;
+  if ($("ep-map").src.startsWith("blob:")) URL.revokeObjectURL($("ep-map").src);
+  $("ep-map").src = URL.createObjectURL(await res.blob());
+}
+
 async function refreshSeries() {
   const id = review.ep.id;
+  showMap(id);
   const series = await api("GET", `/api/episodes/${id}/series`).catch(() => null);
   if (!series || !review.ep || review.ep.id !== id) return;
   review.series = series;

@@ -145,6 +145,18 @@ class EpisodeReader:
         yield from self._assemble(self._reader.iter_messages(
             starting_at=t0, ending_before=t_end + 1, log_time_order=True), start)
 
+    def positions(self) -> list[tuple[float, float]]:
+        """Every recorded frame's position (x, y in m: the map's frame in the simulator, the
+        odometry's on a real robot), reading only the pose channel."""
+        out = []
+        try:
+            for _, _, msg in self._reader.iter_messages(topics=[TOPIC_POSE], log_time_order=True):
+                p = PoseInFrame.FromString(msg.data).pose.position
+                out.append((p.x, p.y))
+        except (McapError, EOFError, ValueError) as e:
+            raise EpisodeFileError(self.path, str(e)) from None
+        return out
+
     def series(self) -> dict[str, list]:
         """Per recorded frame, without decoding any image: `t` (s), label and executed
         `steering` / `throttle`, `task_index`, `environment` (as recorded)."""

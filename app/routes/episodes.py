@@ -70,6 +70,11 @@ class ReaderCache:
         with lock:
             return reader.series()
 
+    def positions(self, episode_id: str) -> list[tuple[float, float]]:
+        reader, lock = self._reader(episode_id)
+        with lock:
+            return reader.positions()
+
     def _reader(self, episode_id: str) -> tuple[EpisodeReader, threading.Lock]:
         ep = self.data.catalog.episode(episode_id)
         with self._lock:
@@ -99,6 +104,43 @@ def _int_list(text: str | None, what: str) -> tuple[int, ...] | None:
         raise HTTPException(422, f"{what}: expected numbers in [0, {MAX_DART_ITERATION}] "
                                  "separated by commas")
     return values
+
+
+def floor_of(name: str, data: DataDir):
+    """The map an episode was recorded on, if this server has it (built in, or a file in the
+    data folder's maps/ of that name); else None."""
+    from sim.mapfile import MapError, builtin_maps, load_map
+
+    path = data.root / "maps" / f"{name}.json"
+    if name not in builtin_maps() and not path.is_file():
+        return None
+    try:
+        return load_map(name if name in builtin_maps() else path)
+    except MapError:
+        return None
+
+
+def path_picture(spec, path: list[tuple[float, float]], size: int = 360) -> bytes:
+    import io
+
+    import numpy as np
+    from PIL import Image, ImageDraw
+
+    from sim.topdown import draw_topdown
+
+    if spec is not None:
+        img = draw_topdown(spec, path=np.asarray(path) if len(path) > 1 else None, scale=12.0)
+    else:  # the path alone, fitted to the picture
+        img = Image.new("RGB", (size, size), (28, 28, 32))
+        if len(path) > 1:
+            xs, ys = [p[0] for p in path], [p[1] for p in path]
+            span = max(max(xs) - min(xs), max(ys) - min(ys), 1e-6)
+            k = (size - 20) / span
+            pts = [(10 + (x - min(xs)) * k, size - 10 - (y - min(ys)) * k) for x, y in path]
+            ImageDraw.Draw(img).line(pts, fill=(255, 80, 60), width=2)
+    out = io.BytesIO()
+    img.save(out, format="PNG")
+    return out.getvalue()
 
 
 def router(data: DataDir, auth) -> APIRouter:
@@ -152,6 +194,18 @@ def router(data: DataDir, auth) -> APIRouter:
         return s | {"t": [round(t, 4) for t in s["t"]],
                     "environment": [ENVIRONMENTS.index(e) if e in ENVIRONMENTS else 0
                                     for e in s["environment"]]}
+
+    @r.get("/api/episodes/{episode_id}/map.png")
+    def episode_map(episode_id: str):
+        """The floor seen from above with the episode's path (the simulator's floor; for a
+        map this server does not have, or a real robot's odometry, the path alone)."""
+        ep = data.catalog.episode(episode_id)
+        try:
+            path = readers.positions(episode_id)
+        except EpisodeFileError as e:
+            raise HTTPException(422, str(e)) from None
+        png = path_picture(floor_of(ep.map, data), path)
+        return Response(png, media_type="image/png", headers={"Cache-Control": "private, max-age=60"})
 
     @r.get("/api/episodes/{episode_id}/file")
     def episode_file(episode_id: str):

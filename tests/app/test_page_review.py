@@ -169,3 +169,19 @@ def test_the_list_shows_a_thumbnail_of_each_episode(page, server):
     page.wait_for_function("[...document.querySelectorAll('#episodes-table img.thumb')]"
                            ".every((i) => i.complete && i.naturalWidth > 0)")
     assert page.locator("#episodes-table img.thumb").count() >= 2
+
+
+def test_the_review_shows_the_floor_with_the_path_driven(page, server):
+    ep = server.episodes[1]
+    with server.client() as c:
+        r = c.get(f"/api/episodes/{ep.id}/map.png")
+    assert r.status_code == 200 and r.content[:8] == b"\x89PNG\r\n\x1a\n"
+    from PIL import Image
+
+    from sim.mapfile import load_map
+    from sim.topdown import draw_topdown
+
+    picture = Image.open(__import__("io").BytesIO(r.content))
+    assert picture.size == draw_topdown(load_map("floor3"), scale=12.0).size  # floor 3, drawn
+    open_episode(page, ep.id)
+    page.wait_for_function("document.getElementById('ep-map').naturalWidth > 0")

@@ -112,3 +112,9 @@ def test_edits_applied_together_change_nothing_when_one_does_not_fit(data):
     assert (again.trim_start, again.trim_end, again.notes, again.env_change) == (0, None, "", None)
     done = data.edit(ep.id, Trim(2, 10), Notes("x"))
     assert (done.trim_start, done.trim_end, done.notes) == (2, 10, "x")
+
+
+def test_positions_are_every_frames_pose(data):
+    ep = record(data, n=12)
+    with data.open_episode(ep.id) as view:
+        assert view.reader.positions() == [f.pose[:2] for f in view.reader.frames()]
