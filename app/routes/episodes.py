@@ -195,7 +195,8 @@ def router(data: DataDir, auth) -> APIRouter:
                     "environment": [ENVIRONMENTS.index(e) if e in ENVIRONMENTS else 0
                                     for e in s["environment"]]}
 
-    @r.get("/api/episodes/{episode_id}/map.png")
+    @r.get("/api/episodes/{episode_id}/map.png", response_class=Response,
+           responses={200: {"content": {"image/png": {}}, "description": "a PNG picture"}})
     def episode_map(episode_id: str):
         """The floor seen from above with the episode's path (the simulator's floor; for a
         map this server does not have, or a real robot's odometry, the path alone)."""
