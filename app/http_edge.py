@@ -38,7 +38,10 @@ def error_detail(errors) -> str:
     or not text at all)."""
     parts = []
     for err in errors:
-        loc = ".".join(str(x) for x in err.get("loc", ())) or "body"
+        where = list(err.get("loc", ()))
+        if len(where) > 1 and where[0] in ("body", "query", "path"):
+            where = where[1:]  # "max_throttle: ...", not "body.max_throttle: ..."
+        loc = ".".join(str(x) for x in where) or "body"
         parts.append(f"{loc}: {err.get('msg', 'invalid')}")
     text = "; ".join(parts)
     return text if len(text) <= MAX_DETAIL_CHARS else text[:MAX_DETAIL_CHARS] + "…"

@@ -209,7 +209,8 @@ class EvalJob:
         ckpt = runner.data.catalog.checkpoint(p.checkpoint_id)
         return ["eval", "--checkpoint", str(runner.data.root / ckpt.path), "--floors",
                 floors_for_job(p.map, runner.data), "--data", str(runner.data.root),
-                "--trials", str(p.trials), "--seed", str(p.seed), "--json"]
+                "--trials", str(p.trials), "--seed", str(p.seed), "--json",
+                "--events", str(paths.events)]
 
     def finish(self, job: Job, p: EvalParams, paths: JobPaths, runner: JobRunner) -> dict:
         job.checkpoint_id = p.checkpoint_id

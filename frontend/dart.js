@@ -58,7 +58,7 @@ function drawDart(d) {
   if (!dartChart) {
     dartChart = makeChart($("dart-trace-chart"), [
       { label: "tr Σ̂ (estimated)", color: "#81c784", points: true },
-      { label: "tr Σ_α (collected with)", color: "#4fa3ff", points: true }], data, {
+      { label: "tr Σα (collected with)", color: "#4fa3ff", points: true }], data, {
       height: 160, xLabel: "iteration",
       // iterations are whole numbers: one tick each, never 0.5
       axes: [{ stroke: "#aaa", grid: { stroke: "#333" }, label: "iteration", incrs: [1, 2, 5, 10, 20, 50], values: (_u, ticks) => ticks.map((v) => (Number.isInteger(v) ? v : "")) },

@@ -90,7 +90,7 @@ function resultText(j) {
   if (!j.result) return esc(j.error || "");
   if (j.kind === "train") return `val ${fmt(j.result.metrics.val_loss, 4)} · env ${fmt(j.result.metrics.env_accuracy, 2)}`;
   if (j.kind === "eval") return Object.entries(j.result.tasks).map(([t, r]) => `${titled(t)} ${(100 * r.success_rate).toFixed(0)}%`).join(" · ");
-  if (j.kind === "dart_estimate") return `next ${j.result.next_iteration}: tr Σ_α ${fmt(j.result.trace_alpha, 5)}`;
+  if (j.kind === "dart_estimate") return `next ${j.result.next_iteration}: tr Σα ${fmt(j.result.trace_alpha, 5)}`;
   return "";
 }
 
@@ -137,6 +137,11 @@ async function showJob(id) {
   followEvents(`/api/jobs/${id}/events`, (kind, ev) => {
     if (kind === "end") { showJobStatus(ev); clearInterval(jobsView.logTimer); refreshLog(id); refreshJobs(); refreshCheckpoints(); return; }
     if (ev.type === "start") jobsView.run = { steps: ev.steps, epochs: ev.epochs, t0: performance.now(), step0: 0 };
+    else if (ev.type === "trial") {  // an evaluation: each trial as it ends
+      $("job-speed").textContent = `trial ${ev.done} of ${ev.total} · ${ev.floor} · ${titled(ev.task)}: ` +
+        (ev.success ? "success" : (ev.failure || "failed").replaceAll("_", " "));
+      $("job-speed").dataset.trials = ev.done;
+    }
     else if (ev.type === "step") {
       if (jobsView.run && !jobsView.run.seen) { jobsView.run = { ...jobsView.run, seen: true, t0: performance.now(), step0: ev.step }; }
       add(ev.step, ev.train_loss, null, null); showSpeed(ev);
@@ -169,9 +174,13 @@ function deployText(j) {
   return j.result.deployed ? "deployed" : "not deployed";
 }
 
-// failures by reason, in words: "collision × 2, timeout × 1"
-const failuresText = (failures) => Object.entries(failures || {})
-  .map(([why, n]) => `${esc(why.replaceAll("_", " "))} × ${n}`).join(", ") || "none";
+// failures by reason, in words, one reason a line with its count (a list, not a nested
+// table: the rows of the results table stay its own)
+const failuresText = (failures) => {
+  const rows = Object.entries(failures || {});
+  if (!rows.length) return "none";
+  return `<ul class="mini">${rows.map(([why, n]) => `<li>${esc(why.replaceAll("_", " "))}: <b>${n}</b></li>`).join("")}</ul>`;
+};
 
 function showJobStatus(job) {
   const deployError = job.result && job.result.deploy_error;

@@ -58,6 +58,7 @@ def register(sub) -> None:
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--tasks", type=task_list, default=None,
                    help="tasks to drive (default: every task the checkpoint was trained on)")
+    e.add_argument("--events", type=Path, help="append a JSON line per finished trial (progress)")
     e.add_argument("--backend", choices=("eager", "torchscript", "onnx"), default="eager")
     e.add_argument("--export", type=Path, help="the exported file for torchscript or onnx")
     e.add_argument("--exact-camera", action="store_true",
@@ -152,13 +153,29 @@ def evaluate(args) -> int:
         raise UsageError(f"{args.checkpoint} was not trained on {', '.join(untrained)} "
                          f"(it drives {', '.join(trained)})")
     results, per_floor = [], {}
-    with tqdm(total=args.trials * len(tasks) * len(floors), desc="eval", unit="trial",
-              file=sys.stderr, disable=None) as bar:
-        for floor, spec in zip(floors, specs):
-            rs = run_eval(rt, as_world(spec), args.trials, args.seed, tasks,
-                          on_done=lambda _: bar.update(), exact=args.exact_camera)
-            per_floor[floor.label] = summarize(rs)
-            results += rs
+    total = args.trials * len(tasks) * len(floors)
+    events = open(args.events, "a") if args.events else None  # noqa: SIM115 - closed below
+    try:
+        with tqdm(total=total, desc="eval", unit="trial", file=sys.stderr, disable=None) as bar:
+            if events:
+                _event(events, {"type": "start", "trials": total, "tasks": list(tasks),
+                                "floors": [f.label for f in floors]})
+            finished = [0]  # a count of our own: a disabled bar (no terminal) counts nothing
+            for floor, spec in zip(floors, specs):
+                def done(r, floor=floor):
+                    bar.update()
+                    finished[0] += 1
+                    if events:
+                        _event(events, {"type": "trial", "done": finished[0], "total": total,
+                                        "floor": floor.label, "task": r.task, "success": r.success,
+                                        "failure": r.failure_reason})
+                rs = run_eval(rt, as_world(spec), args.trials, args.seed, tasks, on_done=done,
+                              exact=args.exact_camera)
+                per_floor[floor.label] = summarize(rs)
+                results += rs
+    finally:
+        if events:
+            events.close()
     summary = {"map": ",".join(per_floor), "checkpoint": str(args.checkpoint),
                "seed": args.seed, "tasks": summarize(results), "floors": per_floor}
     if args.json:
@@ -172,6 +189,11 @@ def evaluate(args) -> int:
             print(f"  {task:<20} {s['success_rate']:>6.0%} [{lo:.0%}, {hi:.0%}] of {s['trials']}  "
                   f"{s['mean_duration_s']:6.1f} ± {s['std_duration_s']:.1f} s  {s['failures'] or ''}")
     return 0
+
+
+def _event(f, ev: dict) -> None:
+    f.write(json.dumps(ev) + "\n")
+    f.flush()
 
 
 def export(args) -> int:

@@ -185,8 +185,11 @@ def test_an_eval_job_reports_the_success_table(server, trained):
     with server.client() as c:
         job = c.post("/api/jobs", json={"kind": "eval", "checkpoint_id": end["checkpoint_id"],
                                         "map": "floor1, generated:3", "trials": 1}).json()
-    _, done = follow(server, job["id"])
+    events, done = follow(server, job["id"])
     assert done["status"] == "done", done
+    trials = [e for e in events if e["type"] == "trial"]  # progress: one event per trial
+    assert [e["done"] for e in trials] == list(range(1, 9)) and {e["total"] for e in trials} == {8}
+    assert {e["floor"] for e in trials} == {"floor1", "generated:3"}
     table = done["result"]["tasks"]  # pooled over the floors
     assert set(table) == set(TASKS)
     floors = done["result"]["floors"]

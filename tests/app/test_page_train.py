@@ -79,6 +79,9 @@ def test_evaluate_a_checkpoint_on_test_floors_including_a_generated_one(page, se
     page.locator("#c-eval-trials").fill("1")
     page.locator("#c-eval-map").fill("floor1, generated:3")
     row.locator("button.evaluate").click()
+    page.wait_for_function("Number(document.getElementById('job-speed').dataset.trials) >= 1",
+                           timeout=240_000)  # progress per trial while it runs
+    assert " of 8 · " in page.locator("#job-speed").inner_text()
     page.wait_for_selector("#job-eval:not([hidden])", timeout=240_000)
     cells = [c.split("\t") for c in page.locator("#job-eval tbody tr").all_inner_texts()]
     floors = ["all floors"] * 4 + ["floor1"] * 4 + ["generated:3"] * 4
