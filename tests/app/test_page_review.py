@@ -185,3 +185,22 @@ def test_the_review_shows_the_floor_with_the_path_driven(page, server):
     assert picture.size == draw_topdown(load_map("floor3"), scale=12.0).size  # floor 3, drawn
     open_episode(page, ep.id)
     page.wait_for_function("document.getElementById('ep-map').naturalWidth > 0")
+
+
+def test_an_episode_on_a_floor_the_server_lacks_shows_its_path_alone(server):
+    from dataclasses import replace
+
+    data = server.state.data
+    m = replace(meta(data, "traverse_hallway", "manual"), robot="create2", map="odometry")
+    rec = data.start_recording(m)
+    for i in range(20):
+        rec.put(frame(i, "traverse_hallway", dart=(i == 0)))
+    ep = data.finish_recording(rec, "stopped")
+    with server.client() as c:
+        r = c.get(f"/api/episodes/{ep.id}/map.png")
+    from PIL import Image
+
+    picture = Image.open(__import__("io").BytesIO(r.content)).convert("RGB")
+    assert r.status_code == 200 and picture.size == (360, 360)
+    assert (255, 80, 60) in {color for _, color in picture.getcolors(360 * 360)}  # the path
+    data.edit(ep.id, Delete())
