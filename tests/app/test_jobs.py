@@ -408,9 +408,12 @@ def test_real_answers_validate_against_the_servers_own_openapi_document(server, 
         # the control routes, called as the page calls them, the robot left as it was
         mode = c.get("/api/status").json()["mode"]
         for method, path, body in [
-                ("POST", "/api/task", {"task": "to_hallway"}), ("POST", "/api/mode", {"mode": "expert"}),
+                # tasks whose rules cannot end a recording within the test (to_classroom
+                # started in a classroom would succeed at once and end it by itself)
+                ("POST", "/api/task", {"task": "traverse_hallway"}),
+                ("POST", "/api/mode", {"mode": "expert"}),
                 ("POST", "/api/robot/reset", {"seed": 3}), ("POST", "/api/recording/start", None),
-                ("POST", "/api/task", {"task": "to_classroom"}),  # ends one recording, starts one
+                ("POST", "/api/task", {"task": "traverse_classroom"}),  # ends one recording, starts one
                 ("POST", "/api/recording/stop", None), ("POST", "/api/mode", {"mode": mode}),
                 ("PUT", "/api/estop", {"engaged": True}), ("PUT", "/api/estop", {"engaged": False}),
                 ("PUT", "/api/teleop", {"max_throttle": 0.5})]:
