@@ -11,6 +11,8 @@ from sim.mapfile import Box, Cylinder, MapSpec
 from sim.world import ROBOT_RADIUS
 
 MARGIN = 0.5  # m around the map's bounds
+PATH_COLOR = (255, 80, 60)
+BACKGROUND = (28, 28, 32)
 
 
 def draw_topdown(spec: MapSpec, pose=None, path=None, scale: float = 20.0,
@@ -20,7 +22,7 @@ def draw_topdown(spec: MapSpec, pose=None, path=None, scale: float = 20.0,
     xmin, ymin, xmax, ymax = spec.bounds()
     xmin, ymin, xmax, ymax = xmin - MARGIN, ymin - MARGIN, xmax + MARGIN, ymax + MARGIN
     w, h = int(math.ceil((xmax - xmin) * scale)), int(math.ceil((ymax - ymin) * scale))
-    img = Image.new("RGB", (w, h), (28, 28, 32))
+    img = Image.new("RGB", (w, h), BACKGROUND)
     d = ImageDraw.Draw(img)
 
     def px(p):
@@ -49,9 +51,20 @@ def draw_topdown(spec: MapSpec, pose=None, path=None, scale: float = 20.0,
                 _robot(d, px, (x, y, yaw), scale, (250, 200, 60))
     if path is not None and len(path) > 1:
         pts = [px(p) for p in np.asarray(path)[:, :2]]
-        d.line(pts, fill=(255, 80, 60), width=max(1, int(0.06 * scale)))
+        d.line(pts, fill=PATH_COLOR, width=max(1, int(0.06 * scale)))
     if pose is not None:
         _robot(d, px, pose, scale, (255, 255, 255))
+    return img
+
+
+def draw_path(path, size: int = 360) -> Image.Image:
+    """A path alone (no map: a real robot's odometry), fitted to a `size` square, y up."""
+    img = Image.new("RGB", (size, size), BACKGROUND)
+    if len(path) > 1:
+        xs, ys = [p[0] for p in path], [p[1] for p in path]
+        k = (size - 20) / max(max(xs) - min(xs), max(ys) - min(ys), 1e-6)
+        pts = [(10 + (x - min(xs)) * k, size - 10 - (y - min(ys)) * k) for x, y, *_ in path]
+        ImageDraw.Draw(img).line(pts, fill=PATH_COLOR, width=2)
     return img
 
 

@@ -120,24 +120,17 @@ def floor_of(name: str, data: DataDir):
         return None
 
 
-def path_picture(spec, path: list[tuple[float, float]], size: int = 360) -> bytes:
+def path_picture(spec, path: list[tuple[float, float]]) -> bytes:
     import io
 
     import numpy as np
-    from PIL import Image, ImageDraw
 
-    from sim.topdown import draw_topdown
+    from sim.topdown import draw_path, draw_topdown
 
-    if spec is not None:
+    if spec is None:
+        img = draw_path(path)
+    else:
         img = draw_topdown(spec, path=np.asarray(path) if len(path) > 1 else None, scale=12.0)
-    else:  # the path alone, fitted to the picture
-        img = Image.new("RGB", (size, size), (28, 28, 32))
-        if len(path) > 1:
-            xs, ys = [p[0] for p in path], [p[1] for p in path]
-            span = max(max(xs) - min(xs), max(ys) - min(ys), 1e-6)
-            k = (size - 20) / span
-            pts = [(10 + (x - min(xs)) * k, size - 10 - (y - min(ys)) * k) for x, y in path]
-            ImageDraw.Draw(img).line(pts, fill=(255, 80, 60), width=2)
     out = io.BytesIO()
     img.save(out, format="PNG")
     return out.getvalue()
