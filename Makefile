@@ -4,12 +4,17 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench demo clean
+VENV_FLAGS ?=  # the Dockerfile's CUDA image: --system-site-packages (its own PyTorch)
+
+.PHONY: install run test lint bench demo clean
 
 $(STAMP): pyproject.toml
-	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV_FLAGS) $(VENV)
 	$(BIN)/pip install --quiet --disable-pip-version-check -e '.[dev]'
 	@touch $(STAMP)
+
+# what `make run` and `make test` install first (the Dockerfile installs with it too)
+install: $(STAMP)
 
 # The server on the simulated robot (floor 3); it prints the URL to open, token included.
 run: $(STAMP)

@@ -26,7 +26,8 @@ class Open(BaseModel):
 
 class TrainResult(Open):
     checkpoint_id: str
-    metrics: dict[str, float | int | str | None]
+    # numbers and names; lists: whose corrections it trained on (checkpoints, iterations)
+    metrics: dict[str, float | int | str | list[str] | list[int] | None]
     deployed: bool | None = None  # "train and deploy" only
     deploy_error: str | None = None
 
@@ -74,6 +75,10 @@ class JobOut(BaseModel):
     log_path: str | None
     result: TrainResult | EvalResult | DartEstimateResult | None
     pid: int | None
+    runs_on: Literal["local", "worker"]  # this server's runner, or a `smil worker`
+    worker: str | None  # the worker running it
+    heartbeat_at: datetime | None  # the worker's last report
+    cancel_requested: bool
     created_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
@@ -114,6 +119,10 @@ class EpisodeOut(BaseModel):
     notes: str
     relabels: list[list[int | str]]  # [from_frame, task, task_index] each
     env_change: dict | None
+    interventions: int  # takeovers by the person, in autonomous mode
+    intervention_spans: list[list[int]]  # [first, end) recorded frames of each
+    policy_spans: list[list[int]]  # [first, end) recorded frames the policy drove
+    autonomy: float | None  # share of the frames the policy drove; None: not autonomous
     file: str
     file_size: int
     updated_at: datetime
@@ -125,12 +134,28 @@ class DartIterationOut(DartNoiseFields):
     episodes: int  # how many were held out
 
 
+class DaggerIterationOut(BaseModel):
+    """One iteration of `smil dagger` (storage/models.DaggerIteration)."""
+
+    iteration: int
+    checkpoint_id: str | None  # the policy that drove; None: the expert's demonstrations
+    trained_checkpoint_id: str | None
+    episodes: int
+    frames: int
+    interventions: int
+    minutes: float
+    interventions_per_minute: float | None
+    autonomy: float | None
+    success_rate: float | None
+
+
 class DartOut(BaseModel):
     enabled: bool
     alpha: float
     iteration: int
     sigma: list[list[float]]
     history: list[DartIterationOut]
+    dagger: list[DaggerIterationOut]  # the corrections loop's iterations, when one ran here
 
 
 # -- the control routes (app/server.py) and the review and training-form routes -------------
@@ -170,6 +195,7 @@ class Estop(BaseModel):
 
 class TeleopLimits(BaseModel):
     max_throttle: float
+    takeover_hold_s: float  # released input this long hands a takeover back to the policy
 
 
 class EpisodeSeries(BaseModel):
@@ -194,6 +220,7 @@ class SelectionSummary(BaseModel):
     frames: int
     frames_by_task: dict[str, int]
     split: dict[str, SplitCount]  # per task: frames in the training and validation split
+    corrections: int  # of those frames, a person's corrections of a deployed policy
     problems: list[str]  # what to know before training, in plain words
 
 

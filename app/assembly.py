@@ -11,6 +11,7 @@ from app.camera_hub import CameraHub
 from app.control_loop import ControlLoop
 from app.deploy import deploy_after_training
 from app.jobs import JobRunner
+from app.remote_jobs import LEASE_S, WorkerJobs
 from app.robots import RobotConfig, SimConfig, build_robot
 from app.server import AppState, create_app
 from app.teleop import Teleop
@@ -29,6 +30,8 @@ class ServeConfig:
     viser: bool = True
     viser_port: int = 0  # loopback; 0: any free port
     max_throttle: float = 1.0
+    jobs_run_on: str = "local"  # where a job from the page runs: here, or on a `smil worker`
+    worker_lease_s: float = LEASE_S  # a worker this long silent has lost its job
 
 
 def build(config: ServeConfig, token: str | None = None):
@@ -49,9 +52,10 @@ def build(config: ServeConfig, token: str | None = None):
     def after_job(job) -> None:  # "train and deploy": the checkpoint drives when it is good
         deploy_after_training(data.catalog, data.root, loop, job)
 
-    jobs = JobRunner(data, on_done=after_job)
+    jobs = JobRunner(data, on_done=after_job, runs_on=config.jobs_run_on)
     state = AppState(robot=robot, data=data, loop=loop, teleop=teleop, hub=hub,
-                     guard=Guard(token, origins_for(config.host, config.port)), jobs=jobs)
+                     guard=Guard(token, origins_for(config.host, config.port)), jobs=jobs,
+                     remote=WorkerJobs(jobs, lease_s=config.worker_lease_s))
     if config.viser and robot.world is not None:
         from app.scene import LiveScene
 

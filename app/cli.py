@@ -9,6 +9,7 @@ import sys
 from app.commands import (
     bench_cmd,
     collect_cmd,
+    dagger_cmd,
     dart_cmd,
     episodes_cmd,
     experiment_cmd,
@@ -16,12 +17,13 @@ from app.commands import (
     serve_cmd,
     sim_cmd,
     train_cmd,
+    worker_cmd,
 )
 from errors import SmilError
 from storage.catalog import CatalogDamaged
 
 COMMANDS = (serve_cmd, sim_cmd, collect_cmd, episodes_cmd, repair_cmd, train_cmd, dart_cmd,
-            experiment_cmd, bench_cmd)
+            dagger_cmd, experiment_cmd, bench_cmd, worker_cmd)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # a command may run itself again
     try:
         return int(args.run(args) or 0)
     except CatalogDamaged as e:

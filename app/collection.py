@@ -21,7 +21,7 @@ from storage.datadir import DataDir
 
 def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,
                      seed: int = 0, size: tuple[int, int] = (320, 240), appearance: str = "fixed",
-                     log=sys.stderr, desc: str = "collect") -> dict[str, int]:
+                     log=sys.stderr, desc: str = "collect", starts: str = "table1") -> dict[str, int]:
     """`episodes` expert episodes per task, spread over the floors (episode k of a task on
     floor k mod the count, its seed seed + 1000 * task index + k), each floor's driven many
     robots at a time (app/expert_recording.py); their outcomes counted."""
@@ -38,7 +38,8 @@ def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings
             bar.update()
 
         for spec, floor_demos in zip(floors, demos):
-            record_demos(data, spec, floor_demos, settings, size, appearance, on_done=count)
+            record_demos(data, spec, floor_demos, settings, size, appearance, on_done=count,
+                         starts=starts)
     return outcomes
 
 

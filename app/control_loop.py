@@ -29,7 +29,9 @@ from app.status import (
     LoopTiming,
     Mode,
     RecordingStatus,
+    TakeoverStatus,
 )
+from app.takeover import Takeover
 from app.task_watch import OUTCOME_WORDS, TaskEnd, TaskWatch
 from app.teleop import Teleop
 from errors import SmilError, UsageError
@@ -102,6 +104,8 @@ class ControlLoop:
         self._thread: threading.Thread | None = None
         self.last_action = Action(0.0, 0.0)
         self.last_label = Action(0.0, 0.0)
+        self.takeover = Takeover(teleop.clock)  # the driver's takeovers in autonomous mode
+        self._last_takeover: tuple[str, Action, Action | None] | None = None  # driver, policy, person
         self.cycles = 0
         self.dart = DartNoiser()
         self._dart_written = -1  # the noise version last written to the recording
@@ -148,6 +152,8 @@ class ControlLoop:
         it in under the lock, so the loop never waits on the planning."""
         source = self._make_source(mode, task)
         with self._lock:
+            if mode == "autonomous" and self.mode != "autonomous":
+                self.takeover.reset()
             self._source, self.mode, self.task = source, mode, task
 
     def set_task(self, task: str) -> Episode | None:
@@ -209,6 +215,8 @@ class ControlLoop:
             raise ModeError(f"already recording {self._recorder.meta.id}")
         start_ns = time.time_ns()
         noted = self.robot.new_episode(seed=start_ns % 2**32)  # e.g. a new look in the simulator
+        if self.mode == "autonomous" and self.policy.current is not None:
+            noted = {**noted, "checkpoint": self.policy.current.checkpoint_id}  # whose corrections
         meta = EpisodeMeta(id=self.data.new_episode_id(self.task), task=self.task,
                            task_index=TASK_INDEX[self.task], mode=self.mode, robot=self.robot.kind,
                            map=self.robot.map_name, start_time_ns=start_ns,
@@ -226,6 +234,7 @@ class ControlLoop:
             self._recorder, self._watch = rec, watch
             self._dart_written = -1
             self._recording_started = time.monotonic()
+            self.takeover.new_episode()  # the count is per episode
         return meta.id
 
     def stop_recording(self, outcome: str | None = "stopped") -> Episode:
@@ -322,7 +331,9 @@ class ControlLoop:
             command=CommandValue(steering=self.last_action.steering, throttle=self.last_action.throttle),
             label=CommandValue(steering=self.last_label.steering, throttle=self.last_label.throttle),
             dart=DartStatus(enabled=self.dart.settings.enabled, iteration=self.dart.settings.iteration),
-            policy=self.policy.describe(), stale_frames=self.stale_frames)
+            policy=self.policy.describe(),
+            takeover=self._takeover_status() if mode == "autonomous" else None,
+            stale_frames=self.stale_frames)
 
     # -- the loop ------------------------------------------------------------------------------
     def executed(self, label: Action, mode: str) -> Action:
@@ -370,27 +381,57 @@ class ControlLoop:
         self._last_seq = frame.seq
         with t.section("decide"):
             label = source.decide(Observation(pose, jpeg, task))
-            action = self.executed(label, mode)
+            policy = intervening = None
+            if mode == "autonomous":  # the driver may take over (app/takeover.py)
+                policy, label, intervening = label, *self._takeover(label)
+            # a takeover is driven as in manual mode: DART noise and the limit apply
+            action = self.executed(label, "manual" if intervening else mode)
         with t.section("act"):
             self.robot.send_command(action, self.period)
         with t.section("record"):
             if rec is not None and rec.error is not None:
                 self._recording_failed(rec)
             elif rec is not None:
-                src = SOURCE_OF_MODE[mode]
+                src = "human" if intervening else SOURCE_OF_MODE[mode]
                 noise = None
                 if self.dart.version != self._dart_written:
                     noise, self._dart_written = self.dart.settings.noise_record(), self.dart.version
                 rec.put(FrameRecord(time.time_ns(), jpeg,
                                     Command(label.steering, label.throttle, src),
                                     Command(action.steering, action.throttle, src), task,
-                                    TASK_INDEX[task], env, pose, noise, frame.capture_ns))
+                                    TASK_INDEX[task], env, pose, noise, frame.capture_ns,
+                                    None if policy is None else Command(policy.steering,
+                                                                        policy.throttle, "policy"),
+                                    intervening))
                 end = None if watch is None else watch.step(self.robot.pose(), self.robot.collisions)
                 if end is not None:
                     self._end_by_rule(rec, end)
         self.last_action, self.last_label = action, label
         self.cycles += 1
         t.cycle_done()
+
+    def _takeover(self, policy: Action) -> tuple[Action, bool]:
+        """This cycle's label in autonomous mode and whether the driver overrides the policy;
+        the status's view of both commands."""
+        person, alive = self.teleop.current()
+        d = self.takeover.decide(person, alive, policy)
+        if d.started:
+            log.info("the driver took over from the policy (intervention %d)",
+                     self.takeover.interventions)
+        self._last_takeover = (d.driver, policy, person if alive else None)  # one assignment
+        return d.label, d.driver == "person"
+
+    def _takeover_status(self) -> TakeoverStatus | None:
+        """Built when the status is asked for, not every cycle."""
+        last = self._last_takeover
+        if last is None:
+            return None
+        driver, policy, person = last
+        return TakeoverStatus(
+            driver=driver, interventions=self.takeover.interventions,
+            policy=CommandValue(steering=policy.steering, throttle=policy.throttle),
+            person=None if person is None else CommandValue(steering=person.steering,
+                                                            throttle=person.throttle))
 
 
 def _check_trained(source: PolicySource, task: str) -> None:

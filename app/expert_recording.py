@@ -28,6 +28,7 @@ from sim.appearance import randomized
 from sim.env import VecEnv
 from sim.expert import make_expert
 from sim.mapfile import MapSpec
+from sim.spread_starts import collection_start
 from sim.tasks import TASK_INDEX
 from sim.world import World
 from storage.datadir import DataDir
@@ -56,10 +57,11 @@ class _Slot:
 
 def record_demos(data: DataDir, spec: MapSpec, demos: list[Demo], settings: DartSettings,
                  size: tuple[int, int] = (320, 240), appearance: str = "fixed",
-                 robots: int = ROBOTS, on_done: Callable[[Episode], None] | None = None
-                 ) -> list[Episode]:
+                 robots: int = ROBOTS, on_done: Callable[[Episode], None] | None = None,
+                 starts: str = "table1") -> list[Episode]:
     """Drive and record every demonstration on the floor, up to `robots` at once; the
-    catalogued episodes in the order they finished."""
+    catalogued episodes in the order they finished. `starts`: the map's Table I starts,
+    or `spread` over the goal tasks' start regions (sim/spread_starts.py)."""
     if not demos:
         return []
     world = World(spec)
@@ -70,7 +72,7 @@ def record_demos(data: DataDir, spec: MapSpec, demos: list[Demo], settings: Dart
     period_ns = int(round(env.dt * 1e9))
     with ThreadPoolExecutor(numba.get_num_threads(), "jpeg") as pool:
         for i in range(env.n):
-            _start(data, env, world, slots, i, pending.pop(), settings, appearance)
+            _start(data, env, world, slots, i, pending.pop(), settings, appearance, starts)
         obs = env.observe()
         while any(s is not None for s in slots):
             live = [i for i, s in enumerate(slots) if s is not None]
@@ -91,33 +93,57 @@ def record_demos(data: DataDir, spec: MapSpec, demos: list[Demo], settings: Dart
             actions = np.zeros((env.n, 2))
             actions[live] = [(a.steering, a.throttle) for a in executed]
             _, infos = env.step(actions)  # draws the robots still driving
-            started = []
-            for i in live:
-                if not infos[i].done:
-                    continue
-                info = infos[i]
-                ep = data.finish_recording(slots[i].recorder,
-                                           "success" if info.success else info.failure_reason)
-                done.append(ep)
-                if on_done:
-                    on_done(ep)
-                slots[i] = None
-                if pending:
-                    _start(data, env, world, slots, i, pending.pop(), settings, appearance)
-                    started.append(i)
+
+            def next_demo(i: int) -> bool:
+                if not pending:
+                    return False
+                _start(data, env, world, slots, i, pending.pop(), settings, appearance, starts)
+                return True
+            started = end_finished(data, infos, live, slots, done, on_done, next_demo)
             if started:
                 obs = env.observe(np.array(started))
     return done
 
 
-def _start(data: DataDir, env: VecEnv, world: World, slots: list, i: int, demo: Demo,
-           settings: DartSettings, appearance: str) -> None:
-    """Put robot i at the demonstration's start, with its expert, noise, look and file."""
-    env.reset_one(i, demo.task, demo.seed)
+def end_finished(data: DataDir, infos, live: list[int], slots: list, done: list[Episode],
+                 on_done: Callable[[Episode], None] | None,
+                 start_next: Callable[[int], bool]) -> list[int]:
+    """Close and catalogue the episode of each robot whose episode ended this step (its
+    task's outcome, into `done`), and let `start_next(i)` put the next one there (True if
+    it did). The robots restarted, to be observed again."""
+    started = []
+    for i in live:
+        info = infos[i]
+        if not info.done:
+            continue
+        ep = data.finish_recording(slots[i].recorder,
+                                   "success" if info.success else info.failure_reason)
+        done.append(ep)
+        if on_done:
+            on_done(ep)
+        slots[i] = None
+        if start_next(i):
+            started.append(i)
+    return started
+
+
+def place(env: VecEnv, world: World, i: int, demo: Demo, appearance: str,
+          pose: tuple[float, float, float] | None = None):
+    """Robot i at the run's start (`pose`, else its Table I start), seeing the floor its
+    own way with random appearance, and its expert planned from there."""
+    env.reset_one(i, demo.task, demo.seed, pose=pose)
     if appearance == "random":
         env.set_look(*randomized(world.spec, demo.seed), robot=i)
     expert = make_expert(world, demo.task, demo.seed)
     expert.reset(tuple(float(v) for v in env.poses[i]))
+    return expert
+
+
+def _start(data: DataDir, env: VecEnv, world: World, slots: list, i: int, demo: Demo,
+           settings: DartSettings, appearance: str, starts: str) -> None:
+    """Put robot i at the demonstration's start, with its expert, noise, look and file."""
+    expert = place(env, world, i, demo, appearance,
+                   collection_start(world, demo.task, demo.seed, starts))
     noiser = DartNoiser()
     noiser.configure(settings, seed=demo.seed)
     start_ns = time.time_ns()
@@ -125,5 +151,5 @@ def _start(data: DataDir, env: VecEnv, world: World, slots: list, i: int, demo: 
                        task_index=TASK_INDEX[demo.task], mode="expert", robot="sim",
                        map=world.spec.name, start_time_ns=start_ns,
                        dart_iteration=settings.iteration,
-                       extra={"seed": str(demo.seed), "appearance": appearance})
+                       extra={"seed": str(demo.seed), "appearance": appearance, "starts": starts})
     slots[i] = _Slot(demo, expert, noiser, data.start_recording(meta, period_s=env.dt), start_ns)

@@ -38,6 +38,7 @@ FINAL = ("done", "failed", "cancelled", "interrupted")
 NICENESS = 10
 JOB_ENV = "SMIL_JOB_ID"  # set in every job's environment: how a restarted server knows its own
 CANCEL_GRACE_S = 10.0
+RUNS_ON = ("local", "worker")  # this server's own runner, or a `smil worker` elsewhere
 
 
 class JobError(SmilError, ValueError):
@@ -87,7 +88,12 @@ class TrainParams(Params):
     dart_iterations: Iterations | None = None
     maps: list[Annotated[str, Field(pattern=MAP_NAME)]] | None = Field(default=None, max_length=1000)
     seed: Seed | None = None
+    # the person's corrections of a deployed policy (smil train --no-corrections, ...)
+    corrections: bool = True
+    correction_window: int = Field(default=0, ge=0, le=200)
+    correction_weight: float = Field(default=1.0, gt=0.0, le=100.0)
     deploy: bool = False  # "train and deploy": deploy the checkpoint when the job ends well
+    nproc: int = Field(default=1, ge=1, le=64)  # processes (one per GPU): smil train --nproc
 
     @field_validator("variant", "preset")
     @classmethod
@@ -156,7 +162,8 @@ def floors_for_job(spec: str, data: DataDir) -> str:
 def train_selection(p: TrainParams) -> Selection:
     return Selection(tasks=tuple(p.tasks) if p.tasks else None,
                      dart_iterations=tuple(p.dart_iterations) if p.dart_iterations else None,
-                     maps=tuple(p.maps) if p.maps else None)
+                     maps=tuple(p.maps) if p.maps else None, corrections=p.corrections,
+                     correction_window=p.correction_window)
 
 
 def selection_for_form(p: TrainParams, data: DataDir) -> dict:
@@ -184,7 +191,10 @@ class TrainJob:
         argv = ["train", "--data", str(runner.data.root), "--variant", p.variant, "--preset",
                 p.preset, "--events", str(paths.events), "--out", str(out)]
         for flag, value in (("--epochs", p.epochs), ("--max-steps", p.max_steps),
-                            ("--seed", p.seed)):
+                            ("--seed", p.seed), ("--nproc", p.nproc if p.nproc > 1 else None),
+                            ("--correction-window", p.correction_window or None),
+                            ("--correction-weight",
+                             None if p.correction_weight == 1 else p.correction_weight)):
             if value is not None:
                 argv += [flag, str(value)]
         if p.tasks:
@@ -193,6 +203,8 @@ class TrainJob:
             argv += ["--dart-iterations", ",".join(map(str, p.dart_iterations))]
         if p.maps:  # names the episodes carry: nothing is loaded from them
             argv += ["--maps", ",".join(p.maps)]
+        if not p.corrections:
+            argv.append("--no-corrections")
         return argv
 
     def finish(self, job: Job, p: TrainParams, paths: JobPaths, runner: JobRunner) -> dict:
@@ -240,8 +252,9 @@ JOB_KINDS = {"train": TrainJob(), "eval": EvalJob(), "dart_estimate": DartEstima
 # -- running them -----------------------------------------------------------------------------
 class JobRunner:
     def __init__(self, data: DataDir, on_done: Callable[[Job], None] | None = None,
-                 command: list[str] | None = None):
+                 command: list[str] | None = None, runs_on: str = "local"):
         self.data = data
+        self.runs_on = runs_on  # where a job runs unless its request says
         self.on_done = on_done  # called from the watcher thread when a job ends well, before
         # it is stored as done: it may add to the job's result
         self.command = command or [sys.executable, "-m", "app.cli"]
@@ -262,9 +275,10 @@ class JobRunner:
         return checkpoint_path(self.data, checkpoint_id)
 
     def _interrupt_leftovers(self) -> None:
-        """Jobs a previous server left running or queued are not watched by anyone now."""
+        """Jobs a previous server left running or queued here are not watched by anyone
+        now. A worker's jobs are the worker's: its heartbeat decides (app.remote_jobs)."""
         for job in self.data.catalog.jobs():
-            if job.status not in FINAL:
+            if job.status not in FINAL and job.runs_on == "local":
                 if job.pid and job.status == "running" and _is_job_process(job.pid, job.id):
                     _terminate_group(job.pid, signal.SIGTERM)  # orphaned by a crashed server
                 job.status, job.error = "interrupted", "the server stopped while it ran"
@@ -272,28 +286,36 @@ class JobRunner:
                 self.data.catalog.put(job)
 
     # -- submit, cancel ---------------------------------------------------------------------
-    def submit(self, kind: str, params: dict) -> Job:
+    def submit(self, kind: str, params: dict, runs_on: str | None = None) -> Job:
+        """Queue a job. runs_on "local" (the default unless the server says otherwise): this
+        runner starts it; "worker": it waits for a `smil worker` to claim it (app.remote_jobs)."""
         if kind not in JOB_KINDS:
             raise JobError(f"unknown job kind {kind!r}; expected one of {', '.join(JOB_KINDS)}")
+        runs_on = runs_on or self.runs_on
+        if runs_on not in RUNS_ON:
+            raise JobError(f"unknown place to run {runs_on!r}; expected one of {', '.join(RUNS_ON)}")
         spec = JOB_KINDS[kind]
         p = spec.Params(**params)  # pydantic's ValidationError: a 422 with the field
         job_id = new_id(kind)
         paths = self.paths(job_id)
-        argv = spec.argv(p, paths, self)  # raises NotFound for an unknown checkpoint
+        argv = spec.argv(p, paths, self)  # refuses now what could not run: checked here either way
         paths.dir.mkdir(parents=True)
         (paths.dir / "argv.json").write_text(json.dumps(argv))
-        job = Job(id=job_id, kind=kind, params=p.model_dump(), status="queued",
-                          log_path=str(paths.log.relative_to(self.data.root)))
+        job = Job(id=job_id, kind=kind, params=p.model_dump(), status="queued", runs_on=runs_on,
+                  log_path=str(paths.log.relative_to(self.data.root)))
         self.data.catalog.put(job)
-        with self._lock:
-            self._queue.append(job_id)
-        self._start_next()
+        if runs_on == "local":
+            with self._lock:
+                self._queue.append(job_id)
+            self._start_next()
         return self.data.catalog.job(job_id)
 
     def cancel(self, job_id: str) -> Job:
         job = self.data.catalog.job(job_id)
         if job.status in FINAL:
             raise JobError(f"job {job_id} has already ended ({job.status})")
+        if job.runs_on == "worker":
+            return self._cancel_on_worker(job)
         with self._lock:
             if job_id in self._queue:
                 self._queue.remove(job_id)
@@ -308,8 +330,17 @@ class JobRunner:
                             _terminate_group(proc.pid, signal.SIGKILL)).start()
         return self.data.catalog.job(job_id)
 
+    def _cancel_on_worker(self, job: Job) -> Job:
+        """Queued: cancelled now (unless a worker claims it this instant). Running: the
+        worker sees the request in its next report's answer and stops the job."""
+        catalog = self.data.catalog
+        if not catalog.update_job_if(job.id, "queued", status="cancelled", finished_at=_now()):
+            catalog.update_job_if(job.id, "running", cancel_requested=True)
+        return catalog.job(job.id)
+
     def shutdown(self) -> None:
-        """The server stops: stop its jobs too (nobody would watch them)."""
+        """The server stops: stop its jobs too (nobody would watch them). A worker's job
+        goes on: the worker reports to the server when it is back."""
         with self._lock:
             self._queue.clear()
             running = list(self._running.items())
@@ -339,7 +370,9 @@ class JobRunner:
                     proc = subprocess.Popen(self.command + argv, stdout=out, stderr=err,
                                             stdin=subprocess.DEVNULL, start_new_session=True,
                                             env=os.environ | {"PYTHONUNBUFFERED": "1",
-                                                              JOB_ENV: job_id})
+                                                              JOB_ENV: job_id,
+                                                              # the server's own catalog, wherever
+                                                              "SMIL_DATABASE_URL": self.data.catalog.url})
             except OSError as e:
                 failed = self.data.catalog.job(job_id)
                 failed.status, failed.error, failed.finished_at = "failed", f"cannot start: {e}", _now()
@@ -363,26 +396,32 @@ class JobRunner:
             self._running.pop(job_id, None)
             cancelled = job_id in self._cancelling
             self._cancelling.discard(job_id)
+        error = None if code == 0 else _last_line(self.paths(job_id).log) or f"exit {code}"
+        self.conclude(job, cancelled, error)
+        self._start_next()
+
+    def conclude(self, job: Job, cancelled: bool, error: str | None) -> Job:
+        """A job's process ended (here or on a worker): read its result from its folder,
+        run what follows a good end, store it as final."""
         if cancelled:
             job.status = "cancelled"
-        elif code != 0:
-            job.status, job.error = "failed", _last_line(self.paths(job_id).log) or f"exit {code}"
+        elif error is not None:
+            job.status, job.error = "failed", error
         else:
             spec = JOB_KINDS[job.kind]
             try:
-                job.result = spec.finish(job, spec.Params(**job.params), self.paths(job_id), self)
+                job.result = spec.finish(job, spec.Params(**job.params), self.paths(job.id), self)
                 job.status = "done"
             except Exception as e:  # a finished process whose output is unusable
-                log.exception("job %s finished but its result could not be read", job_id)
+                log.exception("job %s finished but its result could not be read", job.id)
                 job.status, job.error = "failed", f"could not read the result: {e}"
         if job.status == "done" and self.on_done is not None:
             try:  # before the job is final, so whoever sees it end sees what followed
                 self.on_done(job)
             except Exception:
-                log.exception("after job %s", job_id)
+                log.exception("after job %s", job.id)
         job.finished_at = _now()
-        self.data.catalog.put(job)
-        self._start_next()
+        return self.data.catalog.put(job)
 
     # -- checkpoints --------------------------------------------------------------------------
     def register_checkpoint(self, path: Path, source: str, checkpoint_id: str) -> Checkpoint:

@@ -37,10 +37,12 @@ from app.dart_noise import DartSettingsError
 from app.deploy import DeployError
 from app.http_edge import BodyLimit, CatchAll, Name, Seed, StrictBody, validation_error
 from app.jobs import JobError, JobRunner, ParamsError
+from app.remote_jobs import WorkerJobs
 from app.robots.base import Robot
-from app.routes import dart, episodes, jobs, meta, policy, viser_proxy
+from app.routes import dart, episodes, jobs, meta, policy, viser_proxy, workers
 from app.routes.common import check_task, driver_check
 from app.status import CameraStatus, RobotStatus, Status, TeleopStatus
+from app.takeover import MAX_HOLD_S
 from app.teleop import CommandError, NotDriver, Teleop, decode_message, parse_command
 from errors import SmilError
 from sim.tasks import TASK_INDEX
@@ -61,6 +63,7 @@ class AppState:
     hub: CameraHub
     guard: Guard
     jobs: JobRunner
+    remote: WorkerJobs  # the jobs that `smil worker`s run
     viser_url: str | None = None
     scene: object | None = None  # app.scene.LiveScene when viser runs
     started: float = field(default_factory=time.monotonic)
@@ -84,7 +87,11 @@ class ResetBody(StrictBody):
 
 
 class TeleopSettings(StrictBody):
-    max_throttle: float = Field(ge=0.0, le=1.0)
+    """Either or both: the throttle limit, and how long the driver lets go before the policy
+    takes back over from a takeover (app/takeover.py)."""
+
+    max_throttle: float | None = Field(default=None, ge=0.0, le=1.0)
+    takeover_hold_s: float | None = Field(default=None, ge=0.0, le=MAX_HOLD_S)
 
 
 class EstopBody(StrictBody):
@@ -125,6 +132,7 @@ def create_app(state: AppState) -> FastAPI:
             if state.scene is not None:
                 state.scene.stop()
             state.jobs.shutdown()
+            state.remote.close()
             state.loop.stop()
             state.robot.disconnect()  # a real robot: wheels, sensor stream and port off
 
@@ -141,7 +149,8 @@ def create_app(state: AppState) -> FastAPI:
         app.add_exception_handler(error, _json_error(code))
     app.add_exception_handler(RequestValidationError, validation_error)
     app.add_exception_handler(DatabaseError, _catalog_error)
-    app.add_middleware(BodyLimit, exempt=(("POST", "/api/checkpoints"),))  # bounds its own
+    app.add_middleware(BodyLimit, exempt=(("POST", "/api/checkpoints"),  # they bound their own
+                                          ("PUT", "/api/workers/checkpoint")))
     app.add_middleware(CatchAll)  # outermost of ours: sees what everything else let through
 
     @app.get("/openapi.json", dependencies=[auth], include_in_schema=False)
@@ -227,17 +236,21 @@ def create_app(state: AppState) -> FastAPI:
 
     @app.get("/api/teleop", dependencies=[auth], response_model=TeleopLimits)
     def teleop_settings():
-        return {"max_throttle": state.teleop.max_throttle}
+        return _teleop_limits(state)
 
     @app.put("/api/teleop", dependencies=[auth, driver], response_model=TeleopLimits)
     def put_teleop(body: TeleopSettings):
-        state.teleop.max_throttle = body.max_throttle
-        return {"max_throttle": body.max_throttle}
+        if body.max_throttle is not None:
+            state.teleop.max_throttle = body.max_throttle
+        if body.takeover_hold_s is not None:
+            state.loop.takeover.hold_s = body.takeover_hold_s
+        return _teleop_limits(state)
 
-    app.include_router(meta.router(state.robot.kind, auth))
+    app.include_router(meta.router(state.robot.kind, auth, state.jobs.runs_on))
     app.include_router(episodes.router(state.data, auth))
     app.include_router(jobs.router(state.jobs, auth, may_change))
     app.include_router(policy.router(state.jobs, state.loop, auth, driver))
+    app.include_router(workers.router(state.remote, auth))
     app.include_router(dart.router(state.loop, state.jobs, auth, driver))
     app.include_router(viser_proxy.router(
         state.guard, lambda: state.scene.server.get_port() if state.scene and state.scene.server else None))
@@ -312,6 +325,11 @@ async def _on_teleop_message(ws: WebSocket, teleop: Teleop, client: str, message
     return action
 
 
+def _teleop_limits(state: AppState) -> TeleopLimits:
+    return TeleopLimits(max_throttle=state.teleop.max_throttle,
+                        takeover_hold_s=state.loop.takeover.hold_s)
+
+
 async def _send_status(ws: WebSocket, state: AppState, client: str) -> None:
     try:
         while True:
@@ -333,7 +351,8 @@ def status_of(state: AppState) -> Status:
         **dict(snap),
         storage=state.data.storage(), driver=state.teleop.driver() is not None,
         teleop=TeleopStatus(max_throttle=state.teleop.max_throttle, refused=state.teleop.refused,
-                            accepted=state.teleop.accepted),
+                            accepted=state.teleop.accepted,
+                            takeover_hold_s=state.loop.takeover.hold_s),
         jobs=state.jobs.running(),
         camera=CameraStatus(viewers=state.hub.viewers, published=state.hub.published,
                             stale_frames=snap.stale_frames),

@@ -76,6 +76,15 @@ class Deployment(BaseModel):
     policy: PolicyStatus | None
 
 
+class TakeoverStatus(BaseModel):
+    """Autonomous mode: who drives this instant and both commands, side by side."""
+
+    driver: Literal["policy", "person"]
+    interventions: int  # in the episode being recorded, else since autonomous mode began
+    policy: CommandValue  # the policy's own command this cycle
+    person: CommandValue | None  # the driver's, while the deadman holds
+
+
 class LoopSnapshot(BaseModel):
     """The control loop at one instant: what it drives with and how it keeps time."""
 
@@ -91,6 +100,7 @@ class LoopSnapshot(BaseModel):
     label: CommandValue  # the supervisor's command it came from
     dart: DartStatus
     policy: PolicyStatus | None
+    takeover: TakeoverStatus | None  # in autonomous mode
     stale_frames: int
 
 
@@ -110,6 +120,7 @@ class StorageStatus(BaseModel):
 
 class TeleopStatus(BaseModel):
     max_throttle: float
+    takeover_hold_s: float
     refused: int
     accepted: int
 

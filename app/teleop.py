@@ -79,6 +79,10 @@ class Teleop:
         self.refused = 0
         self.accepted = 0
 
+    @property
+    def clock(self) -> Callable[[], float]:
+        return self._clock
+
     def claim(self, client_id: str, take_over: bool = False) -> bool:
         """Become the driver if nobody is, or by taking over explicitly."""
         with self._lock:

@@ -60,10 +60,19 @@ def run_benchmarks(benchmarks: list[Benchmark], progress=None) -> list[Result]:
 
 
 def _all() -> list[Benchmark]:
-    from bench import app_bench, eval_bench, reliability_bench, sim_bench, storage_bench, trainer_bench
+    from bench import (
+        app_bench,
+        ddp_bench,
+        eval_bench,
+        reliability_bench,
+        sim_bench,
+        storage_bench,
+        trainer_bench,
+    )
 
     return (sim_bench.BENCHMARKS + storage_bench.BENCHMARKS + app_bench.BENCHMARKS
-            + trainer_bench.BENCHMARKS + eval_bench.BENCHMARKS + reliability_bench.BENCHMARKS)
+            + trainer_bench.BENCHMARKS + ddp_bench.BENCHMARKS + eval_bench.BENCHMARKS
+            + reliability_bench.BENCHMARKS)
 
 
 BENCHMARKS: list[Benchmark] = _all()

@@ -65,6 +65,25 @@ function drawDart(d) {
              { stroke: "#aaa", grid: { stroke: "#333" }, label: "trace (command units²)" }],
     });
   } else dartChart.setData(data);
+  drawDagger(d.dagger);
+}
+
+// The corrections loop (smil dagger): interventions per minute should fall over iterations.
+let daggerChart = null;
+function drawDagger(rows) {
+  $("dagger").hidden = !rows.length;
+  if (!rows.length) return;
+  const pct = (v) => (v === null ? "–" : `${Math.round(100 * v)} %`);
+  $("dagger-history").tBodies[0].innerHTML = rows.map((it) =>
+    `<tr><td>${it.iteration}</td><td>${it.episodes}</td><td>${it.interventions}</td>` +
+    `<td>${it.interventions_per_minute === null ? "–" : it.interventions_per_minute.toFixed(2)}</td>` +
+    `<td>${pct(it.autonomy)}</td><td>${pct(it.success_rate)}</td></tr>`).join("");
+  const driven = rows.filter((it) => it.interventions_per_minute !== null);
+  const data = [driven.map((it) => it.iteration), driven.map((it) => it.interventions_per_minute)];
+  if (!daggerChart) {
+    daggerChart = makeChart($("dagger-chart"), [{ label: "interventions per minute", color: "#e67e22", points: true }],
+                            data, { height: 140, xLabel: "iteration" });
+  } else daggerChart.setData(data);
 }
 
 const refreshDart = () => api("GET", "/api/dart", undefined, { quiet: true }).then(drawDart).catch(() => {});

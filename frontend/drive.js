@@ -165,7 +165,8 @@ function showStatus(s) {
   $("record").textContent = rec ? "Stop recording (R)" : "Record (R)";
   $("rec-badge").hidden = !rec;
   $("estop").classList.toggle("active", !!s.estop);
-  $("estop").textContent = s.estop ? "Release emergency stop" : "Emergency stop (Space)";
+  $("estop").innerHTML = s.estop ? "Release emergency stop" : "Emergency stop <kbd>Space</kbd>";
+  showTakeover(s.takeover, s.teleop.takeover_hold_s);
   const failed = s.recording_error;
   const low = s.storage && s.storage.low;
   $("recording-error").hidden = !failed && !low;
@@ -193,6 +194,25 @@ function showStatus(s) {
     $("viser").src = url; $("viser-link").href = url;
   }
 }
+
+// Autonomous mode: who drives this instant (the policy, or the driver who took over) and
+// both commands side by side.
+const commandText = (c) => (c ? `${c.steering.toFixed(2)}, ${c.throttle.toFixed(2)}` : "–");
+function showTakeover(t, holdS) {
+  $("who-drives").hidden = !t;
+  if (document.activeElement !== $("takeover-hold")) $("takeover-hold").value = holdS;
+  if (!t) return;
+  $("who-drives").dataset.driver = t.driver;
+  $("who-drives-name").textContent = t.driver === "person" ? "you drive (took over)" : "policy drives";
+  $("interventions").textContent = t.interventions;
+  $("hud-policy").textContent = commandText(t.policy);
+  $("hud-person").textContent = commandText(t.person);
+}
+$("takeover-hold").onchange = (e) => {
+  const v = parseFloat(e.target.value);
+  api("PUT", "/api/teleop", { takeover_hold_s: v })
+    .then((r) => say(`the policy takes back ${r.takeover_hold_s} s after you let go`)).catch(() => {});
+};
 
 // The recording that ended last: how (the task's own rule, or a person) and its outcome.
 let lastEpisodeShown = null;
@@ -254,11 +274,13 @@ $("estop").onclick = () => setEstop(!(lastStatus && lastStatus.estop));
 
 const DRIVE_KEYS = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "w", "a", "s", "d"]);
 window.addEventListener("keydown", (e) => {
-  if (currentView() !== "drive" || ["INPUT", "SELECT", "TEXTAREA"].includes(e.target.tagName)) return;
+  if (["INPUT", "SELECT", "TEXTAREA"].includes(e.target.tagName) && e.target.type !== "range") return;
+  // Space stops the robot in every view, and only engages: release it by clicking
+  if (e.key === " ") { if (!e.repeat) setEstop(true); e.preventDefault(); return; }
+  if (currentView() !== "drive") return;
   const k = e.key.length === 1 ? e.key.toLowerCase() : e.key;
   if (DRIVE_KEYS.has(k)) { keys.add(k); e.preventDefault(); return; }
   if (e.repeat) return;
-  if (k === " ") { setEstop(true); e.preventDefault(); return; } // Space only engages: release by clicking
   if ((/^[1-9]$/.test(k) || k === "r" || k === "x") && lastStatus && !youDrive) { say(WATCHING_WHY); return; }
   if (/^[1-9]$/.test(k)) { // key N is the N-th task; a key pressed before the lists arrive waits for them
     META.then((meta) => { if (meta.tasks[Number(k) - 1]) setTask(meta.tasks[Number(k) - 1]); });

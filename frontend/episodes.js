@@ -38,6 +38,7 @@ async function loadEpisodes() {
   if ($("f-task").value) q.set("task", $("f-task").value);
   if ($("f-mode").value) q.set("mode", $("f-mode").value);
   if ($("f-iteration").value !== "") q.set("dart_iteration", $("f-iteration").value);
+  if ($("f-interventions").value) q.set("interventions", $("f-interventions").value);
   if ($("f-deleted").checked) q.set("include_deleted", "true");
   review.list = await api("GET", `/api/episodes?${q}`, undefined, { quiet: true }).catch(() => []);
   drawEpisodes();
@@ -52,7 +53,7 @@ function drawEpisodes() {
   const outcome = $("f-outcome").value.trim().toLowerCase();
   const rows = review.list.filter((e) => !outcome || String(e.outcome || "").toLowerCase().includes(outcome));
   const key = review.sortKey;
-  const val = (e) => key === "flags" ? flagsOf(e) : e[key];
+  const val = (e) => key === "flags" ? flagsOf(e) : (e[key] ?? -1);
   rows.sort((a, b) => (val(a) > val(b) ? 1 : val(a) < val(b) ? -1 : 0) * review.sortDir);
   $("episode-count").textContent = `${rows.length} episodes`;
   $("episodes-table").tBodies[0].innerHTML = rows.map((e) => {
@@ -60,7 +61,9 @@ function drawEpisodes() {
     const frames = t - s === e.frames ? `${e.frames}` : `${t - s} of ${e.frames}`;
     return `<tr data-id="${esc(e.id)}" class="${e.deleted ? "deleted" : ""}"><td><img class="thumb" alt="" data-frame="${Math.floor((s + t) / 2)}"> ${esc(e.id)}</td><td>${esc(e.task)}</td>` +
       `<td>${esc(e.mode)}</td><td>${e.dart_iteration}</td><td>${e.duration_s.toFixed(1)} s</td>` +
-      `<td>${frames}</td><td>${esc(e.outcome || "")}</td><td>${flagsOf(e)}</td></tr>`;
+      `<td>${frames}</td><td>${esc(e.outcome || "")}</td>` +
+      `<td>${e.autonomy === null ? "" : e.interventions}</td>` +
+      `<td>${e.autonomy === null ? "" : `${Math.round(100 * e.autonomy)} %`}</td><td>${flagsOf(e)}</td></tr>`;
   }).join("");
   for (const tr of $("episodes-table").tBodies[0].rows) {
     tr.onclick = () => openEpisode(tr.dataset.id);
@@ -79,7 +82,7 @@ for (const th of $("episodes-table").tHead.rows[0].cells) {
     drawEpisodes();
   };
 }
-for (const id of ["f-task", "f-mode", "f-iteration", "f-deleted"]) $(id).onchange = loadEpisodes;
+for (const id of ["f-task", "f-mode", "f-iteration", "f-interventions", "f-deleted"]) $(id).onchange = loadEpisodes;
 $("f-outcome").oninput = drawEpisodes;
 
 // ---- one episode ----------------------------------------------------------------------------
@@ -102,7 +105,8 @@ function showEpisode(ep) {
   [review.trimIn, review.trimOut] = ep.used_frames;
   $("ep-title").textContent = ep.id;
   $("ep-meta").textContent = `${ep.task} · ${ep.mode} · DART ${ep.dart_iteration} · ${ep.robot} on ${ep.map}` +
-    ` · ${ep.outcome || "no outcome"}${ep.recovered ? " · recovered" : ""}${ep.deleted ? " · DELETED" : ""}`;
+    ` · ${ep.outcome || "no outcome"}${ep.recovered ? " · recovered" : ""}${ep.deleted ? " · DELETED" : ""}` +
+    (ep.autonomy === null ? "" : ` · ${ep.interventions} interventions, ${Math.round(100 * ep.autonomy)} % autonomous`);
   $("ep-task").value = ep.task;
   $("ep-delete").textContent = ep.deleted ? "Restore" : "Delete";
   const m = ep.env_change;
@@ -126,6 +130,8 @@ function drawChart() {
     const x = (i) => u.valToPos(s.t[Math.max(0, Math.min(s.t.length - 1, i))], "x", true);
     if (first > 0) ctx.fillRect(u.bbox.left, top, x(first) - u.bbox.left, height);
     if (end < s.t.length) ctx.fillRect(x(end), top, u.bbox.left + u.bbox.width - x(end), height);
+    ctx.fillStyle = INTERVENTION_FILL;  // where the person took over from the policy
+    for (const [a, b] of review.ep.intervention_spans) ctx.fillRect(x(a), top, Math.max(1, x(b) - x(a)), height);
     ctx.restore();
   };
   if (review.chart) review.chart.destroy();
@@ -139,7 +145,8 @@ function drawChart() {
   { height: 260, xLabel: "t (s)",
     // the lanes: the environment in the top band, the task in the bottom one
     scales: { y: { range: [-1.05, 1.05] }, env: { range: [-4, 1.2] }, task: { range: [-0.3, 12] } },
-    hooks: { draw: [shadeTrimmed] } });
+    // a resize keeps the cursor's pixel, not its frame: put it back on the frame shown
+    hooks: { draw: [shadeTrimmed], setSize: [() => requestAnimationFrame(placeCursor)] } });
   review.chart.over.addEventListener("click", () => {
     if (review.chart.cursor.idx !== null && review.chart.cursor.idx !== undefined) seek(review.chart.cursor.idx);
   });
@@ -152,9 +159,13 @@ function seek(i) {
   $("ep-index").textContent = review.idx;
   if (review.series) $("ep-t").textContent = review.series.t[review.idx].toFixed(2);
   $("ep-playhead").style.left = `${(100 * review.idx) / n}%`;
+  placeCursor();
+  loadFrame(review.idx);
+}
+
+function placeCursor() {  // the chart's cursor on the frame shown
   const c = review.chart;
   if (c && review.series) c.setCursor({ left: c.valToPos(review.series.t[review.idx], "x"), top: c.valToPos(0, "y") });
-  loadFrame(review.idx);
 }
 
 // Frames are fetched one at a time, newest request wins (playback never queues up).
@@ -202,8 +213,12 @@ $("ep-play").onclick = () => (review.playing ? stopPlaying() : play());
 $("ep-scrub").oninput = () => { stopPlaying(); seek(parseInt($("ep-scrub").value, 10)); };
 
 // ---- trim handles ---------------------------------------------------------------------------
+const INTERVENTION_FILL = "rgba(230, 126, 34, 0.35)";
 function drawTimeline() {
   const n = review.ep.frames;
+  $("ep-interventions").innerHTML = review.ep.intervention_spans.map(([a, b]) =>
+    `<span class="intervention" title="the person took over: frames ${a}–${b}" ` +
+    `style="left:${(100 * a) / n}%;width:${(100 * (b - a)) / n}%"></span>`).join("");
   $("trim-in").style.left = `${(100 * review.trimIn) / n}%`;
   $("trim-out").style.left = `${(100 * review.trimOut) / n}%`;
   $("ep-used").style.left = `${(100 * review.trimIn) / n}%`;
@@ -312,7 +327,7 @@ window.addEventListener("keydown", (e) => {
   const actions = {
     ArrowLeft: () => { stopPlaying(); seek(review.idx - 1); },
     ArrowRight: () => { stopPlaying(); seek(review.idx + 1); },
-    " ": () => (review.playing ? stopPlaying() : play()),
+    p: () => (review.playing ? stopPlaying() : play()),  // Space is the emergency stop
     "[": () => { review.trimIn = Math.min(review.idx, review.trimOut - 1); drawTimeline(); saveTrim(); },
     "]": () => { review.trimOut = Math.max(review.idx + 1, review.trimIn + 1); drawTimeline(); saveTrim(); },
   };

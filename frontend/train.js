@@ -13,6 +13,7 @@ META.then((meta) => {
   }
   fillSelect($("t-variant"), meta.variants);
   fillSelect($("t-preset"), meta.presets);
+  $("t-runs-on").value = meta.jobs_run_on;  // where this server runs jobs unless told
 });
 
 // the floors episodes were recorded on, all ticked: untick one to train without it
@@ -34,11 +35,13 @@ function selectionQuery() {
   const boxes = [...$("t-floors").querySelectorAll("input")];
   const ticked = boxes.filter((i) => i.checked).map((i) => i.value);
   const maps = ticked.length === boxes.length ? null : ticked; // null: every floor
-  return { tasks, iterations, maps };
+  const corrections = $("t-corrections").checked;
+  const correctionWindow = parseInt($("t-window").value, 10) || 0;
+  return { tasks, iterations, maps, corrections, correctionWindow };
 }
 
 async function refreshSelection() {
-  const { tasks, iterations, maps } = selectionQuery();
+  const { tasks, iterations, maps, corrections, correctionWindow } = selectionQuery();
   const show = (text, frames, problems = [], trainFrames = frames) => {
     $("t-selection").innerHTML = text;
     $("t-selection").dataset.frames = frames;  // all used frames; and those the training split has
@@ -51,6 +54,8 @@ async function refreshSelection() {
                                   preset: $("t-preset").value || "cpu-quick" });
   if (iterations) q.set("dart_iterations", iterations.join(","));
   if (maps) q.set("maps", maps.join(","));
+  q.set("corrections", corrections);
+  q.set("correction_window", correctionWindow);
   const s = await api("GET", `/api/training/selection?${q}`, undefined, { quiet: true }).catch(() => null);
   if (!s) { show("—", ""); return; }
   // frames per task in the training and the validation split, as the job will split them
@@ -60,6 +65,7 @@ async function refreshSelection() {
   }).join("");
   const train = Object.values(s.split).reduce((n, p) => n + p.train, 0);
   show(`${s.episodes} episodes, ${s.frames} frames will be used` +
+       (s.corrections ? `, <span id="t-correction-frames">${s.corrections}</span> of them corrections` : "") +
        `<table class="grid" id="t-split"><thead><tr><th>task</th><th>training frames</th>` +
        `<th>validation frames</th></tr></thead><tbody>${rows}</tbody></table>`, String(s.frames),
        s.problems, String(train));
@@ -68,7 +74,7 @@ async function refreshSelection() {
 $("train-form").onchange = refreshSelection;
 
 async function startTraining(deploy) {
-  const { tasks, iterations, maps } = selectionQuery();
+  const { tasks, iterations, maps, corrections, correctionWindow } = selectionQuery();
   if (!tasks.length) { say("pick at least one task"); return; }
   if (maps && !maps.length) { say("pick at least one floor"); return; }
   if ($("t-selection").dataset.trainFrames === "0") {
@@ -78,6 +84,9 @@ async function startTraining(deploy) {
   if ($("t-epochs").value) body.epochs = parseInt($("t-epochs").value, 10);
   if (iterations) body.dart_iterations = iterations;
   if (maps) body.maps = maps;
+  Object.assign(body, { corrections, correction_window: correctionWindow,
+                        correction_weight: parseFloat($("t-weight").value) || 1,
+                        runs_on: $("t-runs-on").value, nproc: parseInt($("t-nproc").value, 10) || 1 });
   const job = await api("POST", "/api/jobs", body).catch(() => null);
   if (job) { say(`job ${job.id} ${job.status}${deploy ? "; it deploys when it ends well" : ""}`); refreshJobs(); showJob(job.id); }
 }
@@ -94,10 +103,17 @@ function resultText(j) {
   return "";
 }
 
+// where a job runs: here, on the worker that claimed it, or waiting for a worker to
+function runsOnText(j) {
+  if (j.runs_on === "local") return "this machine";
+  return j.worker ? `worker ${esc(j.worker)}` : "a worker (waiting)";
+}
+
 async function refreshJobs() {
   const jobs = await api("GET", "/api/jobs", undefined, { quiet: true }).catch(() => []);
   $("jobs-table").tBodies[0].innerHTML = jobs.slice(0, 30).map((j) =>
     `<tr data-id="${esc(j.id)}" class="${j.id === jobsView.selected ? "selected" : ""}"><td>${esc(j.id)}</td><td>${j.kind}</td>` +
+    `<td class="runs-on">${runsOnText(j)}</td>` +
     `<td class="status-${j.status}">${j.status}</td><td>${resultText(j)}</td><td>${deployText(j)}</td></tr>`).join("");
   for (const tr of $("jobs-table").tBodies[0].rows) tr.onclick = () => showJob(tr.dataset.id);
 }

@@ -5,6 +5,9 @@
 
 from __future__ import annotations
 
+import typing
+from typing import Literal
+
 from errors import SmilError
 
 TASKS: tuple[str, ...] = (
@@ -24,6 +27,11 @@ START_KIND: dict[str, str] = {
     "to_classroom": "hallway",
     "to_hallway": "classroom",
 }
+
+# Where collection starts the goal tasks: Table I's starts, or anywhere in their start
+# region near the goal (sim/spread_starts.py); evaluation always uses Table I's.
+Starts = Literal["table1", "spread"]
+STARTS: tuple[str, ...] = typing.get_args(Starts)
 
 
 class UnknownTask(SmilError, ValueError):

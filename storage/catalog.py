@@ -13,12 +13,12 @@ from pathlib import Path
 
 from alembic import command
 from alembic.config import Config
-from sqlalchemy import event
-from sqlalchemy.exc import DatabaseError
-from sqlmodel import Session, SQLModel, create_engine, select
+from sqlalchemy import event, inspect
+from sqlalchemy.exc import DatabaseError, IntegrityError
+from sqlmodel import Session, SQLModel, create_engine, select, update
 
 from errors import SmilError
-from storage.models import Checkpoint, DartIteration, Episode, Job, utcnow
+from storage.models import Checkpoint, DaggerIteration, DartIteration, Episode, Job, utcnow
 
 MIGRATIONS = Path(__file__).parent / "migrations"
 
@@ -50,13 +50,14 @@ class Catalog:
     def __init__(self, url: str):
         self.url = url
         path = sqlite_path(url)
-        self.created = path is not None and not path.exists()  # a new, empty catalog
-        self.engine = create_engine(url)
+        self.engine = create_engine(url, pool_pre_ping=not url.startswith("sqlite"))
         if url.startswith("sqlite"):
             event.listen(self.engine, "connect", _sqlite_pragmas)
         try:
-            if path is not None and not self.created:
+            if path is not None and path.exists():
                 self._check_integrity()
+            # a new, empty catalog (a new file, a new database): nothing was ever migrated
+            self.created = not inspect(self.engine).has_table("alembic_version")
             self._migrate()
         except DatabaseError as e:
             self.engine.dispose()
@@ -90,11 +91,21 @@ class Catalog:
     # -- episodes ----------------------------------------------------------------------
     def put_episode(self, ep: Episode) -> Episode:
         ep.updated_at = utcnow()
-        with self.session() as s:
-            merged = s.merge(ep)
-            s.commit()
-            s.refresh(merged)
-            return merged
+        for attempt in (0, 1):
+            with self.session() as s:
+                try:
+                    merged = s.merge(ep)  # a SELECT, then an INSERT or an UPDATE
+                    s.commit()
+                except IntegrityError:
+                    # another process inserted this id between the two (its recorder, or its
+                    # adoption of the same finished file): the row exists now, so update it
+                    s.rollback()
+                    if attempt:
+                        raise
+                    continue
+                s.refresh(merged)
+                return merged
+        raise AssertionError("unreachable")
 
     def episode(self, episode_id: str) -> Episode:
         with self.session() as s:
@@ -105,8 +116,9 @@ class Catalog:
 
     def episodes(self, task: str | None = None, mode: str | None = None,
                  dart_iteration: int | None = None, deleted: bool | None = False,
-                 map_name: str | None = None) -> list[Episode]:
-        """Episodes matching every given filter, oldest first. deleted=None: both."""
+                 map_name: str | None = None, interventions: bool | None = None) -> list[Episode]:
+        """Episodes matching every given filter, oldest first. deleted=None: both;
+        interventions True: those where a person took over at least once, False: none."""
         q = select(Episode)
         if task is not None:
             q = q.where(Episode.task == task)
@@ -118,6 +130,8 @@ class Catalog:
             q = q.where(Episode.deleted == deleted)
         if map_name is not None:
             q = q.where(Episode.map == map_name)
+        if interventions is not None:
+            q = q.where(Episode.interventions > 0 if interventions else Episode.interventions == 0)
         with self.session() as s:
             return list(s.exec(q.order_by(Episode.start_time, Episode.id)))
 
@@ -144,12 +158,50 @@ class Catalog:
         with self.session() as s:
             return list(s.exec(select(DartIteration).order_by(DartIteration.iteration)))
 
-    def jobs(self) -> list[Job]:
+    def dagger_iterations(self) -> list[DaggerIteration]:
         with self.session() as s:
-            return list(s.exec(select(Job).order_by(Job.created_at)))
+            return list(s.exec(select(DaggerIteration).order_by(DaggerIteration.iteration)))
+
+    def jobs(self, status: str | None = None, runs_on: str | None = None) -> list[Job]:
+        q = select(Job)
+        if status is not None:
+            q = q.where(Job.status == status)
+        if runs_on is not None:
+            q = q.where(Job.runs_on == runs_on)
+        with self.session() as s:
+            return list(s.exec(q.order_by(Job.created_at)))
 
     def job(self, job_id: str) -> Job:
         return self._get(Job, job_id, "job")
+
+    def claim_job(self, worker: str, kinds: tuple[str, ...], runs_on: str = "worker") -> Job | None:
+        """The oldest queued job of these kinds, now running on `worker`; None when there
+        is none. One conditional UPDATE per try: of two workers asking at once, exactly one
+        gets each job, on PostgreSQL as on SQLite (no lock is held between read and write)."""
+        while True:
+            with self.session() as s:
+                job_id = s.exec(select(Job.id).where(Job.status == "queued", Job.runs_on == runs_on,
+                                                     Job.kind.in_(kinds))
+                                .order_by(Job.created_at, Job.id).limit(1)).first()
+                if job_id is None:
+                    return None
+                now = utcnow()
+                won = s.execute(update(Job).where(Job.id == job_id, Job.status == "queued")
+                             .values(status="running", worker=worker, started_at=now,
+                                     heartbeat_at=now)).rowcount
+                s.commit()
+            if won:
+                return self.job(job_id)
+            # another worker took it between the read and the update: try the next one
+
+    def update_job_if(self, job_id: str, expected: str, **values) -> bool:
+        """Set a job's fields only if its status is still `expected` (a compare-and-set: a worker's
+        late report cannot overwrite what the server decided meanwhile, or the reverse)."""
+        with self.session() as s:
+            n = s.execute(update(Job).where(Job.id == job_id, Job.status == expected)
+                       .values(**values)).rowcount
+            s.commit()
+            return n == 1
 
     def checkpoints(self) -> list[Checkpoint]:
         with self.session() as s:

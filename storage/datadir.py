@@ -66,6 +66,13 @@ class Rebuilt:
     dart_iterations: int  # added from the episodes' /dart/noise records
 
 
+def _autonomy(end: EpisodeEnd) -> float | None:
+    """The share of the episode's frames the policy drove; None without autonomous frames."""
+    if not (end.policy_spans or end.intervention_spans) or not end.frames:
+        return None
+    return round(sum(b - a for a, b in end.policy_spans) / end.frames, 4)
+
+
 def _check_storable(row: Episode) -> None:
     """Values a file may hold but no catalog column can (a file from a buggy build)."""
     if not 0 <= row.dart_iteration <= MAX_DART_ITERATION:
@@ -119,8 +126,7 @@ class DataDir:
         return self._catalogue(recorder.finish(outcome))
 
     def _catalogue(self, r: RecordingResult) -> Episode:
-        return self.catalog.put_episode(self._row(r.meta, EpisodeEnd(
-            r.frames, r.dropped, r.duration_s, r.outcome), r.path, r.file_size))
+        return self.catalog.put_episode(self._row(r.meta, r.end, r.path, r.file_size))
 
     def _row(self, meta: EpisodeMeta, end: EpisodeEnd, path: Path, size: int,
              edits: Edits | None = None) -> Episode:
@@ -130,6 +136,9 @@ class DataDir:
                       robot=meta.robot, map=meta.map, dart_iteration=meta.dart_iteration,
                       start_time=start, duration_s=end.duration_s, frames=end.frames,
                       dropped=end.dropped, recovered=end.recovered, outcome=end.outcome,
+                      interventions=len(end.intervention_spans),
+                      intervention_spans=[list(s) for s in end.intervention_spans],
+                      policy_spans=[list(s) for s in end.policy_spans], autonomy=_autonomy(end),
                       file=str(path.relative_to(self.root)), file_size=size)
         return (edits or Edits()).onto_row(row)
 

@@ -3,6 +3,7 @@ export all write through this, so every file has the same channels and schemas."
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import BinaryIO
 
@@ -20,7 +21,9 @@ from storage.schema import (
     TOPIC_ENVIRONMENT,
     TOPIC_EXECUTED,
     TOPIC_IMAGE,
+    TOPIC_INTERVENTION,
     TOPIC_LABEL,
+    TOPIC_POLICY,
     TOPIC_POSE,
     TOPIC_TASK,
     EpisodeEnd,
@@ -60,6 +63,8 @@ class EpisodeFile:
         self.frames = 0
         self.first_ns: int | None = None
         self.last_ns: int | None = None
+        # [first, end) of the autonomous frames written, by who drove: the policy, the person
+        self._spans: dict[bool, list[list[int]]] = {False: [], True: []}
         # writeback: a recorder's file starts going to disk chunk by chunk, not at the fsync
         w = self._w = ChunkedWriter(stream, writeback=writeback)
         w.start(profile=PROFILE, library="smil-studio")
@@ -100,6 +105,16 @@ class EpisodeFile:
         add(self._ch[TOPIC_ENVIRONMENT], t, b'{"label":"%s"}' % f.environment.encode(), sequence=seq)
         if f.dart is not None:
             add(self._ch[TOPIC_DART], t, orjson.dumps(f.dart), sequence=seq)
+        if f.policy is not None:
+            add(self._ch[TOPIC_POLICY], t, orjson.dumps(f.policy), sequence=seq)
+        if f.intervention is not None:
+            add(self._ch[TOPIC_INTERVENTION], t,
+                b'{"active":true}' if f.intervention else b'{"active":false}', sequence=seq)
+            spans = self._spans[f.intervention]
+            if spans and spans[-1][1] == seq:
+                spans[-1][1] = seq + 1
+            else:
+                spans.append([seq, seq + 1])
         self.frames += 1
         if self.first_ns is None:
             self.first_ns = t
@@ -113,7 +128,11 @@ class EpisodeFile:
             return 0.0
         return (self.last_ns - self.first_ns) / 1e9 + period_s
 
-    def finish(self, end: EpisodeEnd) -> None:
+    def finish(self, end: EpisodeEnd) -> EpisodeEnd:
+        """Write the end record, with what this file counted of autonomy filled in."""
+        end = dataclasses.replace(end, policy_spans=tuple(map(tuple, self._spans[False])),
+                                  intervention_spans=tuple(map(tuple, self._spans[True])))
         self._w.add_metadata(METADATA_END, end.to_metadata())
         self._w.finish()
         self.stream.flush()
+        return end

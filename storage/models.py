@@ -35,6 +35,13 @@ class Episode(SQLModel, table=True):
     relabels: list = Field(default_factory=list, sa_column=Column(JSON, nullable=False))
     # {"frame": k, "before": "hallway", "after": "classroom"} or None
     env_change: dict | None = Field(default=None, sa_column=Column(JSON, nullable=True))
+    # autonomous episodes: how often and where the person took over, and the policy's share
+    interventions: int = Field(default=0, index=True)
+    # [[first, end), ...] of recorded frames: the person's takeovers, and where the policy
+    # drove (its own commands are those frames' labels: never a demonstration by default)
+    intervention_spans: list = Field(default_factory=list, sa_column=Column(JSON, nullable=False))
+    policy_spans: list = Field(default_factory=list, sa_column=Column(JSON, nullable=False))
+    autonomy: float | None = None  # of frames driven by the policy; None: not autonomous
     file: str  # relative to the data folder
     file_size: int = 0
     updated_at: datetime = Field(default_factory=utcnow)
@@ -62,6 +69,24 @@ class DartIteration(SQLModel, table=True):
     created_at: datetime = Field(default_factory=utcnow)
 
 
+class DaggerIteration(SQLModel, table=True):
+    """One iteration of `smil dagger`: a policy drove under the expert's watch, and how much
+    the expert had to take over (interventions per minute falling is the loop working)."""
+
+    id: int | None = Field(default=None, primary_key=True)
+    iteration: int = Field(index=True, unique=True)
+    checkpoint_id: str | None = None  # the policy that drove (None: iteration 0, the expert)
+    trained_checkpoint_id: str | None = None  # trained on everything up to this iteration
+    episodes: int = 0
+    frames: int = 0
+    interventions: int = 0
+    minutes: float = 0.0  # driven
+    interventions_per_minute: float | None = None
+    autonomy: float | None = None  # share of the frames the policy drove
+    success_rate: float | None = None  # of the episodes it drove, the expert's help included
+    created_at: datetime = Field(default_factory=utcnow)
+
+
 class Job(SQLModel, table=True):
     """A job run as its own process (train, eval, dart_estimate); see app.jobs."""
 
@@ -69,7 +94,11 @@ class Job(SQLModel, table=True):
 
     id: str = Field(primary_key=True)
     kind: str  # train, eval, dart_estimate
-    status: str = "queued"  # queued, running, done, failed, cancelled, interrupted
+    status: str = Field(default="queued", index=True)  # queued, running, done, failed, ...
+    runs_on: str = "local"  # "local": the server's own runner; "worker": a `smil worker` claims it
+    worker: str | None = None  # the worker that claimed it
+    heartbeat_at: datetime | None = None  # the worker's last word (a silent worker is gone)
+    cancel_requested: bool = False  # cancelled from the page: the worker stops it
     params: dict = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
     checkpoint_id: str | None = None
     error: str | None = None

@@ -33,7 +33,9 @@ from storage.schema import (
     TOPIC_ENVIRONMENT,
     TOPIC_EXECUTED,
     TOPIC_IMAGE,
+    TOPIC_INTERVENTION,
     TOPIC_LABEL,
+    TOPIC_POLICY,
     TOPIC_POSE,
     TOPIC_TASK,
     Command,
@@ -244,10 +246,14 @@ def decode_frame(parts: dict[str, bytes], index: int, time_ns: int, t0: int) -> 
     if TOPIC_DART in parts:
         d = orjson.loads(parts[TOPIC_DART])
         dart = DartNoise(d["iteration"], d["alpha"], tuple(tuple(r) for r in d["sigma"]))
+    policy = Command(**orjson.loads(parts[TOPIC_POLICY])) if TOPIC_POLICY in parts else None
+    intervention = (orjson.loads(parts[TOPIC_INTERVENTION])["active"]
+                    if TOPIC_INTERVENTION in parts else None)  # files before the channel: None
     return Frame(index=index, time_ns=time_ns, t=(time_ns - t0) / 1e9, jpeg=img.data,
                  label=Command(**orjson.loads(parts[TOPIC_LABEL])),
                  executed=Command(**orjson.loads(parts[TOPIC_EXECUTED])),
                  task=task["task"], task_index=task["index"],
                  environment=orjson.loads(parts[TOPIC_ENVIRONMENT])["label"],
                  pose=(pose.position.x, pose.position.y, yaw), dart=dart,
-                 capture_ns=img.timestamp.ToNanoseconds())
+                 capture_ns=img.timestamp.ToNanoseconds(), policy=policy,
+                 intervention=intervention)

@@ -36,11 +36,12 @@ class RecordingFailed(SmilError, RuntimeError):
 class RecordingResult:
     meta: EpisodeMeta
     path: Path
-    frames: int
-    dropped: int
-    duration_s: float
-    outcome: str | None
+    end: EpisodeEnd
     file_size: int
+
+    @property
+    def frames(self) -> int:
+        return self.end.frames
 
 
 class Recorder:
@@ -126,10 +127,8 @@ class Recorder:
                 pass
             raise RecordingFailed(self.meta.id, self.part_path, self._error) from self._error
         duration = round(self._file.duration_s(self.period_s), 6)
-        end = EpisodeEnd(self._file.frames, self.dropped, duration, outcome)
-        self._file.finish(end)
+        end = self._file.finish(EpisodeEnd(self._file.frames, self.dropped, duration, outcome))
         os.fsync(self._stream.fileno())  # durable before the rename makes it final
         self._stream.close()
         os.replace(self.part_path, self.final_path)
-        return RecordingResult(self.meta, self.final_path, self._file.frames, self.dropped,
-                               duration, outcome, self.final_path.stat().st_size)
+        return RecordingResult(self.meta, self.final_path, end, self.final_path.stat().st_size)

@@ -52,7 +52,7 @@ def salvage(part: Path, period_s: float = 0.05) -> Recovered:
             out = EpisodeFile(f, meta)
             for fr in frames:
                 out.write(fr)
-            out.finish(end)
+            end = out.finish(end)
             f.flush()
             os.fsync(f.fileno())
         with EpisodeReader(tmp) as check:  # verify before anything is removed

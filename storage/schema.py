@@ -12,6 +12,8 @@ TOPIC_EXECUTED = "/command/executed"
 TOPIC_TASK = "/task"
 TOPIC_ENVIRONMENT = "/environment"
 TOPIC_DART = "/dart/noise"
+TOPIC_POLICY = "/command/policy"  # autonomous frames: the policy's own command
+TOPIC_INTERVENTION = "/intervention"  # autonomous frames: the person overrides the policy
 PER_FRAME_TOPICS = (TOPIC_IMAGE, TOPIC_POSE, TOPIC_LABEL, TOPIC_EXECUTED, TOPIC_TASK,
                     TOPIC_ENVIRONMENT)
 METADATA_EPISODE = "episode"  # written first: who, what, where
@@ -40,6 +42,9 @@ JSON_SCHEMAS: dict[str, tuple[str, bytes]] = {  # topic -> (schema name, JSON Sc
         "iteration": {"type": "integer"}, "alpha": {"type": "number"},
         "sigma": {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}},
         ["iteration", "alpha", "sigma"])),
+    TOPIC_POLICY: ("smil.Command", b""),
+    TOPIC_INTERVENTION: ("smil.Intervention", _object_schema("smil.Intervention", {
+        "active": {"type": "boolean"}}, ["active"])),
 }
 
 
@@ -63,7 +68,8 @@ class FrameRecord:
     time (time.time_ns clock, or simulated time from the episode's start), strictly
     increasing; `capture_ns` the camera's own capture time (the image's timestamp; None:
     the tick's), which repeats when a camera hands back the same image; `dart` only when
-    the noise changed."""
+    the noise changed; `policy` and `intervention` only on autonomous frames (the label is
+    then the person's command on an intervention frame, the policy's on the others)."""
 
     time_ns: int
     jpeg: bytes
@@ -75,6 +81,8 @@ class FrameRecord:
     pose: tuple[float, float, float]  # x, y, yaw in the map frame
     dart: DartNoise | None = None
     capture_ns: int | None = None
+    policy: Command | None = None  # autonomous frames: the policy's own command
+    intervention: bool | None = None  # autonomous frames: the person's command overrode it
 
 
 @dataclass(frozen=True)
@@ -117,15 +125,24 @@ class EpisodeEnd:
     duration_s: float
     outcome: str | None  # "success", a failure reason, "stopped", "interrupted" or None
     recovered: bool = False  # salvaged from an unfinished recording
+    # [[first, end), ...] of recorded frames in autonomous mode: where the policy drove (its
+    # own command is the label), and where the person overrode it (theirs is)
+    policy_spans: tuple[tuple[int, int], ...] = ()
+    intervention_spans: tuple[tuple[int, int], ...] = ()
 
     def to_metadata(self) -> dict[str, str]:
         return {"frames": str(self.frames), "dropped": str(self.dropped),
                 "duration_s": f"{self.duration_s:.6f}", "outcome": self.outcome or "",
-                "recovered": "true" if self.recovered else "false"}
+                "recovered": "true" if self.recovered else "false",
+                "policy_spans": json.dumps([list(s) for s in self.policy_spans]),
+                "intervention_spans": json.dumps([list(s) for s in self.intervention_spans])}
 
     @classmethod
     def from_metadata(cls, d: dict[str, str]) -> EpisodeEnd:
+        def spans(key: str) -> tuple[tuple[int, int], ...]:
+            return tuple(tuple(s) for s in json.loads(d.get(key) or "[]"))
         return cls(int(d["frames"]), int(d.get("dropped", 0)), float(d.get("duration_s", 0)),
-                   d.get("outcome") or None, d.get("recovered") == "true")
+                   d.get("outcome") or None, d.get("recovered") == "true",
+                   spans("policy_spans"), spans("intervention_spans"))
 
 JPEG_QUALITY = 90  # of recorded camera frames; the policy runtime sees frames encoded alike

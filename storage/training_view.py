@@ -12,7 +12,7 @@ import hashlib
 import json
 import shutil
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ from storage.images import decode_resize
 from storage.models import Episode
 
 CACHE_VERSION = 2
+AUTONOMY_FIELDS = ("corrections", "correction_window", "policy_frames")
 
 
 class SelectionError(SmilError, ValueError):
@@ -39,6 +40,11 @@ class Selection:
     modes: tuple[str, ...] | None = None
     maps: tuple[str, ...] | None = None
     episode_ids: tuple[str, ...] | None = None
+    # Autonomous episodes (storage/models.Episode.policy_spans): the person's corrections
+    # are demonstrations; the policy's own commands are not, unless asked for.
+    corrections: bool = True  # frames where the person overrode the policy
+    correction_window: int = 0  # and this many frames before each, labelled as its first
+    policy_frames: bool = False  # frames the policy drove, its own command as the label
 
     def wants_task(self, task: str) -> bool:
         """Frames of `task` go into the set (an episode relabelled part-way may hold frames
@@ -66,9 +72,13 @@ class TrainingView:
     episode_index: np.ndarray  # (N,) int64, into `episode_ids`
     frame_index: np.ndarray  # (N,) int64: the recorded frame number
     is_val: np.ndarray  # (N,) bool
+    correction: np.ndarray  # (N,) bool: the person's correction (or the window before one)
     episode_ids: list[str]
     environments: list[str]
     built: bool  # False when it was loaded from the cache
+    # whose corrections the view holds: the checkpoints that drove and the `smil dagger`
+    # iterations of the episodes with corrections in it
+    corrected: dict[str, list] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -83,7 +93,8 @@ class TrainingView:
 
 
 ARRAYS = ("actions", "executed", "task_index", "environment_index", "episode_index",
-          "frame_index", "is_val")
+          "frame_index", "is_val", "correction")
+OPTIONAL_ARRAYS = {"correction": np.bool_}  # views built before it: zeros
 
 
 def training_view(data: DataDir, selection: Selection, size: tuple[int, int],
@@ -111,13 +122,16 @@ def selection_summary(data: DataDir, selection: Selection, val_fraction: float =
     """What a training set of this selection holds, without building it: episodes and used
     frames (trims applied; frames relabelled to a task not selected are left out, as
     training leaves them out), in all and per task, and per task in the training and the
-    validation split (the split training makes). `problems`: what a person should know
-    before training, in plain words."""
+    validation split (the split training makes), and how many of them are a person's
+    corrections. `problems`: what a person should know before training, in plain words."""
     episodes = selected_episodes(data, selection)
     val = split_by_episode([e.id for e in episodes], val_fraction, seed, [e.task for e in episodes])
     split: dict[str, dict[str, int]] = {}
+    corrections = 0
     for ep in episodes:
-        for task, n in _task_counts(ep).items():
+        plan = frame_plan(ep, selection)  # once an episode: its counts and its corrections
+        corrections += int((plan.used & plan.correction).sum())
+        for task, n in _task_counts(ep, selection, plan).items():
             if selection.wants_task(task):
                 part = split.setdefault(task, {"train": 0, "val": 0})
                 part["val" if ep.id in val else "train"] += n
@@ -133,24 +147,77 @@ def selection_summary(data: DataDir, selection: Selection, val_fraction: float =
             problems.append(f"{task}: no validation frames (one episode); its validation loss "
                             "is not measured")
     return {"episodes": len(episodes), "frames": sum(by_task.values()), "frames_by_task": by_task,
-            "split": split, "problems": problems}
+            "split": split, "corrections": corrections, "problems": problems}
 
 
-def _task_counts(ep: Episode) -> dict[str, int]:
-    """Used frames per task (relabels applied)."""
+def _task_counts(ep: Episode, selection: Selection, plan: FramePlan | None = None) -> dict[str, int]:
+    """Used frames per task (trim, relabels and the selection's autonomy rules applied)."""
     edits = Edits.of_row(ep)
-    start, end = edits.used_range(ep.frames)
-    return edits.task_counts(ep.task, start, end)
+    counts: dict[str, int] = {}
+    for a, b in _ranges((plan or frame_plan(ep, selection)).used):
+        for task, n in edits.task_counts(ep.task, a, b).items():
+            counts[task] = counts.get(task, 0) + n
+    return counts
+
+
+@dataclass(frozen=True)
+class FramePlan:
+    """Per recorded frame of an episode: whether training uses it, whose label it takes
+    (its own, or for the window before a correction the correction's first frame's), and
+    whether it counts as a correction."""
+
+    used: np.ndarray  # (frames,) bool
+    label_from: np.ndarray  # (frames,) int64
+    correction: np.ndarray  # (frames,) bool
+
+
+def frame_plan(ep: Episode, selection: Selection) -> FramePlan:
+    n = ep.frames
+    start, end = ep.used_range
+    used = np.zeros(n, bool)
+    used[start:end] = True
+    label_from = np.arange(n)
+    correction = np.zeros(n, bool)
+    policy = np.zeros(n, bool)
+    for a, b in ep.policy_spans:
+        policy[a:b] = True
+    if not selection.policy_frames:
+        used &= ~policy
+    for a, b in ep.intervention_spans:
+        if not selection.corrections:
+            used[a:b] = False
+            continue
+        correction[a:b] = True
+        w = np.arange(max(start, a - selection.correction_window), a)
+        w = w[policy[w]]  # only frames the policy drove: a correction before keeps its own
+        used[w], label_from[w], correction[w] = True, a, True
+    trimmed = np.ones(n, bool)
+    trimmed[start:end] = False
+    used[trimmed], correction[trimmed] = False, False
+    return FramePlan(used, label_from, correction)
+
+
+def _ranges(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The [start, end) runs of True in a boolean array."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.view(np.int8), [0]])))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
 def _key(episodes, selection, size, environments, val_fraction, seed) -> str:
-    content = {"v": CACHE_VERSION, "selection": asdict(selection), "size": list(size),
+    # the autonomy fields (and an episode's spans) enter the key only when they are not the
+    # defaults, so the views of demonstrations made before them stay valid
+    defaults = asdict(Selection())
+    chosen = {k: v for k, v in asdict(selection).items()
+              if k not in AUTONOMY_FIELDS or v != defaults[k]}
+    content = {"v": CACHE_VERSION, "selection": chosen, "size": list(size),
                # since frames of tasks not selected are left out (a key of its own, so the
                # views of selections of every task stay valid)
                **({"only_selected_tasks": True} if selection.tasks is not None else {}),
                "environments": environments, "val_fraction": val_fraction, "seed": seed,
                "episodes": [[e.id, e.file_size, e.frames, e.trim_start, e.trim_end, e.relabels,
-                             e.env_change] for e in episodes]}
+                             e.env_change] + ([e.policy_spans, e.intervention_spans]
+                                              if e.policy_spans or e.intervention_spans else [])
+                            for e in episodes]}
     return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:20]
 
 
@@ -175,7 +242,8 @@ def split_by_episode(ids: list[str], val_fraction: float, seed: int,
 def _build(data, episodes, selection, path, size, environments, val_fraction, seed,
            progress) -> None:
     w, h = size
-    n = sum(k for e in episodes for t, k in _task_counts(e).items() if selection.wants_task(t))
+    n = sum(k for e in episodes for t, k in _task_counts(e, selection).items()
+            if selection.wants_task(t))
     tmp = path.with_name(path.name + ".building")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -184,23 +252,36 @@ def _build(data, episodes, selection, path, size, environments, val_fraction, se
     arrays = {"actions": np.zeros((n, 2), np.float32), "executed": np.zeros((n, 2), np.float32),
               **{k: np.zeros(n, np.int64) for k in ("task_index", "environment_index",
                                                     "episode_index", "frame_index")},
-              "is_val": np.zeros(n, bool)}
+              "is_val": np.zeros(n, bool), "correction": np.zeros(n, bool)}
     val = split_by_episode([e.id for e in episodes], val_fraction, seed, [e.task for e in episodes])
     env_index = {name: i for i, name in enumerate(environments)}
+    corrected: dict[str, set] = {"checkpoints": set(), "dagger_iterations": set()}
     k = 0
     for ei, ep in enumerate(episodes):
+        plan = frame_plan(ep, selection)
         with data.open_episode(ep.id) as view:
+            # a window before a correction takes the label of the correction's first frame
+            if (plan.used & plan.correction).any():
+                extra = view.reader.meta.extra
+                if "checkpoint" in extra:
+                    corrected["checkpoints"].add(extra["checkpoint"])
+                if "dagger_iteration" in extra:
+                    corrected["dagger_iterations"].add(int(extra["dagger_iteration"]))
+            lent = plan.used & (plan.label_from != np.arange(ep.frames))
+            borrowed = {int(i): view.frame(int(i)).label for i in np.unique(plan.label_from[lent])}
             for f in view.frames():
-                if not selection.wants_task(f.task):
+                if not (plan.used[f.index] and selection.wants_task(f.task)):
                     continue
+                label = borrowed.get(int(plan.label_from[f.index]), f.label)
                 images[k] = decode_resize(f.jpeg, w, h)
-                arrays["actions"][k] = (f.label.steering, f.label.throttle)
+                arrays["actions"][k] = (label.steering, label.throttle)
                 arrays["executed"][k] = (f.executed.steering, f.executed.throttle)
                 arrays["task_index"][k] = f.task_index
                 arrays["environment_index"][k] = env_index.get(f.environment, -1)
                 arrays["episode_index"][k] = ei
                 arrays["frame_index"][k] = f.index
                 arrays["is_val"][k] = ep.id in val
+                arrays["correction"][k] = plan.correction[f.index]
                 k += 1
                 if progress and k % 256 == 0:
                     progress(k, n)
@@ -212,7 +293,8 @@ def _build(data, episodes, selection, path, size, environments, val_fraction, se
         np.save(tmp / f"{name}.npy", arr)
     (tmp / "meta.json").write_text(json.dumps({"key": path.name, "frames": n, "size": [w, h],
                                                "episode_ids": [e.id for e in episodes],
-                                               "environments": environments}))
+                                               "environments": environments,
+                                               "corrected": {k: sorted(v) for k, v in corrected.items()}}))
     shutil.rmtree(path, ignore_errors=True)
     tmp.rename(path)
     if progress:
@@ -221,8 +303,9 @@ def _build(data, episodes, selection, path, size, environments, val_fraction, se
 
 def _load(path: Path, built: bool) -> TrainingView:
     meta = json.loads((path / "meta.json").read_text())
-    arrays = {name: np.load(path / f"{name}.npy") for name in ARRAYS}
+    arrays = {name: np.load(path / f"{name}.npy") if (path / f"{name}.npy").exists()
+              else np.zeros(meta["frames"], OPTIONAL_ARRAYS[name]) for name in ARRAYS}
     return TrainingView(path=path, key=meta["key"],
                         images=np.load(path / "images.npy", mmap_mode="r"),
                         episode_ids=meta["episode_ids"], environments=meta["environments"],
-                        built=built, **arrays)
+                        built=built, corrected=meta.get("corrected", {}), **arrays)

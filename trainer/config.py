@@ -61,6 +61,9 @@ class TrainConfig:
     # smil's traverse_classroom went from 15 to 67 % and to_hallway from 0 to 29 % with it,
     # traverse_hallway from 91 to 79 % (docs/results.md, "Turning frames drawn more often").
     steer_balance: float = 1.0
+    # The person's corrections of a deployed policy (storage/training_view.Selection picks
+    # them): drawn this many times as often as a demonstration frame of the same task.
+    correction_weight: float = 1.0
     val_fraction: float = 0.15
     seed: int = 0
     amp: bool = True  # mixed precision, on CUDA only
@@ -113,6 +116,8 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
     if not 0.0 <= cfg.steer_balance <= 2.0:
         raise ConfigError(f"steer_balance must be in [0, 2], got {cfg.steer_balance}")
+    if not 0.0 < cfg.correction_weight <= 100.0:
+        raise ConfigError(f"correction_weight must be in (0, 100], got {cfg.correction_weight}")
     bad = [t for t in cfg.flip_tasks if t not in TASKS]
     if bad:
         raise ConfigError(f"unknown task in flip_tasks: {', '.join(bad)}")

@@ -15,11 +15,16 @@ The actions differ from the exact path's by about 0.001 in steering
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numba
 import numpy as np
 
+from sim.actions import Action
+from sim.expert import make_expert
+from sim.safety_driver import SafetyDriver, SafetySettings
 from sim.tasks import TASK_INDEX, TASKS
 from sim.trials import TrialResult, run_trials
 from sim.world import World
@@ -61,15 +66,20 @@ def _box2(obs: np.ndarray) -> np.ndarray:
     return out
 
 
+def _trial_plan(tasks, trials: int, seed: int) -> tuple[list[str], list[int], np.ndarray]:
+    """Each trial's task, seed (seed, seed + 1, ... per task) and task index, task by task."""
+    task_of = [t for t in tasks for _ in range(trials)]
+    seeds = [seed + k for _ in tasks for k in range(trials)]
+    return task_of, seeds, np.array([TASK_INDEX[t] for t in task_of], dtype=np.int64)
+
+
 def evaluate(runtime: PolicyRuntime, world: World, trials: int, seed: int = 0,
              tasks: tuple[str, ...] = TASKS, camera: tuple[int, int] = RECORDED_CAMERA,
              on_done: Callable[[TrialResult], None] | None = None,
              exact: bool = False) -> list[TrialResult]:
     """`trials` seeded starts per task (seeds seed, seed + 1, ...), all driven at once;
     the results in task order, then seed order."""
-    task_of = [t for t in tasks for _ in range(trials)]
-    seeds = [seed + k for _ in tasks for k in range(trials)]
-    task_idx = np.array([TASK_INDEX[t] for t in task_of], dtype=np.int64)
+    task_of, seeds, task_idx = _trial_plan(tasks, trials, seed)
     render_at, see = policy_view(runtime, camera, exact)
 
     def act(env, obs):
@@ -80,3 +90,70 @@ def evaluate(runtime: PolicyRuntime, world: World, trials: int, seed: int = 0,
         return actions
 
     return run_trials(world, task_of, seeds, act, render_at, on_done)
+
+
+@dataclass
+class SafetyRecord:
+    """One trial under a safety driver: how often and how long it took over."""
+
+    interventions: int = 0
+    steps: int = 0
+    intervened_steps: int = 0
+    distance_m: float = 0.0
+    duration_s: float = 0.0
+
+
+def evaluate_with_safety_driver(runtime: PolicyRuntime, world: World, trials: int, seed: int = 0,
+                                tasks: tuple[str, ...] = TASKS,
+                                camera: tuple[int, int] = RECORDED_CAMERA,
+                                on_done: Callable[[TrialResult], None] | None = None,
+                                settings: SafetySettings | None = None,
+                                ) -> tuple[list[TrialResult], list[SafetyRecord]]:
+    """As `evaluate`, with the scripted expert watching every robot and taking over where
+    the policy goes wrong (sim/safety_driver.py): the rates are those of the policy with
+    its safety driver, and each trial's record says how much the driver did."""
+    task_of, seeds, task_idx = _trial_plan(tasks, trials, seed)
+    render_at, see = policy_view(runtime, camera)
+    drivers: list[SafetyDriver] = []
+    records = [SafetyRecord() for _ in task_of]
+    last = np.zeros((len(task_of), 3))
+
+    def act(env, obs):
+        if not drivers:  # built on the first step, from the reset poses
+            for i, (task, s) in enumerate(zip(task_of, seeds)):
+                expert = make_expert(world, task, s)
+                expert.reset(tuple(env.poses[i]))
+                drivers.append(SafetyDriver(world, expert, env.dt, settings or SafetySettings()))
+            last[:] = env.poses
+        actions = np.zeros((env.n, 2))
+        live = np.flatnonzero(~env.done)
+        if len(live):
+            proposed = runtime.act_batch(see(obs[live]), task_idx[live])
+            for i, (steer, throttle) in zip(live, proposed):
+                r = records[i]
+                r.distance_m += math.dist(env.poses[i, :2], last[i, :2])
+                action, intervening = drivers[i].decide(tuple(env.poses[i]),
+                                                        Action(float(steer), float(throttle)))
+                actions[i] = (action.steering, action.throttle)
+                r.steps += 1
+                r.intervened_steps += intervening
+                r.interventions = drivers[i].interventions
+                r.duration_s = r.steps * env.dt
+        last[:] = env.poses
+        return actions
+
+    return run_trials(world, task_of, seeds, act, render_at, on_done), records
+
+
+def safety_summary(records: list[SafetyRecord]) -> dict:
+    """Interventions per minute, mean time and distance between them, and the policy's share
+    of the steps, over the trials. With no intervention the means are the whole time and
+    distance driven (at least that much between interventions)."""
+    n = sum(r.interventions for r in records)
+    minutes = sum(r.duration_s for r in records) / 60
+    distance = sum(r.distance_m for r in records)
+    steps = sum(r.steps for r in records)
+    return {"interventions": n, "interventions_per_minute": round(n / minutes, 3) if minutes else 0.0,
+            "mean_time_between_s": round(60 * minutes / max(n, 1), 2),
+            "mean_distance_between_m": round(distance / max(n, 1), 2),
+            "autonomy": round(1 - sum(r.intervened_steps for r in records) / steps, 4) if steps else None}

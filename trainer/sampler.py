@@ -38,6 +38,18 @@ def steering_weights(steering: np.ndarray, task_index: np.ndarray, indices: np.n
     return w
 
 
+def correction_weights(weights: np.ndarray | None, correction: np.ndarray, indices: np.ndarray,
+                       weight: float) -> np.ndarray | None:
+    """`weights` (None: all equal) with the person's corrections drawn `weight` times as
+    often; unchanged when there are none or the weight is 1."""
+    mine = correction[indices]
+    if weight == 1.0 or not mine.any():
+        return weights
+    out = np.ones(len(indices)) if weights is None else weights.copy()
+    out[mine] *= weight
+    return out
+
+
 class BalancedBatches:
     """Each batch: equal shares of each task that has frames (batch_size/4 each when all
     four have; the remainder of an uneven split goes to the first tasks), drawn without

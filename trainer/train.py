@@ -19,12 +19,13 @@ from tqdm import tqdm
 
 from sim.tasks import TASKS
 from storage.training_view import SelectionError, TrainingView
+from trainer import distributed
 from trainer.augment import to_input
 from trainer.batches import BatchMaker, Images, model_layout
 from trainer.checkpoint import save_checkpoint
 from trainer.config import ConfigError, TrainConfig
 from trainer.models import SmilNet, build_model
-from trainer.sampler import batches_for, steering_weights
+from trainer.sampler import batches_for, correction_weights, steering_weights
 
 log = logging.getLogger(__name__)
 EVENT_EVERY = 20  # steps
@@ -110,9 +111,14 @@ def _autocast(c: TrainConfig, device):
 def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str | None = None,
           on_event: Callable[[dict], None] | None = None, events_path: Path | None = None,
           stop: threading.Event | None = None, progress: bool = True,
-          max_steps: int | None = None) -> TrainResult:
-    """Train `config` on the view's train split and save the checkpoint to `out`."""
-    dev = pick_device(device)
+          max_steps: int | None = None, ranks: distributed.Ranks | None = None) -> TrainResult:
+    """Train `config` on the view's train split and save the checkpoint to `out`. With
+    `ranks` (torchrun's processes), this process trains its share of every global batch
+    (trainer/distributed.py); only rank 0 reports, validates and saves."""
+    dev = distributed.init(ranks, device) if ranks else pick_device(device)
+    distributed.check_batch(config.batch_size, ranks)
+    if ranks and not ranks.main:
+        on_event, events_path, progress = None, None, False
     torch.manual_seed(config.seed)
     c = config
     train_idx, val_idx = view.train_indices, view.val_indices
@@ -122,10 +128,12 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     net = build_model(c).to(dev)
     if c.channels_last and dev.type == "cuda":
         net = net.to(memory_format=torch.channels_last)
+    model = distributed.wrap(net, dev) if ranks else net  # what steps; `net` is what is saved
     opt = make_optimizer(net, c)
     sched = make_schedule(opt, c)
     make_batch = BatchMaker(view, c, dev)
     weights = steering_weights(view.actions[:, 0], view.task_index, train_idx, c.steer_balance)
+    weights = correction_weights(weights, view.correction, train_idx, c.correction_weight)
     batches = batches_for(c.balanced_batches, view.task_index, train_idx, c.batch_size, c.seed,
                           weights)
     baseline = float(((view.actions[val_idx] - view.actions[train_idx].mean(axis=0)) ** 2)
@@ -161,15 +169,15 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
             for batch_idx in batches:
                 if stop is not None and stop.is_set():
                     raise Cancelled()
-                x, task, env, act = make_batch(batch_idx)
+                x, task, env, act = make_batch(distributed.shard(batch_idx, ranks))
                 data_time += time.perf_counter() - t
-                action_loss = train_step(net, opt, c, x, task, env, act)
+                action_loss = train_step(model, opt, c, x, task, env, act)
                 if dev.type == "cuda" and step % every == 0:
                     torch.cuda.synchronize()
                 now = time.perf_counter()
                 train_time += now - t  # the step and the making of its batch
                 t = now
-                seen += len(batch_idx)
+                seen += len(batch_idx)  # the global batch: every rank's share of it
                 running += action_loss.detach()
                 count += 1
                 step += 1
@@ -185,7 +193,8 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                 if max_steps is not None and step >= max_steps:
                     break
             sched.step()
-            val = validate(net, c, make_batch.images, view, val_idx, dev) if len(val_idx) else {}
+            main = ranks is None or ranks.main
+            val = validate(net, c, make_batch.images, view, val_idx, dev) if len(val_idx) and main else {}
             metrics = {"epoch": epoch + 1, "train_loss": float(running) / max(count, 1),
                        "images_per_s": seen / max(train_time, 1e-9),
                        "data_share": data_time / max(train_time, 1e-9),
@@ -199,8 +208,18 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     metrics.update({"steps": step, "train_frames": int(len(train_idx)),
                     "val_frames": int(len(val_idx)), "train_time_s": train_time,
                     "device": str(dev), "episodes": len(view.episode_ids),
+                    "correction_frames": int(view.correction[train_idx].sum()),
+                    "corrected_checkpoints": view.corrected.get("checkpoints", []),
+                    "correction_iterations": view.corrected.get("dagger_iterations", []),
                     "tasks": ",".join(trained_tasks)})
+    if ranks:
+        metrics["processes"] = ranks.world
+        if not ranks.main:  # rank 0 saves; the others wait so that none exits first
+            distributed.barrier()
+            return TrainResult(Path(out), metrics, net)
     path = save_checkpoint(out, net.cpu().eval(), metrics, view.key, trained_tasks)
+    if ranks:
+        distributed.barrier()
     emit({"type": "done", "checkpoint": str(path), **metrics})
     if events:
         events.close()

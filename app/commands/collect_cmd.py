@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import sys
 
-from app.collection import collect_episodes, load_spec, noise_settings
 from app.commands.common import add_data_arg, image_size, noise_pair, positive_int, task_list
-from app.dart_iterations import settings_for
-from app.dart_noise import DartSettings
 from errors import UsageError
-from sim.mapfile import load_map
-from sim.tasks import TASKS
-from storage.datadir import DataDir
+from sim.tasks import STARTS, TASKS
+
+# what `run` needs is imported there: `smil` builds every command's flags at each start
 
 
 def register(sub) -> None:
@@ -35,27 +32,41 @@ def register(sub) -> None:
     p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
                    help="random: each episode sees the floor with other materials, light, fog, "
                         "colour and camera mounting (sim/appearance.py); evaluation never does")
+    p.add_argument("--starts", choices=STARTS, default="table1",
+                   help="table1: the map's starts (as evaluation uses); spread: the goal tasks "
+                        "start anywhere in their start region, heading along the expert's way, "
+                        "so more of each episode turns into or out of a door (sim/spread_starts.py)")
     add_data_arg(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
+    from app.collection import collect_episodes
+    from storage.datadir import DataDir
+
     data = DataDir(args.data)
     outcomes = collect_episodes(data, _floors(args, data), args.episodes, args.tasks,
-                                _settings(args, data), args.seed, args.size, args.appearance)
+                                _settings(args, data), args.seed, args.size, args.appearance,
+                                starts=args.starts)
     total = sum(outcomes.values())
     print(f"recorded {total} episodes in {args.data}: {outcomes}", file=sys.stderr)
     return 0
 
 
-def _floors(args, data: DataDir):
+def _floors(args, data):
+    from app.collection import load_spec
+    from sim.mapfile import load_map
+
     if args.map is not None:
         return [load_map(args.map)]
     return load_spec(args.floors, data.root / "maps")
 
 
-def _settings(args, data: DataDir) -> DartSettings:
+def _settings(args, data):
     """The noise to collect with: --noise's standard deviations, or DART iteration K's Σ_α."""
+    from app.collection import noise_settings
+    from app.dart_iterations import settings_for
+
     if args.dart_iteration is None:
         return noise_settings(args.noise)
     if any(args.noise):

@@ -22,6 +22,11 @@ def register(sub) -> None:
                    help="loopback port of the 3D view's own server, which the page reaches "
                         "through this server's /viser/ (default: any free port)")
     p.add_argument("--no-viser", action="store_true", help="do not start the 3D view")
+    p.add_argument("--jobs", choices=("local", "worker"), default="local",
+                   help="where jobs from the page run unless they say: here (the default) or "
+                        "on a `smil worker` that claims them (docs/deploy.md)")
+    p.add_argument("--worker-lease", type=float, default=None, metavar="S",
+                   help="a worker silent this long has its job marked interrupted (default 30)")
     add_data_arg(p)
     p.set_defaults(run=run)
 
@@ -40,7 +45,12 @@ def run(args) -> int:
         raise UsageError(f"--max-throttle must be in (0, 1], got {args.max_throttle}")
     config = ServeConfig(robot=robot_config(args), host=args.host, port=args.port,
                          data=args.data, rate_hz=args.rate, viser=not args.no_viser,
-                         viser_port=args.viser_port, max_throttle=args.max_throttle)
+                         viser_port=args.viser_port, max_throttle=args.max_throttle,
+                         jobs_run_on=args.jobs)
+    if args.worker_lease is not None:
+        if not args.worker_lease > 0:
+            raise UsageError(f"--worker-lease must be positive, got {args.worker_lease}")
+        config.worker_lease_s = args.worker_lease
     app, state, token = build(config, token)
     url = page_url(config, token)
     where = state.robot.map_name or state.robot.details().get("port", "")

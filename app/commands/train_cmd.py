@@ -39,11 +39,29 @@ def register(sub) -> None:
     p.add_argument("--steer-balance", type=float, metavar="S",
                    help="draw turning frames more often: 0 as recorded (the paper's), 1 every "
                         "|steering| bin as often (the default; trainer/config.py says why)")
+    p.add_argument("--no-corrections", action="store_true",
+                   help="leave out the frames where a person took over from a deployed policy "
+                        "(in by default: their commands are demonstrations)")
+    p.add_argument("--correction-window", type=int, default=0, metavar="FRAMES",
+                   help="also train on this many frames before each correction, labelled with "
+                        "the correction's first command (where the policy went wrong)")
+    p.add_argument("--correction-weight", type=float, metavar="W",
+                   help="draw correction frames W times as often as demonstrations (default 1)")
+    p.add_argument("--policy-frames", action="store_true",
+                   help="also train on the frames a deployed policy drove, its own commands as "
+                        "labels (left out by default: that is the policy copying itself)")
     p.add_argument("--device", help="cpu, cuda, cuda:1 (default: cuda if there is one)")
     p.add_argument("--seed", type=int)
     p.add_argument("--max-steps", type=positive_int, help="stop after this many steps (smoke runs)")
     p.add_argument("--events", type=Path, help="also append the JSON events to this file")
     p.add_argument("--out", type=Path, required=True, help="checkpoint file to write")
+    p.add_argument("--nproc", type=positive_int, default=1,
+                   help="processes on this machine (one per GPU): torchrun and "
+                        "DistributedDataParallel, each training its share of every batch")
+    p.add_argument("--nnodes", type=positive_int, default=1,
+                   help="machines taking part (each runs the same command); needs --rdzv-endpoint")
+    p.add_argument("--rdzv-endpoint", metavar="HOST:PORT",
+                   help="where the machines meet (torchrun's c10d rendezvous), e.g. node0:29400")
     p.set_defaults(run=train)
 
     e = sub.add_parser("eval", help="drive a policy in the simulator under the task rules")
@@ -65,6 +83,10 @@ def register(sub) -> None:
                    help="render the recorded 320x240 camera and pass every frame through its "
                         "JPEG, as on the robot (slower; the default renders at the policy's "
                         "scale, trainer/evaluate.py)")
+    e.add_argument("--safety-driver", choices=("expert",),
+                   help="expert: the scripted expert watches and takes over where the policy "
+                        "goes wrong (sim/safety_driver.py); adds interventions per minute and "
+                        "the mean time and distance between them")
     e.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     e.set_defaults(run=evaluate)
 
@@ -96,17 +118,30 @@ def _names(text: str | None, what: str):
 def train(args) -> int:
     from storage.datadir import DataDir
     from storage.training_view import Selection, training_view
+    from trainer import distributed
     from trainer.config import make_config
     from trainer.train import Cancelled
     from trainer.train import train as run_training
 
+
     cfg = make_config(args.variant, args.preset, epochs=args.epochs, batch_size=args.batch_size,
                       pretrained=args.pretrained, backbone=args.backbone, seed=args.seed,
                       flip_tasks=args.flip_tasks, steer_balance=args.steer_balance,
+                      correction_weight=args.correction_weight,
                       **({"channel_shuffle": 0.0, "channel_gain": 0.0} if args.no_colour else {}))
+    ranks = distributed.from_env()
+    if ranks is None and (args.nproc > 1 or args.nnodes > 1):  # run again, under torchrun
+        if args.nnodes > 1 and not args.rdzv_endpoint:
+            raise UsageError("--nnodes needs --rdzv-endpoint HOST:PORT (where the machines meet)")
+        distributed.check_batch(cfg.batch_size, distributed.Ranks(0, args.nproc * args.nnodes, 0))
+        return distributed.launch(args.argv, args.nproc, args.nnodes, args.rdzv_endpoint)
+    if args.correction_window < 0:
+        raise UsageError(f"--correction-window must be 0 or more frames, not {args.correction_window}")
     selection = Selection(tasks=args.tasks,
                           dart_iterations=args.dart_iterations,
-                          maps=_maps(args))
+                          maps=_maps(args), corrections=not args.no_corrections,
+                          correction_window=args.correction_window,
+                          policy_frames=args.policy_frames)
     data = DataDir(args.data)
     bar = tqdm(desc="training view", unit="frame", file=sys.stderr, disable=None)
 
@@ -115,8 +150,14 @@ def train(args) -> int:
         bar.n = done
         bar.refresh()
 
+    if ranks is not None:  # rank 0 builds the cache, then the others read it
+        distributed.init(ranks, args.device)
+        if not ranks.main:
+            distributed.barrier()
     view = training_view(data, selection, cfg.input_size, ENVIRONMENTS, cfg.val_fraction,
                          cfg.seed, progress=progress)
+    if ranks is not None and ranks.main:
+        distributed.barrier()
     bar.close()
     print(f"training view {view.key}: {len(view)} frames ({len(view.train_indices)} train, "
           f"{len(view.val_indices)} validation) from {len(view.episode_ids)} episodes"
@@ -125,11 +166,13 @@ def train(args) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
         result = run_training(view, cfg, args.out, device=args.device, events_path=args.events,
-                              stop=stop, max_steps=args.max_steps)
+                              stop=stop, max_steps=args.max_steps, ranks=ranks)
     except Cancelled:
         print("training cancelled: no checkpoint written", file=sys.stderr)
         return 143
     m = result.metrics
+    if ranks is not None and not ranks.main:
+        return 0
     print(f"wrote {result.checkpoint}: val_loss {m.get('val_loss')}, baseline "
           f"{m.get('baseline_val_loss')}, env_accuracy {m.get('env_accuracy')}, "
           f"{m['images_per_s']:.0f} images/s", file=sys.stderr)
@@ -141,6 +184,7 @@ def evaluate(args) -> int:
     from sim.floors import Floor, load_floors, parse_floor_spec
     from sim.trials import summarize
     from trainer.evaluate import evaluate as run_eval
+    from trainer.evaluate import evaluate_with_safety_driver, safety_summary
     from trainer.runtime import PolicyRuntime
 
     floors = parse_floor_spec(args.floors) if args.floors else [Floor(source=args.map)]
@@ -152,7 +196,10 @@ def evaluate(args) -> int:
     if untrained:
         raise UsageError(f"{args.checkpoint} was not trained on {', '.join(untrained)} "
                          f"(it drives {', '.join(trained)})")
-    results, per_floor = [], {}
+    if args.safety_driver and (args.exact_camera or args.backend != "eager"):
+        raise UsageError("--safety-driver evaluates the eager runtime at the policy's scale: "
+                         "leave out --exact-camera and --backend")
+    results, per_floor, safety, safety_per_floor = [], {}, [], {}
     total = args.trials * len(tasks) * len(floors)
     events = open(args.events, "a") if args.events else None  # noqa: SIM115 - closed below
     try:
@@ -169,8 +216,14 @@ def evaluate(args) -> int:
                         _event(events, {"type": "trial", "done": finished[0], "total": total,
                                         "floor": floor.label, "task": r.task, "success": r.success,
                                         "failure": r.failure_reason})
-                rs = run_eval(rt, as_world(spec), args.trials, args.seed, tasks, on_done=done,
-                              exact=args.exact_camera)
+                if args.safety_driver:
+                    rs, records = evaluate_with_safety_driver(rt, as_world(spec), args.trials,
+                                                              args.seed, tasks, on_done=done)
+                    safety_per_floor[floor.label] = safety_summary(records)
+                    safety += records
+                else:
+                    rs = run_eval(rt, as_world(spec), args.trials, args.seed, tasks, on_done=done,
+                                  exact=args.exact_camera)
                 per_floor[floor.label] = summarize(rs)
                 results += rs
     finally:
@@ -178,6 +231,9 @@ def evaluate(args) -> int:
             events.close()
     summary = {"map": ",".join(per_floor), "checkpoint": str(args.checkpoint),
                "seed": args.seed, "tasks": summarize(results), "floors": per_floor}
+    if args.safety_driver:  # the rates above are then those of the policy with its driver
+        summary["safety_driver"] = {"driver": args.safety_driver, **safety_summary(safety),
+                                    "floors": safety_per_floor}
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -188,6 +244,12 @@ def evaluate(args) -> int:
             lo, hi = s["ci95"]
             print(f"  {task:<20} {s['success_rate']:>6.0%} [{lo:.0%}, {hi:.0%}] of {s['trials']}  "
                   f"{s['mean_duration_s']:6.1f} ± {s['std_duration_s']:.1f} s  {s['failures'] or ''}")
+    if args.safety_driver:
+        d = summary["safety_driver"]
+        print(f"safety driver ({d['driver']}): {d['interventions']} interventions, "
+              f"{d['interventions_per_minute']:.2f} a minute, one every {d['mean_time_between_s']:.1f} s "
+              f"and {d['mean_distance_between_m']:.1f} m; the policy drove {d['autonomy']:.0%} of the steps "
+              "(success rates above are with the driver)")
     return 0
 
 

@@ -45,8 +45,10 @@ def dart_json(loop: ControlLoop, runner: JobRunner) -> dict:
                 "sigma_hat": it.sigma_hat, "sigma_alpha": it.sigma_alpha,
                 "checkpoint_id": it.checkpoint_id, "samples": it.samples,
                 "episodes": len(it.episodes)} for it in runner.data.catalog.dart_iterations()]
+    dagger = [it.model_dump(exclude={"id", "created_at"})
+              for it in runner.data.catalog.dagger_iterations()]
     return {"enabled": s.enabled, "alpha": s.alpha, "iteration": s.iteration,
-            "sigma": [list(r) for r in s.sigma], "history": history}
+            "sigma": [list(r) for r in s.sigma], "history": history, "dagger": dagger}
 
 
 def router(loop: ControlLoop, runner: JobRunner, auth, driver) -> APIRouter:

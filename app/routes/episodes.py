@@ -145,12 +145,14 @@ def router(data: DataDir, auth) -> APIRouter:
                  mode: str | None = Query(None, max_length=200),
                  map: str | None = Query(None, max_length=200),  # noqa: A002 - the API's name
                  dart_iteration: int | None = Query(None, ge=0, le=MAX_DART_ITERATION),
+                 interventions: bool | None = None,
                  deleted: bool = False,
                  include_deleted: bool = False):
-        """deleted=true lists only deleted episodes; include_deleted=true lists all."""
+        """deleted=true lists only deleted episodes; include_deleted=true lists all;
+        interventions=true those where a person took over from the policy, false the others."""
         return [e.to_json() for e in data.catalog.episodes(
             task=task, mode=mode, dart_iteration=dart_iteration, map_name=map,
-            deleted=None if include_deleted else deleted)]
+            deleted=None if include_deleted else deleted, interventions=interventions)]
 
     @r.get("/api/episodes/{episode_id}", response_model=EpisodeOut)
     def episode(episode_id: str):
@@ -213,6 +215,8 @@ def router(data: DataDir, auth) -> APIRouter:
                            maps: str | None = Query(None, max_length=2000),
                            variant: str = Query("smil", max_length=100),
                            preset: str = Query("cpu-quick", max_length=100),
+                           corrections: bool = True,
+                           correction_window: int = Query(0, ge=0, le=200),
                            seed: Seed | None = None):
         """What training with these parameters would use: episodes and frames (trims
         applied), per task in the training and validation split, and what is missing."""
@@ -223,7 +227,8 @@ def router(data: DataDir, auth) -> APIRouter:
         iterations = _int_list(dart_iterations, "dart_iterations")
         try:
             params = TrainParams(tasks=names, dart_iterations=list(iterations) if iterations else None,
-                                 maps=floors, variant=variant, preset=preset, seed=seed)
+                                 maps=floors, variant=variant, preset=preset, seed=seed,
+                                 corrections=corrections, correction_window=correction_window)
         except ValidationError as e:
             raise HTTPException(422, error_detail(e.errors())) from None
         return selection_for_form(params, data)

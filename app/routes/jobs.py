@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import PlainTextResponse, StreamingResponse
@@ -21,6 +22,7 @@ POLL_S = 0.25
 class JobBody(BaseModel):
     model_config = ConfigDict(extra="allow")  # the kind's own parameters, checked by its model
     kind: str
+    runs_on: Literal["local", "worker"] | None = None  # None: where the server runs jobs
 
 
 def router(runner: JobRunner, auth, may_change) -> APIRouter:
@@ -31,7 +33,7 @@ def router(runner: JobRunner, auth, may_change) -> APIRouter:
         params = body.model_extra or {}
         if params.get("deploy"):  # "train and deploy" puts its checkpoint on the robot
             may_change(request)
-        return submit(runner, body.kind, params)
+        return submit(runner, body.kind, params, body.runs_on)
 
     @r.get("/api/jobs", response_model=list[JobOut])
     def jobs():
@@ -74,10 +76,10 @@ def router(runner: JobRunner, auth, may_change) -> APIRouter:
     return r
 
 
-def submit(runner: JobRunner, kind: str, params: dict) -> dict:
+def submit(runner: JobRunner, kind: str, params: dict, runs_on: str | None = None) -> dict:
     if kind not in JOB_KINDS:
         raise HTTPException(422, f"unknown job kind {kind!r}; expected one of {', '.join(JOB_KINDS)}")
     try:
-        return job_json(runner.submit(kind, params))
+        return job_json(runner.submit(kind, params, runs_on))
     except ValidationError as e:
         raise HTTPException(422, error_detail(e.errors())) from None

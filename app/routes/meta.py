@@ -25,15 +25,16 @@ class Meta(BaseModel):
     floors: list[str]  # the built-in maps; generated:A-B names generated ones
     job_kinds: list[str]
     robot: str  # the backend this server drives
+    jobs_run_on: str  # where a job runs unless it says: "local" (here) or "worker"
 
 
-def router(robot_kind: str, auth) -> APIRouter:
+def router(robot_kind: str, auth, jobs_run_on: str = "local") -> APIRouter:
     r = APIRouter(dependencies=[auth])
     meta = Meta(tasks=list(TASKS), environments=list(ENVIRONMENTS), modes=list(MODES),
                 variants=list(VARIANTS), robots=list(ROBOTS),
                 presets=sorted(PRESETS, key=lambda p: p != TrainConfig.preset),  # default first
                 floors=builtin_maps(),
-                job_kinds=list(JOB_KINDS), robot=robot_kind)
+                job_kinds=list(JOB_KINDS), robot=robot_kind, jobs_run_on=jobs_run_on)
 
     @r.get("/api/meta", response_model=Meta)
     def get_meta():

@@ -51,3 +51,18 @@ def test_random_appearance_changes_how_each_episode_looks_not_where_it_starts(tm
         assert f0.pose == r0.pose and f0.label == r0.label
         a, b = (simplejpeg.decode_jpeg(f.jpeg).astype(float) for f in (f0, r0))
         assert np.abs(a - b).mean() > 5  # other materials, light and colour
+
+
+def test_spread_starts_are_recorded_where_they_start_and_say_so(tmp_path):
+    from sim.spread_starts import spread_start
+    from sim.world import World
+
+    data = DataDir(tmp_path)
+    spec = load_map("floor3")
+    eps = record_demos(data, spec, [Demo("to_classroom", 21)], noise_settings((0.0, 0.0)),
+                       (64, 48), robots=1, starts="spread")
+    with EpisodeReader(data.root / eps[0].file) as r:
+        first = next(iter(r.frames()))
+        assert r.meta.extra["starts"] == "spread"
+    assert eps[0].outcome == "success"
+    assert np.allclose(first.pose, spread_start(World(spec), "to_classroom", 21))

@@ -164,7 +164,9 @@ def test_a_page_that_watches_cannot_change_the_drivers_robot(page, browser, live
         watcher.wait_for_function(
             "document.getElementById('driver').textContent === 'someone else drives'")
         expert = watcher.locator("#modes button[data-mode='expert']")
-        assert "press Take over" in expert.get_attribute("title")
+        # the buttons come with the server's lists; the next status marks them
+        watcher.wait_for_function("(document.querySelector(\"#modes button[data-mode='expert']\")"
+                                  "?.title || '').includes('press Take over')")
         watcher.keyboard.press("r")
         watcher.wait_for_function("document.querySelector('p.message').textContent.includes('Take over')")
         assert expert.get_attribute("aria-disabled") == "true"

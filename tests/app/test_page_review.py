@@ -73,6 +73,9 @@ def test_frames_step_by_key_and_the_chart_cursor_follows(page, server):
     page.locator("#ep-play").click()
     page.wait_for_function(f"Number(document.getElementById('ep-index').textContent) === {N - 1}",
                            timeout=10000)  # 40 frames at 20 fps: about 2 s of playback
+    # the last frame's picture arrives after its index is shown: wait until it is decoded
+    page.wait_for_function(f"""() => {{ const i = document.getElementById('ep-frame');
+        return i.dataset.index === '{N - 1}' && i.complete && i.naturalWidth > 0; }}""")
     pixels = page.evaluate("""() => { const i = document.getElementById('ep-frame');
         return [i.naturalWidth, i.naturalHeight]; }""")
     assert pixels == [64, 48]  # the recorded JPEG itself

@@ -12,6 +12,12 @@ from storage.reader import EpisodeReader
 from tests.storage.helpers import record
 
 
+@pytest.fixture
+def data(data_on_both):
+    """Every edit is tested on both catalogs: SQLite and PostgreSQL."""
+    return data_on_both
+
+
 def _frames(data, ep_id):
     with data.open_episode(ep_id) as v:
         return list(v.frames())

@@ -10,13 +10,23 @@ SIZE = (32, 24)
 
 
 @pytest.fixture(scope="session")
-def tiny_view(tmp_path_factory):
-    """Two short synthetic episodes per task, at 32x24."""
+def tiny_data(tmp_path_factory) -> DataDir:
+    """Two short synthetic episodes per task."""
     data = DataDir(tmp_path_factory.mktemp("trainer") / "data")
     for task in TASKS:
         for _ in range(2):
             record(data, n=24, task=task)
+    return data
+
+
+def view_of(data: DataDir):
     return training_view(data, Selection(), SIZE, ENVIRONMENTS, val_fraction=0.25)
+
+
+@pytest.fixture(scope="session")
+def tiny_view(tiny_data):
+    """The tiny episodes' training view, at 32x24."""
+    return view_of(tiny_data)
 
 
 def tiny_config(variant="smil", **kw):
