@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.commands.common import add_data_arg, int_list, positive_int
+from app.commands.common import add_data_arg, image_size, int_list, positive_int
 from app.dart_noise import MAX_ALPHA
 from errors import UsageError
 
@@ -27,6 +27,10 @@ def register(sub) -> None:
     p.add_argument("--epochs", type=positive_int)
     p.add_argument("--per-task", action="store_true", help="also estimate Σ per task")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH",
+                   help="the camera's recorded size (as smil collect)")
+    p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
+                   help="random: every demonstration under its own materials and light (as smil collect)")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     add_data_arg(p)
     p.set_defaults(run=run)
@@ -50,7 +54,7 @@ def run(args) -> int:
 
     plan = DartPlan(iterations=args.iterations, episodes=args.episodes_per_iteration,
                     alpha=args.alpha, preset=args.preset, epochs=args.epochs,
-                    per_task=args.per_task, seed=args.seed)
+                    per_task=args.per_task, seed=args.seed, size=args.size, appearance=args.appearance)
     floors = [load_map(args.map)]
     data = DataDir(args.data)
     done = [it.iteration for it in data.catalog.dart_iterations()]

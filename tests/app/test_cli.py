@@ -1,19 +1,11 @@
 """The `smil` command as a user runs it: outputs, JSON on stdout only, exit code 2."""
 
 import json
-import subprocess
-import sys
 
 import pytest
 from PIL import Image
 
-
-def smil(*args, check=True):
-    p = subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True,
-                       timeout=300)
-    if check:
-        assert p.returncode == 0, p.stderr
-    return p
+from tests.cli import smil
 
 
 def test_sim_render_writes_a_png_of_the_requested_size(tmp_path):
@@ -73,10 +65,13 @@ def test_bench_reports_ratios_against_a_baseline():
 
 
 def test_train_takes_the_flip_and_colour_settings_into_the_checkpoint(tmp_path):
+    from storage.datadir import DataDir
+    from tests.storage.helpers import TASKS, record
     from trainer.checkpoint import load_checkpoint
 
     data = tmp_path / "data"
-    smil("collect", "--map", "floor3", "--episodes", "1", "--size", "64x48", "--data", str(data))
+    for task in TASKS:  # a short episode of each task (what is recorded is not the point here)
+        record(DataDir(data), n=30, task=task)
     smil("train", "--data", str(data), "--max-steps", "1", "--flip-tasks", "all", "--no-colour",
          "--out", str(tmp_path / "a.ckpt"))
     smil("train", "--data", str(data), "--max-steps", "1", "--flip-tasks", "none",

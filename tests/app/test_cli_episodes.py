@@ -1,20 +1,10 @@
 """`smil collect` and `smil episodes` as a user runs them."""
 
 import json
-import os
-import subprocess
-import sys
 
 import pytest
 
-
-def smil(*args, check=True):
-    env = {k: v for k, v in os.environ.items() if k != "SMIL_DATABASE_URL"}
-    p = subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True,
-                       timeout=300, env=env)
-    if check:
-        assert p.returncode == 0, p.stderr
-    return p
+from tests.cli import smil, smil_here
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +17,7 @@ def collected(tmp_path_factory):
 
 
 def test_collect_records_and_catalogues_expert_episodes(collected):
-    eps = json.loads(smil("episodes", "list", "--data", str(collected), "--json").stdout)
+    eps = json.loads(smil_here("episodes", "list", "--data", str(collected), "--json").stdout)
     assert sorted(e["task"] for e in eps) == ["to_classroom"] * 2 + ["to_hallway"] * 2
     for e in eps:
         assert e["mode"] == "expert" and e["robot"] == "sim" and e["map"] == "floor3"
@@ -38,26 +28,26 @@ def test_collect_records_and_catalogues_expert_episodes(collected):
 
 def test_edit_commands_round_trip(collected, tmp_path):
     d = str(collected)
-    eps = json.loads(smil("episodes", "list", "--data", d, "--task", "to_hallway", "--json").stdout)
+    eps = json.loads(smil_here("episodes", "list", "--data", d, "--task", "to_hallway", "--json").stdout)
     eid = eps[0]["id"]
-    shown = json.loads(smil("episodes", "trim", eid, "--start", "10", "--end", "60", "--data", d,
+    shown = json.loads(smil_here("episodes", "trim", eid, "--start", "10", "--end", "60", "--data", d,
                             "--json").stdout)
     assert shown["used_frames"] == [10, 60]
-    shown = json.loads(smil("episodes", "relabel", eid, "--task", "traverse_classroom", "--data", d,
+    shown = json.loads(smil_here("episodes", "relabel", eid, "--task", "traverse_classroom", "--data", d,
                             "--json").stdout)
     assert shown["task"] == "traverse_classroom" and shown["task_index"] == 1
-    smil("episodes", "mark-env", eid, "--frame", "20", "--data", d)
-    smil("episodes", "delete", eid, "--data", d)
-    listed = json.loads(smil("episodes", "list", "--data", d, "--json").stdout)
+    smil_here("episodes", "mark-env", eid, "--frame", "20", "--data", d)
+    smil_here("episodes", "delete", eid, "--data", d)
+    listed = json.loads(smil_here("episodes", "list", "--data", d, "--json").stdout)
     assert eid not in [e["id"] for e in listed]
-    smil("episodes", "restore", eid, "--data", d)
+    smil_here("episodes", "restore", eid, "--data", d)
     out = tmp_path / "trimmed.mcap"
-    smil("episodes", "export", eid, "--out", str(out), "--data", d)
+    smil_here("episodes", "export", eid, "--out", str(out), "--data", d)
     assert out.stat().st_size > 0
-    before = json.loads(smil("episodes", "show", eid, "--data", d, "--json").stdout)
-    rebuilt = json.loads(smil("episodes", "rebuild", "--data", d, "--json").stdout)
+    before = json.loads(smil_here("episodes", "show", eid, "--data", d, "--json").stdout)
+    rebuilt = json.loads(smil_here("episodes", "rebuild", "--data", d, "--json").stdout)
     assert rebuilt["episodes"] == 4 and rebuilt["skipped"] == [] and rebuilt["moved_aside"] is None
-    after = json.loads(smil("episodes", "show", eid, "--data", d, "--json").stdout)
+    after = json.loads(smil_here("episodes", "show", eid, "--data", d, "--json").stdout)
     before.pop("updated_at"), after.pop("updated_at")
     assert after == before
 
@@ -67,21 +57,21 @@ def test_edit_commands_round_trip(collected, tmp_path):
     (["episodes", "relabel", "nope", "--task", "fly"], "invalid choice"),
 ])
 def test_errors_exit_2(collected, args, words):
-    p = smil(*args, "--data", str(collected), check=False)
+    p = smil_here(*args, "--data", str(collected), check=False)
     assert p.returncode == 2 and words in p.stderr and "Traceback" not in p.stderr
 
 
 def test_bad_trim_exits_2_naming_the_range(collected):
     d = str(collected)
-    eid = json.loads(smil("episodes", "list", "--data", d, "--json").stdout)[0]["id"]
-    p = smil("episodes", "trim", eid, "--start", "50", "--end", "10", "--data", d, check=False)
+    eid = json.loads(smil_here("episodes", "list", "--data", d, "--json").stdout)[0]["id"]
+    p = smil_here("episodes", "trim", eid, "--start", "50", "--end", "10", "--data", d, check=False)
     assert p.returncode == 2 and "trim 50..10 does not fit" in p.stderr
 
 
 def test_dart_loop_records_each_iteration(tmp_path):
     data = tmp_path / "data"
     p = smil("dart", "--map", "floor3", "--iterations", "1", "--episodes-per-iteration", "2",
-             "--epochs", "1", "--data", str(data), "--json")
+             "--epochs", "1", "--size", "64x48", "--data", str(data), "--json")
     (it,) = json.loads(p.stdout)["iterations"]
     assert it["trace_alpha"] == pytest.approx(2.0 / it["horizon"], rel=1e-3)
     from storage.catalog import Catalog
@@ -94,13 +84,13 @@ def test_dart_loop_records_each_iteration(tmp_path):
     listed = Catalog(f"sqlite:///{data / 'smil.db'}").checkpoint(rows[1].checkpoint_id)
     assert rows[1].checkpoint_id.startswith("dart-2") and (data / listed.path).is_file()
     assert it["checkpoint_id"] == rows[1].checkpoint_id
-    eps = json.loads(smil("episodes", "list", "--data", str(data), "--json").stdout)
+    eps = json.loads(smil_here("episodes", "list", "--data", str(data), "--json").stdout)
     assert {e["dart_iteration"] for e in eps} == {0} and len(eps) == 8
     again = smil("dart", "--map", "floor3", "--iterations", "1", "--episodes-per-iteration", "1",
                  "--data", str(data), check=False)  # a second run on the same folder
     assert again.returncode == 2 and "already holds DART iterations 0 to 1" in again.stderr
     assert "Traceback" not in again.stderr
-    assert len(json.loads(smil("episodes", "list", "--data", str(data), "--json").stdout)) == 8
+    assert len(json.loads(smil_here("episodes", "list", "--data", str(data), "--json").stdout)) == 8
 
 
 def test_collect_a_dart_iteration_with_its_sigma_from_the_catalog(tmp_path):
@@ -113,7 +103,7 @@ def test_collect_a_dart_iteration_with_its_sigma_from_the_catalog(tmp_path):
                                             sigma_hat=sigma, sigma_alpha=sigma))
     smil("collect", "--map", "floor3", "--episodes", "1", "--tasks", "traverse_hallway",
          "--size", "64x48", "--dart-iteration", "1", "--data", str(data))
-    (ep,) = json.loads(smil("episodes", "list", "--data", str(data), "--json").stdout)
+    (ep,) = json.loads(smil_here("episodes", "list", "--data", str(data), "--json").stdout)
     assert ep["dart_iteration"] == 1
     with DataDir(data).open_episode(ep["id"]) as view:
         frames = list(view.frames())

@@ -13,7 +13,8 @@ from app.cli import build_parser
 from app.episode_ops import OPERATIONS, Delete, MarkEnvironment, Notes, Relabel, op_name
 from storage.datadir import DataDir
 from tests.app.conftest import TOKEN
-from tests.app.test_cli_episodes import collected, smil  # noqa: F401 - the fixture
+from tests.app.test_cli_episodes import collected  # noqa: F401 - the fixture
+from tests.cli import smil_here
 from tests.storage.helpers import record
 
 HEADERS = {"Authorization": f"Bearer {TOKEN}"}
@@ -91,14 +92,14 @@ def test_operations_check_themselves_in_python_too(tmp_path):
 
 def test_the_notes_and_clear_subcommands(collected):  # noqa: F811 - the fixture
     d = str(collected)
-    eid = json.loads(smil("episodes", "list", "--data", d, "--json").stdout)[0]["id"]
-    shown = json.loads(smil("episodes", "notes", eid, "--text", "wheel slipped", "--data", d,
+    eid = json.loads(smil_here("episodes", "list", "--data", d, "--json").stdout)[0]["id"]
+    shown = json.loads(smil_here("episodes", "notes", eid, "--text", "wheel slipped", "--data", d,
                             "--json").stdout)
     assert shown["notes"] == "wheel slipped"
-    smil("episodes", "mark-env", eid, "--frame", "3", "--data", d)
-    shown = json.loads(smil("episodes", "mark-env", eid, "--clear", "--data", d, "--json").stdout)
+    smil_here("episodes", "mark-env", eid, "--frame", "3", "--data", d)
+    shown = json.loads(smil_here("episodes", "mark-env", eid, "--clear", "--data", d, "--json").stdout)
     assert shown["env_change"] is None
-    p = smil("episodes", "mark-env", eid, "--data", d, check=False)
+    p = smil_here("episodes", "mark-env", eid, "--data", d, check=False)
     assert p.returncode == 2 and "give either" in p.stderr
 
 

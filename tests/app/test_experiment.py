@@ -2,11 +2,10 @@
 trial of one task), and resumed from its finished steps."""
 
 import json
-import os
-import subprocess
-import sys
 
 import pytest
+
+from tests.cli import smil as run_smil
 
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
@@ -14,9 +13,7 @@ TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes
 
 
 def smil(*args):
-    env = {k: v for k, v in os.environ.items() if k != "SMIL_DATABASE_URL"}
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True,
-                          text=True, timeout=600, env=env)
+    return run_smil(*args, check=False, timeout=600)
 
 
 def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):

@@ -3,6 +3,7 @@ recorded set, watch its curve grow, deploy its checkpoint and see the robot driv
 
 from __future__ import annotations
 
+import shutil
 import time
 
 import pytest
@@ -73,7 +74,11 @@ def test_train_watch_the_curve_deploy_and_drive(page, server):
     assert server.status()["mode"] == "autonomous"
 
 
-def test_evaluate_a_checkpoint_on_test_floors_including_a_generated_one(page, server):
+def test_evaluate_a_checkpoint_on_test_floors_including_a_generated_one(page, server, generated_floor_3):
+    # made once a session (test_jobs' evaluation makes and keeps it in its own folder)
+    maps = server.state.data.root / "maps"
+    maps.mkdir(exist_ok=True)
+    shutil.copy(generated_floor_3, maps / generated_floor_3.name)
     row = page.locator("#checkpoints-table tbody tr").first
     row.wait_for()
     page.locator("#c-eval-trials").fill("1")

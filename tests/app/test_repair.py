@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 
 import pytest
 
@@ -17,16 +15,11 @@ from bench.faults import DAMAGE, damage_catalog
 from storage.catalog import CatalogDamaged
 from storage.datadir import DataDir
 from storage.models import Episode
+from tests.cli import smil, smil_here
 from tests.storage.helpers import record
 from trainer.checkpoint import save_checkpoint
 from trainer.config import make_config
 from trainer.models import build_model
-
-
-def smil(*args):
-    env = {k: v for k, v in os.environ.items() if k != "SMIL_DATABASE_URL"}
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True,
-                          text=True, timeout=120, env=env)
 
 
 @pytest.fixture
@@ -59,10 +52,10 @@ def test_a_damaged_catalog_says_what_to_run_and_repair_rebuilds_it(folder, how):
     damage_catalog(folder / "smil.db", how)
     with pytest.raises(CatalogDamaged):
         DataDir(folder)
-    p = smil("episodes", "list", "--data", str(folder))
+    p = smil("episodes", "list", "--data", str(folder), check=False)
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and f"smil repair --data {folder}" in p.stderr
-    p = smil("repair", "--data", str(folder), "--json")
+    p = smil_here("repair", "--data", str(folder), "--json", check=False)
     assert p.returncode == 0, p.stderr
     report = json.loads(p.stdout)
     assert report["moved_aside"] and os.path.exists(report["moved_aside"])  # kept, not deleted
