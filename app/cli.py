@@ -19,6 +19,7 @@ from app.commands import (
     train_cmd,
     worker_cmd,
 )
+from app.parent_watch import watch_parent_if_asked
 from errors import SmilError
 from storage.catalog import CatalogDamaged
 
@@ -35,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    watch_parent_if_asked()  # a job's process ends with the server or worker that runs it
     args = build_parser().parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # a command may run itself again
     try:

@@ -26,6 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 
 from app.checkpoints import checkpoint_path, new_id, register_checkpoint
 from app.http_edge import Seed
+from app.parent_watch import runner_env
 from errors import SmilError
 from sim.tasks import TASK_INDEX, TASKS
 from storage.datadir import DataDir
@@ -369,7 +370,8 @@ class JobRunner:
                 with open(paths.log, "ab") as err, open(paths.stdout, "wb") as out:
                     proc = subprocess.Popen(self.command + argv, stdout=out, stderr=err,
                                             stdin=subprocess.DEVNULL, start_new_session=True,
-                                            env=os.environ | {"PYTHONUNBUFFERED": "1",
+                                            env=os.environ | runner_env() | {
+                                                              "PYTHONUNBUFFERED": "1",
                                                               JOB_ENV: job_id,
                                                               # the server's own catalog, wherever
                                                               "SMIL_DATABASE_URL": self.data.catalog.url})

@@ -148,19 +148,15 @@ def test_a_worker_killed_mid_job_leaves_it_interrupted_and_retryable(server, wor
             for j in c.get("/api/jobs").json():
                 if j["status"] == "queued":
                     assert c.delete(f"/api/jobs/{j['id']}").json()["status"] == "cancelled"
-        # the same folder's next worker stops the orphaned training first
+        # its training does not go on without it: it stops itself (app/parent_watch.py)
         from storage.catalog import Catalog
 
         orphan = Catalog(f"sqlite:///{folder / 'smil.db'}").jobs()[-1].pid
-        assert orphan is not None and os.path.exists(f"/proc/{orphan}")
-        again = start_worker(server, folder, name="doomed")
-        try:
-            deadline = time.monotonic() + 30
-            while os.path.exists(f"/proc/{orphan}") and _alive(orphan) and time.monotonic() < deadline:
-                time.sleep(0.2)
-            assert not _alive(orphan)
-        finally:
-            stop(again)
+        assert orphan is not None
+        deadline = time.monotonic() + 30
+        while _alive(orphan) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not _alive(orphan)
     finally:
         stop(proc)
 
