@@ -8,6 +8,8 @@ import subprocess
 import sys
 import time
 
+from tests.app.test_worker import _alive
+
 CHILD = ("from app.parent_watch import watch_parent_if_asked; import time; "
          "print(watch_parent_if_asked(), flush=True); time.sleep(60)")
 # a runner that starts the child with runner_env(), says its pid and whether it watches, and dies
@@ -19,14 +21,6 @@ child = subprocess.Popen([sys.executable, "-c", {CHILD!r}], env=os.environ | run
 print(child.pid, child.stdout.readline().strip(), flush=True)
 os._exit(0)
 """
-
-
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split()[2] != "Z"
-    except OSError:
-        return False
 
 
 def test_a_job_stops_itself_when_its_runner_dies():
