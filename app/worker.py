@@ -171,6 +171,7 @@ class Worker:
             text, log_next = _read_from(self.runner.paths(local.id).log, log_at)
             try:
                 cancel = self._report(job_id, events, text)
+                beat.reported()
                 events_at, log_at = events_next, log_next
             except httpx.HTTPError as e:  # the server is away: keep running, tell it later
                 log.warning("cannot report %s (%s)", job_id, e)
@@ -226,13 +227,16 @@ class Worker:
 
 class Heartbeat:
     """Reports "still here" every `report_s` from its own thread while a job is held, so
-    a long fetch or upload never looks like a dead worker; notes a cancel or a lost job."""
+    a long fetch or upload never looks like a dead worker; notes a cancel or a lost job.
+    While the job runs, the worker's own reports of its events renew the lease: the beat
+    skips a turn after one (`reported`), so the server hears from the worker once a turn."""
 
     def __init__(self, config: WorkerConfig, job_id: str):
         self.config, self.job_id = config, job_id
         self.cancel = False
         self.gone: str | None = None
         self._stop = threading.Event()
+        self._last_report = 0.0  # time.monotonic() of the worker's last report of this job
         self._thread = threading.Thread(target=self._beat, name=f"heartbeat-{job_id}", daemon=True)
 
     def __enter__(self) -> Heartbeat:
@@ -243,10 +247,15 @@ class Heartbeat:
         self._stop.set()
         self._thread.join(timeout=10)
 
+    def reported(self) -> None:
+        self._last_report = time.monotonic()
+
     def _beat(self) -> None:
         with httpx.Client(base_url=self.config.server.rstrip("/"), timeout=10,
                           headers={"Authorization": f"Bearer {self.config.token}"}) as http:
             while not self._stop.wait(self.config.report_s):
+                if time.monotonic() - self._last_report < self.config.report_s:
+                    continue  # the worker's own report renewed the lease this turn
                 try:
                     r = http.post("/api/workers/report", json={"job_id": self.job_id,
                                                                "worker": self.config.name})

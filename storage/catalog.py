@@ -91,21 +91,19 @@ class Catalog:
     # -- episodes ----------------------------------------------------------------------
     def put_episode(self, ep: Episode) -> Episode:
         ep.updated_at = utcnow()
-        for attempt in (0, 1):
-            with self.session() as s:
-                try:
-                    merged = s.merge(ep)  # a SELECT, then an INSERT or an UPDATE
-                    s.commit()
-                except IntegrityError:
-                    # another process inserted this id between the two (its recorder, or its
-                    # adoption of the same finished file): the row exists now, so update it
-                    s.rollback()
-                    if attempt:
-                        raise
-                    continue
-                s.refresh(merged)
-                return merged
-        raise AssertionError("unreachable")
+        try:
+            return self._merge(ep)  # a SELECT, then an INSERT or an UPDATE
+        except IntegrityError:
+            # another process inserted this id between the two (its recorder, or its adoption
+            # of the same finished file): the row exists now, so the second try updates it
+            return self._merge(ep)
+
+    def _merge(self, ep: Episode) -> Episode:
+        with self.session() as s:
+            merged = s.merge(ep)
+            s.commit()
+            s.refresh(merged)
+            return merged
 
     def episode(self, episode_id: str) -> Episode:
         with self.session() as s:
