@@ -77,6 +77,7 @@ class JobOut(BaseModel):
     pid: int | None
     runs_on: Literal["local", "worker"]  # this server's runner, or a `smil worker`
     worker: str | None  # the worker running it
+    server: str | None  # the server whose runner runs a local job (smil serve --name)
     heartbeat_at: datetime | None  # the worker's last report
     cancel_requested: bool
     created_at: datetime

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import socket
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,6 +33,9 @@ class ServeConfig:
     max_throttle: float = 1.0
     jobs_run_on: str = "local"  # where a job from the page runs: here, or on a `smil worker`
     worker_lease_s: float = LEASE_S  # a worker this long silent has lost its job
+    # this server's name on its local jobs in the catalog; None: host:port. Servers that
+    # share a catalog (PostgreSQL) need different names; a restart keeps its name.
+    name: str | None = None
 
 
 def build(config: ServeConfig, token: str | None = None):
@@ -52,7 +56,8 @@ def build(config: ServeConfig, token: str | None = None):
     def after_job(job) -> None:  # "train and deploy": the checkpoint drives when it is good
         deploy_after_training(data.catalog, data.root, loop, job)
 
-    jobs = JobRunner(data, on_done=after_job, runs_on=config.jobs_run_on)
+    jobs = JobRunner(data, on_done=after_job, runs_on=config.jobs_run_on,
+                     server=config.name or f"{socket.gethostname()}:{config.port}")
     state = AppState(robot=robot, data=data, loop=loop, teleop=teleop, hub=hub,
                      guard=Guard(token, origins_for(config.host, config.port)), jobs=jobs,
                      remote=WorkerJobs(jobs, lease_s=config.worker_lease_s))

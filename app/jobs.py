@@ -13,6 +13,7 @@ import json
 import logging
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -253,9 +254,12 @@ JOB_KINDS = {"train": TrainJob(), "eval": EvalJob(), "dart_estimate": DartEstima
 # -- running them -----------------------------------------------------------------------------
 class JobRunner:
     def __init__(self, data: DataDir, on_done: Callable[[Job], None] | None = None,
-                 command: list[str] | None = None, runs_on: str = "local"):
+                 command: list[str] | None = None, runs_on: str = "local",
+                 server: str | None = None):
         self.data = data
         self.runs_on = runs_on  # where a job runs unless its request says
+        # this runner's name on its local jobs: servers sharing a catalog tell theirs apart
+        self.server = server or socket.gethostname()
         self.on_done = on_done  # called from the watcher thread when a job ends well, before
         # it is stored as done: it may add to the job's result
         self.command = command or [sys.executable, "-m", "app.cli"]
@@ -275,11 +279,16 @@ class JobRunner:
     def checkpoint_path(self, checkpoint_id: str) -> Path:
         return checkpoint_path(self.data, checkpoint_id)
 
+    def _owns(self, job: Job) -> bool:
+        """A local job of this server's (one from before jobs were named: the one server's)."""
+        return job.runs_on == "local" and job.server in (self.server, None)
+
     def _interrupt_leftovers(self) -> None:
-        """Jobs a previous server left running or queued here are not watched by anyone
-        now. A worker's jobs are the worker's: its heartbeat decides (app.remote_jobs)."""
+        """Jobs a previous run of this server left running or queued are not watched by
+        anyone now. Another server's local jobs are that server's, even in a shared catalog;
+        a worker's jobs are the worker's: its heartbeat decides (app.remote_jobs)."""
         for job in self.data.catalog.jobs():
-            if job.status not in FINAL and job.runs_on == "local":
+            if job.status not in FINAL and self._owns(job):
                 if job.pid and job.status == "running" and _is_job_process(job.pid, job.id):
                     _terminate_group(job.pid, signal.SIGTERM)  # orphaned by a crashed server
                 job.status, job.error = "interrupted", "the server stopped while it ran"
@@ -303,6 +312,7 @@ class JobRunner:
         paths.dir.mkdir(parents=True)
         (paths.dir / "argv.json").write_text(json.dumps(argv))
         job = Job(id=job_id, kind=kind, params=p.model_dump(), status="queued", runs_on=runs_on,
+                  server=self.server if runs_on == "local" else None,
                   log_path=str(paths.log.relative_to(self.data.root)))
         self.data.catalog.put(job)
         if runs_on == "local":
@@ -317,6 +327,9 @@ class JobRunner:
             raise JobError(f"job {job_id} has already ended ({job.status})")
         if job.runs_on == "worker":
             return self._cancel_on_worker(job)
+        if not self._owns(job):
+            raise JobError(f"job {job_id} runs on server {job.server}: cancel it from that "
+                           "server's page")
         with self._lock:
             if job_id in self._queue:
                 self._queue.remove(job_id)

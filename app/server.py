@@ -246,7 +246,7 @@ def create_app(state: AppState) -> FastAPI:
             state.loop.takeover.hold_s = body.takeover_hold_s
         return _teleop_limits(state)
 
-    app.include_router(meta.router(state.robot.kind, auth, state.jobs.runs_on))
+    app.include_router(meta.router(state.robot.kind, auth, state.jobs.runs_on, state.jobs.server))
     app.include_router(episodes.router(state.data, auth))
     app.include_router(jobs.router(state.jobs, auth, may_change))
     app.include_router(policy.router(state.jobs, state.loop, auth, driver))

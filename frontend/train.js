@@ -3,7 +3,7 @@
 // and cancel; checkpoints with metrics, upload, deploy, evaluate, roll back.
 "use strict";
 
-const jobsView = { selected: null, abort: null, chart: null, points: 0, logTimer: null };
+const jobsView = { selected: null, abort: null, chart: null, points: 0, logTimer: null, server: null };
 
 META.then((meta) => {
   for (const t of meta.tasks) {
@@ -14,6 +14,7 @@ META.then((meta) => {
   fillSelect($("t-variant"), meta.variants);
   fillSelect($("t-preset"), meta.presets);
   $("t-runs-on").value = meta.jobs_run_on;  // where this server runs jobs unless told
+  jobsView.server = meta.server;
 });
 
 // the floors episodes were recorded on, all ticked: untick one to train without it
@@ -103,9 +104,10 @@ function resultText(j) {
   return "";
 }
 
-// where a job runs: here, on the worker that claimed it, or waiting for a worker to
+// where a job runs: here, on another server sharing the catalog, on the worker that
+// claimed it, or waiting for a worker to
 function runsOnText(j) {
-  if (j.runs_on === "local") return "this machine";
+  if (j.runs_on === "local") return !j.server || j.server === jobsView.server ? "this machine" : `server ${esc(j.server)}`;
   return j.worker ? `worker ${esc(j.worker)}` : "a worker (waiting)";
 }
 

@@ -97,6 +97,8 @@ class Job(SQLModel, table=True):
     status: str = Field(default="queued", index=True)  # queued, running, done, failed, ...
     runs_on: str = "local"  # "local": the server's own runner; "worker": a `smil worker` claims it
     worker: str | None = None  # the worker that claimed it
+    # the server whose runner runs a local job: a server sharing the catalog leaves it alone
+    server: str | None = None
     heartbeat_at: datetime | None = None  # the worker's last word (a silent worker is gone)
     cancel_requested: bool = False  # cancelled from the page: the worker stops it
     params: dict = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))

@@ -27,6 +27,9 @@ def register(sub) -> None:
                         "on a `smil worker` that claims them (docs/deploy.md)")
     p.add_argument("--worker-lease", type=float, default=None, metavar="S",
                    help="a worker silent this long has its job marked interrupted (default 30)")
+    p.add_argument("--name", default=None,
+                   help="this server's name on its jobs in the catalog (default: host:port); "
+                        "servers sharing one catalog need different names")
     add_data_arg(p)
     p.set_defaults(run=run)
 
@@ -46,7 +49,7 @@ def run(args) -> int:
     config = ServeConfig(robot=robot_config(args), host=args.host, port=args.port,
                          data=args.data, rate_hz=args.rate, viser=not args.no_viser,
                          viser_port=args.viser_port, max_throttle=args.max_throttle,
-                         jobs_run_on=args.jobs)
+                         jobs_run_on=args.jobs, name=args.name)
     if args.worker_lease is not None:
         if not args.worker_lease > 0:
             raise UsageError(f"--worker-lease must be positive, got {args.worker_lease}")

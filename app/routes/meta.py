@@ -26,15 +26,17 @@ class Meta(BaseModel):
     job_kinds: list[str]
     robot: str  # the backend this server drives
     jobs_run_on: str  # where a job runs unless it says: "local" (here) or "worker"
+    server: str  # this server's name on its local jobs (smil serve --name)
 
 
-def router(robot_kind: str, auth, jobs_run_on: str = "local") -> APIRouter:
+def router(robot_kind: str, auth, jobs_run_on: str = "local", server: str = "") -> APIRouter:
     r = APIRouter(dependencies=[auth])
     meta = Meta(tasks=list(TASKS), environments=list(ENVIRONMENTS), modes=list(MODES),
                 variants=list(VARIANTS), robots=list(ROBOTS),
                 presets=sorted(PRESETS, key=lambda p: p != TrainConfig.preset),  # default first
                 floors=builtin_maps(),
-                job_kinds=list(JOB_KINDS), robot=robot_kind, jobs_run_on=jobs_run_on)
+                job_kinds=list(JOB_KINDS), robot=robot_kind, jobs_run_on=jobs_run_on,
+                server=server)
 
     @r.get("/api/meta", response_model=Meta)
     def get_meta():

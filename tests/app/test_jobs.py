@@ -79,6 +79,9 @@ def test_a_training_job_streams_its_curves_and_lists_its_checkpoint(server, trai
         assert listed["metrics"]["steps"] == events[-1]["steps"] == kinds.count("step")
         log = c.get(f"/api/jobs/{end['id']}/log").text
         assert "training view" in log and "wrote" in log
+        # which server ran it: host:port unless `smil serve --name` says
+        assert end["server"] == c.get("/api/meta").json()["server"] == server.state.jobs.server
+        assert end["server"].endswith(f":{server.url.rsplit(':', 1)[1]}")
 
 
 def test_the_training_process_is_not_the_server_and_runs_niced(server):
@@ -248,6 +251,39 @@ def test_a_restarted_server_marks_orphaned_jobs_interrupted_and_stops_them(tmp_p
     finally:
         orphan.kill()
         stranger.kill()
+
+
+def test_servers_sharing_a_catalog_interrupt_only_their_own_leftovers(tmp_path, catalog_url):
+    """Two servers on one catalog (PostgreSQL in a lab, and SQLite): one starting leaves the
+    other's running and queued jobs alone and will not cancel them; the owner's restart
+    interrupts them."""
+    import subprocess
+    import sys
+
+    from app.jobs import JOB_ENV, JobError, JobRunner
+    from storage.datadir import DataDir
+    from storage.models import Job
+
+    lab_a = DataDir(tmp_path / "a", database=catalog_url)
+    lab_b = DataDir(tmp_path / "b", database=catalog_url)
+    busy = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
+                            start_new_session=True, env=os.environ | {JOB_ENV: "train-a"})
+    try:
+        lab_a.catalog.put(Job(id="train-a", kind="train", status="running", pid=busy.pid,
+                              server="lab-a:8000"))
+        lab_a.catalog.put(Job(id="eval-a", kind="eval", status="queued", server="lab-a:8000"))
+        b = JobRunner(lab_b, server="lab-b:8000")  # b starts while a's job runs
+        assert busy.poll() is None
+        assert {j.id: j.status for j in lab_b.catalog.jobs()} == {"train-a": "running",
+                                                                  "eval-a": "queued"}
+        with pytest.raises(JobError, match="runs on server lab-a:8000"):
+            b.cancel("train-a")
+        JobRunner(lab_a, server="lab-a:8000")  # a restarts: its leftovers are its own
+        assert busy.wait(timeout=10) != 0
+        assert {j.id: j.status for j in lab_b.catalog.jobs()} == {"train-a": "interrupted",
+                                                                  "eval-a": "interrupted"}
+    finally:
+        busy.kill()
 
 
 @pytest.mark.parametrize(("val_loss", "words"), [(0.5, "cannot deploy broken"),

@@ -99,13 +99,17 @@ def test_a_local_job_still_runs_here_beside_the_workers(server, worker):
 
 
 def test_the_page_shows_where_each_job_runs_and_queues_for_workers_by_default(browser, server, worker):
+    from storage.models import Job
     from tests.app.conftest import open_page
 
+    # a job another server sharing this catalog ran on its own machine
+    server.state.data.catalog.put(Job(id="train-elsewhere", kind="train", status="done",
+                                      runs_on="local", server="lab-b:8001"))
     for page in open_page(browser, server, "train"):
         page.wait_for_function("document.getElementById('t-runs-on').value === 'worker'")
-        page.wait_for_function("document.querySelectorAll('#jobs-table td.runs-on').length >= 3")
+        page.wait_for_function("document.querySelectorAll('#jobs-table td.runs-on').length >= 4")
         where = page.locator("#jobs-table td.runs-on").all_inner_texts()
-        assert "worker gpu-box" in where and "this machine" in where
+        assert "worker gpu-box" in where and "this machine" in where and "server lab-b:8001" in where
 
 
 def test_a_cancel_from_the_api_reaches_the_worker(server, worker):

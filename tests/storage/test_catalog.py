@@ -58,7 +58,7 @@ def test_schema_is_versioned_by_alembic(data_on_both):
     data = data_on_both
     with data.catalog.engine.connect() as c:
         version = c.execute(sqlalchemy.text("select version_num from alembic_version")).scalar()
-    assert version == "0005"
+    assert version == "0006"
     Catalog(data.catalog.url)  # opening again migrates nothing and keeps the data
 
 
@@ -89,6 +89,7 @@ def test_an_older_catalog_is_upgraded_in_place_keeping_its_rows(catalog_url):
     catalog = Catalog(url)
     job = catalog.job("j1")
     assert (job.kind, job.status, job.result, job.pid) == ("train", "done", None, None)
+    assert (job.runs_on, job.server) == ("local", None)  # 0005 and 0006: a first release's job
     ep = catalog.episode("e1")
     assert (ep.frames, ep.interventions, ep.intervention_spans, ep.autonomy) == (40, 0, [], None)
 
