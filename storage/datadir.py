@@ -20,7 +20,7 @@ from storage.mcap_file import EpisodeFile
 from storage.models import DartIteration, Episode, utcnow
 from storage.reader import EpisodeFileError, EpisodeReader, Frame
 from storage.recorder import PART_SUFFIX, Recorder, RecordingResult
-from storage.recovery import RecoveryError, salvage
+from storage.recovery import RecoveryError, claimed, salvage
 from storage.schema import MAX_DART_ITERATION, EpisodeEnd, EpisodeMeta
 
 log = logging.getLogger(__name__)
@@ -143,14 +143,18 @@ class DataDir:
         return (edits or Edits()).onto_row(row)
 
     def recover(self) -> list[Episode]:
-        """Salvage every leftover `.part` file and catalogue it as recovered."""
+        """Salvage every leftover `.part` file and catalogue it as recovered; a recording
+        that is being written (its recorder holds the file's lock) is not a leftover."""
         out = []
         for part in sorted(self.episodes_dir.glob(f"*{PART_SUFFIX}")):
-            try:
-                r = salvage(part)
-            except (RecoveryError, OSError) as e:  # OSError: a full disk; the file stays
-                log.warning("could not recover %s (kept for the next start): %s", part, e)
-                continue
+            with claimed(part) as ours:
+                if not ours:
+                    continue
+                try:
+                    r = salvage(part)
+                except (RecoveryError, OSError) as e:  # OSError: a full disk; the file stays
+                    log.warning("could not recover %s (kept for the next start): %s", part, e)
+                    continue
             log.warning("recovered %s: %d frames", r.path.name, r.end.frames)
             out.append(self.catalog.put_episode(self._row(r.meta, r.end, r.path, r.file_size)))
         return out

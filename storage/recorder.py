@@ -1,13 +1,16 @@
 """The recorder: a writer thread behind a bounded queue, so the caller never waits on disk.
 
 `put(frame)` never blocks: when the queue is full the frame is dropped and counted (the
-target is zero). The file is `<id>.mcap.part` until `finish()` renames it to `<id>.mcap`.
+target is zero). The file is `<id>.mcap.part` until `finish()` renames it to `<id>.mcap`, and locked (flock)
+while it is written: another process opening the data folder (a job, a second recorder)
+leaves a live recording alone and salvages only the `.part` files nobody holds.
 Chunks are closed and handed to the OS every `flush_interval_s` of recording time, so a
 crash loses at most that much (see `storage.recovery`).
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import queue
 import threading
@@ -58,6 +61,8 @@ class Recorder:
         self._error: BaseException | None = None
         self._stream = open(self.part_path, "xb")  # noqa: SIM115 - closed by the thread
         try:
+            # held until the file is renamed or the writer fails (storage.recovery.claimed)
+            fcntl.flock(self._stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
             self._file = EpisodeFile(self._stream, meta, writeback=True)
             self._file.flush()  # header, schemas, channels and metadata are on disk at once
         except OSError:  # no room even for the header: nothing worth keeping
@@ -129,6 +134,6 @@ class Recorder:
         duration = round(self._file.duration_s(self.period_s), 6)
         end = self._file.finish(EpisodeEnd(self._file.frames, self.dropped, duration, outcome))
         os.fsync(self._stream.fileno())  # durable before the rename makes it final
+        os.replace(self.part_path, self.final_path)  # renamed while still locked
         self._stream.close()
-        os.replace(self.part_path, self.final_path)
         return RecordingResult(self.meta, self.final_path, end, self.final_path.stat().st_size)

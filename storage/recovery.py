@@ -7,7 +7,10 @@ back, and only then rename it into place and remove the `.part` file.
 
 from __future__ import annotations
 
+import fcntl
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +37,31 @@ class Recovered:
     meta: EpisodeMeta
     end: EpisodeEnd
     file_size: int
+
+
+@contextmanager
+def claimed(part: Path) -> Iterator[bool]:
+    """True while this process holds `part`'s lock: a leftover nobody writes. False when a
+    live recorder holds it (in another process, or in this one) or another opener got it
+    first and has salvaged it away."""
+    try:
+        f = open(part, "rb")  # noqa: SIM115 - closed below
+    except FileNotFoundError:
+        yield False
+        return
+    try:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        try:  # still the file at that name (not one salvaged and removed meanwhile)?
+            same = os.stat(part).st_ino == os.fstat(f.fileno()).st_ino
+        except FileNotFoundError:
+            same = False
+        yield same
+    finally:
+        f.close()
 
 
 def salvage(part: Path, period_s: float = 0.05) -> Recovered:

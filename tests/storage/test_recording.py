@@ -12,6 +12,11 @@ from storage.schema import PER_FRAME_TOPICS, TOPIC_DART, TOPIC_IMAGE, TOPIC_POSE
 from tests.storage.helpers import frame, meta, record
 
 
+@pytest.fixture
+def data(data_on_both):
+    """A finished recording's row (its frames, drops, spans) on SQLite and on PostgreSQL."""
+    return data_on_both
+
 def test_every_channel_round_trips(data):
     ep = record(data, n=40)
     assert ep.frames == 40 and ep.dropped == 0 and ep.outcome == "success"

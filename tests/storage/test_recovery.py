@@ -1,5 +1,6 @@
 """A recording killed mid-write is salvaged the next time its data folder is opened."""
 
+import fcntl
 import os
 import signal
 import subprocess
@@ -35,6 +36,10 @@ def test_sigkill_at_30fps_loses_at_most_one_second(tmp_path):
     deadline = time.monotonic() + 60
     while last < 75 and time.monotonic() < deadline:  # about 2.5 s of frames
         last = int(proc.stdout.readline())
+    # another process opening the folder meanwhile (a job, a second recorder) leaves the
+    # live recording alone: its recorder holds the file's lock
+    assert DataDir(root).recovered == [] and list((root / "episodes").glob("*.mcap.part"))
+    assert proc.poll() is None
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert list((root / "episodes").glob("*.mcap.part"))
@@ -68,16 +73,20 @@ def test_recovery_of_a_cleanly_cut_file_keeps_every_frame(tmp_path):
         time.sleep(0.01)
     time.sleep(0.05)
     rec._stream.flush()
-    # the process dies here: the .part file has 12 frames and no footer
+    # the process dies here: the .part file has 12 frames and no footer, and the kernel
+    # drops the recorder's lock on it
+    fcntl.flock(rec._stream.fileno(), fcntl.LOCK_UN)
     data = DataDir(tmp_path / "data")
     (ep,) = data.catalog.episodes()
     assert ep.recovered and ep.frames >= 11
 
 
-def test_a_finished_file_the_catalog_does_not_list_is_catalogued_at_open(data):
-    """A process killed between renaming a finished recording and cataloguing it."""
+def test_a_finished_file_the_catalog_does_not_list_is_catalogued_at_open(data_on_both):
+    """A process killed between renaming a finished recording and cataloguing it (either
+    database)."""
     from tests.storage.helpers import record
 
+    data = data_on_both
     ep = record(data, n=15)
     with data.catalog.session() as s:  # the row is gone, the file is not
         s.delete(s.get(Episode, ep.id))

@@ -10,6 +10,12 @@ from tests.storage.helpers import frame, record
 ENVS = ("hallway", "classroom")
 
 
+@pytest.fixture
+def data(data_on_both):
+    """Selections are catalog queries: each runs on SQLite and on PostgreSQL."""
+    return data_on_both
+
+
 def test_view_holds_the_used_frames_decoded_and_resized(data):
     a = record(data, n=40, task="traverse_hallway")
     record(data, n=20, task="to_hallway")
