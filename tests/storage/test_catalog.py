@@ -131,3 +131,32 @@ def test_every_table_stores_and_reads_back_its_rows_on_either_database(catalog_u
     assert (job.runs_on, job.worker, job.cancel_requested) == ("worker", "gpu", True)
     assert job.heartbeat_at.replace(tzinfo=UTC) == now  # stored in UTC, read back without a zone
     assert reopened.checkpoint("c1").metrics == {"val_loss": 0.01, "tasks": "a,b"}
+
+
+def test_every_filter_of_the_catalog_selects_alike_on_either_database(data_on_both):
+    """The queries the episode list, the training form and the job runners make."""
+    from storage.models import Job
+
+    data = data_on_both
+    a = record(data, n=5, task="to_hallway")
+    b = record(data, n=5, task="traverse_hallway", mode="manual", dart_iteration=2)
+    c = record(data, n=5, task="to_hallway", mode="autonomous")
+    c.map, c.interventions = "floor1", 3
+    data.catalog.put_episode(c)
+    data.edit(b.id, Delete())
+    cat = data.catalog
+    ids = lambda rows: {r.id for r in rows}  # noqa: E731
+    assert ids(cat.episodes()) == {a.id, c.id} and ids(cat.episodes(deleted=None)) == {a.id, b.id, c.id}
+    assert ids(cat.episodes(deleted=True)) == {b.id}
+    assert ids(cat.episodes(task="to_hallway")) == {a.id, c.id}
+    assert ids(cat.episodes(mode="manual", deleted=None)) == {b.id}
+    assert ids(cat.episodes(dart_iteration=2, deleted=None)) == {b.id}
+    assert ids(cat.episodes(map_name="floor1")) == {c.id}
+    assert ids(cat.episodes(interventions=True)) == {c.id}
+    assert ids(cat.episodes(interventions=False)) == {a.id}
+    for i, (status, runs_on) in enumerate([("queued", "worker"), ("running", "local"), ("queued", "local")]):
+        cat.put(Job(id=f"j{i}", kind="train", status=status, runs_on=runs_on,
+                    server="lab-a:8000" if runs_on == "local" else None))
+    assert ids(cat.jobs(status="queued")) == {"j0", "j2"} and ids(cat.jobs(runs_on="local")) == {"j1", "j2"}
+    assert ids(cat.jobs(status="queued", runs_on="worker")) == {"j0"}
+    assert cat.job("j1").server == "lab-a:8000" and cat.job("j0").server is None
