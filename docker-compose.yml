@@ -26,7 +26,7 @@ services:
     build: .
     image: smil-studio
     command: ["smil", "serve", "--robot", "sim", "--map", "floor3", "--host", "0.0.0.0",
-              "--port", "8000", "--data", "/data", "--jobs", "worker"]
+              "--port", "8000", "--data", "/data", "--jobs", "worker", "--name", "app"]
     environment:
       SMIL_TOKEN: ${SMIL_TOKEN:?set SMIL_TOKEN in .env}
       SMIL_DATABASE_URL: postgresql+psycopg://smil:${POSTGRES_PASSWORD}@db:5432/smil

@@ -33,8 +33,9 @@ class ServeConfig:
     max_throttle: float = 1.0
     jobs_run_on: str = "local"  # where a job from the page runs: here, or on a `smil worker`
     worker_lease_s: float = LEASE_S  # a worker this long silent has lost its job
-    # this server's name on its local jobs in the catalog; None: host:port. Servers that
-    # share a catalog (PostgreSQL) need different names; a restart keeps its name.
+    # this server's name on its local jobs in the catalog; None: host:data folder (a job's
+    # files are in its data folder), which a restart on another port keeps. Servers sharing
+    # a catalog (PostgreSQL) have their own data folders, so their own names.
     name: str | None = None
 
 
@@ -57,7 +58,7 @@ def build(config: ServeConfig, token: str | None = None):
         deploy_after_training(data.catalog, data.root, loop, job)
 
     jobs = JobRunner(data, on_done=after_job, runs_on=config.jobs_run_on,
-                     server=config.name or f"{socket.gethostname()}:{config.port}")
+                     server=config.name or f"{socket.gethostname()}:{Path(config.data).resolve()}")
     state = AppState(robot=robot, data=data, loop=loop, teleop=teleop, hub=hub,
                      guard=Guard(token, origins_for(config.host, config.port)), jobs=jobs,
                      remote=WorkerJobs(jobs, lease_s=config.worker_lease_s))

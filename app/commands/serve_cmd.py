@@ -28,8 +28,8 @@ def register(sub) -> None:
     p.add_argument("--worker-lease", type=float, default=None, metavar="S",
                    help="a worker silent this long has its job marked interrupted (default 30)")
     p.add_argument("--name", default=None,
-                   help="this server's name on its jobs in the catalog (default: host:port); "
-                        "servers sharing one catalog need different names")
+                   help="this server's name on its jobs in the catalog (default: host:data folder; "
+                        "name it in a container, whose host name changes)")
     add_data_arg(p)
     p.set_defaults(run=run)
 

@@ -79,9 +79,9 @@ def test_a_training_job_streams_its_curves_and_lists_its_checkpoint(server, trai
         assert listed["metrics"]["steps"] == events[-1]["steps"] == kinds.count("step")
         log = c.get(f"/api/jobs/{end['id']}/log").text
         assert "training view" in log and "wrote" in log
-        # which server ran it: host:port unless `smil serve --name` says
+        # which server ran it: host:data folder unless `smil serve --name` says
         assert end["server"] == c.get("/api/meta").json()["server"] == server.state.jobs.server
-        assert end["server"].endswith(f":{server.url.rsplit(':', 1)[1]}")
+        assert end["server"].endswith(f":{server.state.data.root.resolve()}")
 
 
 def test_the_training_process_is_not_the_server_and_runs_niced(server):
