@@ -3,7 +3,7 @@
 // and cancel; checkpoints with metrics, upload, deploy, evaluate, roll back.
 "use strict";
 
-const jobsView = { selected: null, abort: null, chart: null, points: 0, logTimer: null, server: null };
+const jobsView = { selected: null, abort: null, chart: null, points: 0, logTimer: null };
 
 META.then((meta) => {
   for (const t of meta.tasks) {
@@ -14,7 +14,6 @@ META.then((meta) => {
   fillSelect($("t-variant"), meta.variants);
   fillSelect($("t-preset"), meta.presets);
   $("t-runs-on").value = meta.jobs_run_on;  // where this server runs jobs unless told
-  jobsView.server = meta.server;
 });
 
 // the floors episodes were recorded on, all ticked: untick one to train without it
@@ -106,16 +105,17 @@ function resultText(j) {
 
 // where a job runs: here, on another server sharing the catalog, on the worker that
 // claimed it, or waiting for a worker to
-function runsOnText(j) {
-  if (j.runs_on === "local") return !j.server || j.server === jobsView.server ? "this machine" : `server ${esc(j.server)}`;
+function runsOnText(j, here) {
+  if (j.runs_on === "local") return !j.server || j.server === here ? "this machine" : `server ${esc(j.server)}`;
   return j.worker ? `worker ${esc(j.worker)}` : "a worker (waiting)";
 }
 
 async function refreshJobs() {
   const jobs = await api("GET", "/api/jobs", undefined, { quiet: true }).catch(() => []);
+  const here = (await META.catch(() => ({}))).server;  // this server's name on its jobs
   $("jobs-table").tBodies[0].innerHTML = jobs.slice(0, 30).map((j) =>
     `<tr data-id="${esc(j.id)}" class="${j.id === jobsView.selected ? "selected" : ""}"><td>${esc(j.id)}</td><td>${j.kind}</td>` +
-    `<td class="runs-on">${runsOnText(j)}</td>` +
+    `<td class="runs-on">${runsOnText(j, here)}</td>` +
     `<td class="status-${j.status}">${j.status}</td><td>${resultText(j)}</td><td>${deployText(j)}</td></tr>`).join("");
   for (const tr of $("jobs-table").tBodies[0].rows) tr.onclick = () => showJob(tr.dataset.id);
 }

@@ -102,12 +102,17 @@ def test_the_page_shows_where_each_job_runs_and_queues_for_workers_by_default(br
     from storage.models import Job
     from tests.app.conftest import open_page
 
-    # a job another server sharing this catalog ran on its own machine
-    server.state.data.catalog.put(Job(id="train-elsewhere", kind="train", status="done",
-                                      runs_on="local", server="lab-b:8001"))
+    # one job of each place (the module's other tests add theirs): this server's, a
+    # worker's, and one another server sharing this catalog ran on its own machine
+    catalog = server.state.data.catalog
+    catalog.put(Job(id="train-here", kind="train", status="done", runs_on="local",
+                    server=server.state.jobs.server))
+    catalog.put(Job(id="train-on-gpu", kind="train", status="done", runs_on="worker", worker="gpu-box"))
+    catalog.put(Job(id="train-elsewhere", kind="train", status="done", runs_on="local",
+                    server="lab-b:8001"))
     for page in open_page(browser, server, "train"):
         page.wait_for_function("document.getElementById('t-runs-on').value === 'worker'")
-        page.wait_for_function("document.querySelectorAll('#jobs-table td.runs-on').length >= 4")
+        page.wait_for_function("document.querySelectorAll('#jobs-table td.runs-on').length >= 3")
         where = page.locator("#jobs-table td.runs-on").all_inner_texts()
         assert "worker gpu-box" in where and "this machine" in where and "server lab-b:8001" in where
 
