@@ -92,18 +92,11 @@ class Catalog:
     def put_episode(self, ep: Episode) -> Episode:
         ep.updated_at = utcnow()
         try:
-            return self._merge(ep)  # a SELECT, then an INSERT or an UPDATE
+            return self.put(ep)  # a SELECT, then an INSERT or an UPDATE
         except IntegrityError:
             # another process inserted this id between the two (its recorder, or its adoption
             # of the same finished file): the row exists now, so the second try updates it
-            return self._merge(ep)
-
-    def _merge(self, ep: Episode) -> Episode:
-        with self.session() as s:
-            merged = s.merge(ep)
-            s.commit()
-            s.refresh(merged)
-            return merged
+            return self.put(ep)
 
     def episode(self, episode_id: str) -> Episode:
         with self.session() as s:
@@ -144,7 +137,7 @@ class Catalog:
                 s.add(row)
             s.commit()
 
-    # -- the other tables (filled in by the trainer and the server) ----------------------
+    # -- any row (put_episode's merge too); the other tables, filled in by the trainer and the server
     def put(self, row: SQLModel) -> SQLModel:
         with self.session() as s:
             merged = s.merge(row)
