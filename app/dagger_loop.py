@@ -51,12 +51,16 @@ def run_iteration(data: DataDir, floors: list, plan: DaggerPlan, k: int,
                          desc="DAgger 0: demonstrations")
         episodes = [e for e in data.catalog.episodes() if e.mode == "expert"]
     else:
-        episodes = _drive(data, floors, plan, k, previous, seed, log)
+        episodes = drive_under_watch(data, floors, plan, k, previous, seed, log)
     trained = _train(data, plan, k)
-    return data.catalog.put(_iteration_row(k, previous, trained, episodes))
+    return data.catalog.put(iteration_row(k, previous, trained, episodes))
 
 
-def _drive(data, floors, plan, k, checkpoint_id, seed, log) -> list[Episode]:
+def drive_under_watch(data: DataDir, floors: list, plan: DaggerPlan, k: int, checkpoint_id: str,
+                      seed: int, log=sys.stderr) -> list[Episode]:
+    """Iteration k's runs: `plan.episodes` a task, spread over the floors, the policy
+    `checkpoint_id` driving and the expert taking over where it goes wrong; the recorded
+    (catalogued) episodes."""
     from trainer.runtime import PolicyRuntime
 
     runtime = PolicyRuntime.load(checkpoint_path(data, checkpoint_id))
@@ -92,7 +96,7 @@ def _train(data: DataDir, plan: DaggerPlan, k: int) -> str:
     return checkpoint_id
 
 
-def _iteration_row(k: int, drove: str | None, trained: str, episodes: list[Episode]) -> DaggerIteration:
+def iteration_row(k: int, drove: str | None, trained: str, episodes: list[Episode]) -> DaggerIteration:
     frames = sum(e.frames for e in episodes)
     minutes = sum(e.duration_s for e in episodes) / 60
     interventions = sum(e.interventions for e in episodes)

@@ -16,6 +16,14 @@ makes tr Σ_α = α / T, and with T counted in 20 Hz control steps (about 800 a 
 α = 50 gives about 0.2, the size that taught recovery on floor 3 (docs/results.md,
 "DART against noise-free data"). `--dart-iterations 0` collects once with a fixed
 executed noise (`--noise`) instead.
+
+`--dagger-iterations D` adds HG-DAgger iterations after the demonstrations (app/dagger_loop.py):
+each trains a `smil` policy on everything collected so far, lets it drive `--dagger-runs`
+runs a task on the training floors with the scripted expert as its safety driver, and keeps
+the expert's takeovers as corrections (the policy's own frames are never trained on). Every
+variant then learns from the same demonstrations and corrections. Off by default, the
+paper's collection; on the paper protocol it was the only way of collecting that reached a
+goal on the floor never seen (docs/results.md, "The same label budget").
 """
 
 from __future__ import annotations
@@ -59,6 +67,8 @@ class Plan:
     dart_iterations: int = 3  # 0: one collection with the fixed executed noise below
     alpha: float = 50.0
     dart_epochs: int = 3  # of the policy each iteration's Σ̂ is estimated with
+    dagger_iterations: int = 0  # HG-DAgger iterations after the demonstrations
+    dagger_runs: int = 6  # per task and HG-DAgger iteration
     noise: tuple[float, float] = (0.25, 0.05)  # executed-noise standard deviations
     appearance: str = "random"
     epochs: int | None = None
@@ -156,7 +166,7 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
 
 SHARED_ACROSS_PLANS = ("variants", "train_seeds")  # each training has steps of its own
 # Fields a plan file written before they existed lacks, with what such a run did then.
-BEFORE_THEY_EXISTED = {"steer_balance": 0.0}
+BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "dagger_iterations": 0, "dagger_runs": 6}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -178,14 +188,17 @@ def _same_plan(plan: Plan, out: Path) -> None:
 
 
 def _collect_steps(plan: Plan, data_dir: Path, spec: str, out: Path, log):
-    """(name, fn) of the collection's steps: one per DART iteration, or one fixed-noise one."""
+    """(name, fn) of the collection's steps: one per DART iteration, or one fixed-noise one;
+    then one per HG-DAgger iteration."""
     if plan.dart_iterations == 0:
         yield "collect", lambda: _collect_fixed(plan, data_dir, spec, log)
-        return
-    from app.dart_loop import split_episodes
+    else:
+        from app.dart_loop import split_episodes
 
-    for k, n in enumerate(split_episodes(plan.episodes, plan.dart_iterations)):
-        yield f"collect-{k}", lambda k=k, n=n: _collect_dart(plan, data_dir, spec, out, k, n, log)
+        for k, n in enumerate(split_episodes(plan.episodes, plan.dart_iterations)):
+            yield f"collect-{k}", lambda k=k, n=n: _collect_dart(plan, data_dir, spec, out, k, n, log)
+    for k in range(1, plan.dagger_iterations + 1):
+        yield f"dagger-{k}", lambda k=k: _collect_corrections(plan, data_dir, spec, out, k, log)
 
 
 def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, episodes: int,
@@ -219,6 +232,43 @@ def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
                               noise_settings(plan.noise), seed=0, size=plan.size,
                               appearance=plan.appearance, log=log)
     return {"episodes": sum(counts.values()), "outcomes": counts}
+
+
+DAGGER_SEED = 1_000_000  # iteration k's starts: DAGGER_SEED + 100_000 k (none of DART's)
+
+
+def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, log) -> dict:
+    """HG-DAgger iteration k: a smil policy trained on everything so far drives under the
+    expert's watch. Episodes a cut-short attempt at k left are set aside first."""
+    from app.checkpoints import checkpoint_path, new_id, register_checkpoint
+    from app.collection import load_spec, set_aside
+    from app.dagger_loop import DaggerPlan, drive_under_watch, iteration_row
+    from storage.datadir import DataDir
+
+    data = DataDir(data_dir)
+    kept = {e for j in range(1, k)
+            for e in json.loads((out / "steps" / f"dagger-{j}.json").read_text())["episode_ids"]}
+    set_aside(data, [e.id for e in data.catalog.episodes() if e.mode == "autonomous" and e.id not in kept],
+              f"DAgger {k}", log)
+    checkpoint_id = new_id(f"table2-dagger{k}")
+    path = checkpoint_path(data, checkpoint_id)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    metrics = _train(plan, data_dir, spec, "smil", 0, path)["metrics"]
+    register_checkpoint(data, path, "trained", checkpoint_id)
+    dagger = DaggerPlan(iterations=plan.dagger_iterations + 1, episodes=plan.dagger_runs,
+                        preset=plan.preset, size=plan.size, appearance=plan.appearance)
+    episodes = drive_under_watch(data, load_spec(spec, data_dir / "maps", log), dagger, k,
+                                 checkpoint_id, DAGGER_SEED + 100_000 * k, log)
+    row = iteration_row(k, checkpoint_id, None, episodes)
+    row.id = next((r.id for r in data.catalog.dagger_iterations() if r.iteration == k), None)
+    row = data.catalog.put(row)  # the page's DART panel shows the iterations (an attempt's replaced)
+    summary = {key: getattr(row, key) for key in ("iteration", "checkpoint_id", "episodes", "frames",
+                                                  "interventions", "interventions_per_minute",
+                                                  "autonomy", "success_rate")}
+    print(f"table2: DAgger {k}: {row.interventions} interventions "
+          f"({row.interventions_per_minute or 0:.1f} a minute), autonomy {row.autonomy or 0:.0%}",
+          file=log)
+    return summary | {"val_loss": metrics.get("val_loss"), "episode_ids": [e.id for e in episodes]}
 
 
 def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt: Path) -> dict:
@@ -302,12 +352,16 @@ def table_markdown(table: dict) -> str:
                if "ci95_floors_seeds" in c else "")
             + (f" (paper {100 * paper[t]:.0f} %)" if t in paper else "")
             for t, c in cells.items()) + " |")
-    seeds = ["", "Per training seed (pooled over the test floors):", ""]
-    for v, by_seed in table.get("per_train_seed", {}).items():
-        if len(by_seed) > 1:
-            seeds.append(f"- {v}: " + "; ".join(
-                f"seed {s} " + " / ".join(f"{100 * r:.0f}" for r in rates.values()) + " %"
-                for s, rates in by_seed.items()))
+    seeds = [f"- {v}: " + "; ".join(f"seed {s} " + " / ".join(f"{100 * r:.0f}" for r in rates.values())
+                                   + " %" for s, rates in by_seed.items())
+             for v, by_seed in table.get("per_train_seed", {}).items() if len(by_seed) > 1]
+    corrections = [f"- DAgger {c['iteration']}: {c['episodes']} runs, {c['interventions']} interventions "
+                   f"({c['interventions_per_minute'] or 0:.1f} a minute), autonomy {c['autonomy'] or 0:.0%}"
+                   for c in table.get("collection", []) if "interventions" in c]
+    notes = "".join(f"\n{title}\n\n" + "\n".join(lines) + "\n" for title, lines in (
+        ("Per training seed (pooled over the test floors):", seeds),
+        ("HG-DAgger iterations of the collection (the expert as safety driver on the training "
+         "floors):", corrections)) if lines)
     return (f"# Table II, protocol {table['protocol']} ({table['preset']})\n\n"
             f"Trained on {', '.join(table['train_floors'])}; tested on "
             f"{', '.join(table['test_floors'])}; {table['trials_per_floor']} trials per task and "
@@ -315,4 +369,4 @@ def table_markdown(table: dict) -> str:
             f"Success rate over trials and training seeds [95 % Wilson interval over trials] "
             f"{{95 % interval over floors and training seeds, a cluster bootstrap: the one to "
             f"quote when trials on a floor end alike}}.\n\n"
-            + head + "\n".join(rows) + "\n" + ("\n".join(seeds) + "\n" if len(seeds) > 3 else ""))
+            + head + "\n".join(rows) + "\n" + notes)

@@ -43,6 +43,11 @@ def register(sub) -> None:
     t.add_argument("--alpha", type=float, default=50.0, help="DART's α (tr Σ_α = α / T)")
     t.add_argument("--dart-epochs", type=positive_int, default=3,
                    help="epochs of the policy each iteration's Σ̂ is estimated with")
+    t.add_argument("--dagger-iterations", type=non_negative_int, default=0,
+                   help="HG-DAgger iterations after the demonstrations: a smil policy drives "
+                        "under the expert's watch and its takeovers are kept (default 0)")
+    t.add_argument("--dagger-runs", type=positive_int, default=6,
+                   help="policy runs per task in each HG-DAgger iteration")
     t.add_argument("--noise", type=noise_pair, default=(0.25, 0.05), metavar="STEER[,THROTTLE]",
                    help="fixed executed noise, with --dart-iterations 0 only")
     t.add_argument("--appearance", choices=("fixed", "random"), default="random")
@@ -67,7 +72,8 @@ def run(args) -> int:
                 train_floors=args.train_floors, test_floors=args.test_floors,
                 train_seeds=args.train_seeds, trials=args.trials, episodes=args.episodes,
                 dart_iterations=args.dart_iterations, alpha=args.alpha,
-                dart_epochs=args.dart_epochs, noise=args.noise, appearance=args.appearance,
+                dart_epochs=args.dart_epochs, dagger_iterations=args.dagger_iterations,
+                dagger_runs=args.dagger_runs, noise=args.noise, appearance=args.appearance,
                 epochs=args.epochs, flip_tasks=args.flip_tasks,
                 **({} if args.steer_balance is None else {"steer_balance": args.steer_balance}),
                 tasks=args.tasks or TASKS, size=args.size)

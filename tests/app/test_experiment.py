@@ -1,5 +1,6 @@
 """`smil experiment table2` end to end on a tiny configuration (one variant, one epoch, one
-trial of one task), and resumed from its finished steps."""
+trial of one task, two DART iterations and one of HG-DAgger), and resumed from its
+finished steps."""
 
 import json
 
@@ -9,7 +10,7 @@ from tests.cli import smil as run_smil
 
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
-        "--size", "64x48"]
+        "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
 
 
 def smil(*args):
@@ -39,26 +40,48 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert (out / "fig4-durations.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
     # DART: iteration 0 without noise, iteration 1 with the Σ_α estimated after it
-    first, second = table["collection"]
+    first, second, corrected = table["collection"]
     assert first["iteration"] == 0 and second["iteration"] == 1
     assert first["estimate"]["trace_alpha"] > 0 and "estimate" not in second
     iterations = {it.iteration: it for it in DataDir(data).catalog.dart_iterations()}
     assert sorted(iterations) == [0, 1]
     assert iterations[1].sigma_alpha == first["estimate"]["sigma_alpha"]
     kept = DataDir(data).catalog.episodes(deleted=False)
-    assert sorted(e.dart_iteration for e in kept) == [0] * 8 + [1] * 4  # 2 + 1 per task
+    demos = [e for e in kept if e.mode == "expert"]
+    assert sorted(e.dart_iteration for e in demos) == [0] * 8 + [1] * 4  # 2 + 1 per task
 
-    (out / "steps" / "eval-smil-0-floor1.json").unlink()  # as if it was stopped while driving
+    # then HG-DAgger: a policy on those drove one run a task under the expert's watch
+    runs = [e for e in kept if e.mode == "autonomous"]
+    assert corrected["iteration"] == 1 and corrected["episodes"] == 4
+    assert sorted(corrected["episode_ids"]) == sorted(e.id for e in runs)
+    assert sorted(e.task for e in runs) == sorted(["traverse_hallway", "traverse_classroom",
+                                                   "to_classroom", "to_hallway"])
+    assert corrected["interventions"] == sum(e.interventions for e in runs)
+    assert all(e.autonomy is not None for e in runs)
+    [row] = DataDir(data).catalog.dagger_iterations()  # what the page's DART panel shows
+    assert row.iteration == 1 and row.checkpoint_id == corrected["checkpoint_id"]
+    assert DataDir(data).catalog.checkpoint(row.checkpoint_id) is not None
+    assert "DAgger 1: 4 runs" in (out / "table2.md").read_text()
+
+    # as if it was stopped while the policy drove under watch, and again while evaluating:
+    # the attempt's runs are set aside (restorable), the step is done again
+    (out / "steps" / "dagger-1.json").unlink()
+    (out / "steps" / "eval-smil-0-floor1.json").unlink()
     again = smil("experiment", "table2", *TINY, "--data", str(data), "--out", str(out), "--json")
     assert again.returncode == 0, again.stderr
-    assert "3 steps were already done; this run spent eval" in again.stderr
+    assert "DAgger 1: 4 episodes of an unfinished collection set aside" in again.stderr
+    assert "3 steps were already done; this run spent dagger" in again.stderr
     assert "collect" not in again.stderr.split("this run spent")[1]
     assert json.loads(again.stdout)["variants"] == table["variants"]  # the same starts, same policy
+    catalog = DataDir(data).catalog
+    assert all(catalog.episode(e.id).deleted for e in runs)
+    assert len([e for e in catalog.episodes(deleted=False) if e.mode == "autonomous"]) == 4
+    assert [r.iteration for r in catalog.dagger_iterations()] == [1]  # replaced, not doubled
 
     more = smil("experiment", "table2", *TINY, "--variants", "smil,plain", "--data", str(data),
                 "--out", str(out), "--json")  # another variant: the same data, its own steps
     assert more.returncode == 0, more.stderr
-    assert "4 steps were already done; this run spent eval" in more.stderr and "train" in more.stderr
+    assert "5 steps were already done; this run spent eval" in more.stderr and "train" in more.stderr
     both = json.loads(more.stdout)
     assert list(both["variants"]) == ["smil", "plain"]
     assert both["variants"]["smil"] == table["variants"]["smil"]
