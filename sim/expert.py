@@ -22,6 +22,12 @@ TURN_GAIN = 2.5  # rad/s of turn rate per rad of heading error
 MAX_TURN_RATE = 2.2  # rad/s
 LOOKAHEAD = 0.8  # m along the path
 FAR_LOOKAHEAD = 1.8  # m: how far ahead the follower looks for the next bend
+# To a classroom: down the middle of the hallway, as a person drives it, and off it only
+# this close to the door. The shortest way instead drifts across the hallway towards a
+# door still 15 m away, which no camera image explains: a policy learns a drift to one
+# side that hits the wall on a floor whose door is elsewhere (docs/results.md, issue 13).
+CENTRE_PENALTY = 3.0  # extra cost per metre travelled, per metre off the middle line
+DOOR_APPROACH = 2.5  # m from the door's centre where the middle line no longer matters
 GOAL_REACHED = 1.2  # m, for waypoints of the traverse tasks
 GOAL_CLEARANCE = 0.6  # m: waypoints are picked among cells at least this far from obstacles
 
@@ -179,7 +185,8 @@ class TraverseClassroomExpert(PatrolExpert):
 
 
 class ToClassroomExpert(Expert):
-    """Into the classroom whose door is nearest by path, preferring doors ahead."""
+    """Into the classroom whose door is nearest by path, preferring doors ahead; down the
+    middle of the hallway until close to the door."""
 
     def reset(self, pose) -> None:
         g = self.grid
@@ -190,9 +197,10 @@ class ToClassroomExpert(Expert):
                 continue
             allowed = g.region_mask(halls + [i])
             goal = self._inside(room, i)
-            field = g.field(goal, allowed)
-            d = float(field[g.cell(pose[0], pose[1])])
             cx, cy = room.door.center
+            off_middle = np.where(self._disk(cx, cy, DOOR_APPROACH), 0.0, g.hallway_offset)
+            field = g.field(goal, allowed, g.cost + CENTRE_PENALTY * off_middle)
+            d = float(field[g.cell(pose[0], pose[1])])
             ahead = math.cos(math.atan2(cy - pose[1], cx - pose[0]) - pose[2])
             score = d + (0.0 if ahead > 0 else 20.0)  # turning round costs
             if np.isfinite(d) and (best is None or score < best[0]):

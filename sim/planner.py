@@ -7,6 +7,7 @@ wherever DART noise or a human pushed the robot, without replanning.
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 import weakref
@@ -20,6 +21,7 @@ RESOLUTION = 0.1  # m per cell
 MIN_CLEARANCE_MARGIN = 0.06  # m beyond the robot radius for a cell to be passable
 PREFERRED_CLEARANCE = 0.6  # m: closer than this costs extra, so paths keep to the middle
 CLEARANCE_PENALTY = 4.0
+CENTRE_REACH = 2.0  # m: a little more than the widest hallway's half width (3.5 m / 2)
 
 
 class Grid:
@@ -55,11 +57,22 @@ class Grid:
     def region_mask(self, region_ids) -> np.ndarray:
         return np.isin(self.region, list(region_ids))
 
-    def field(self, goal: np.ndarray, allowed: np.ndarray) -> np.ndarray:
-        """Cost to go (metres, clearance-weighted) from each cell to the nearest goal cell;
-        inf where the goal cannot be reached through allowed, passable cells."""
+    def field(self, goal: np.ndarray, allowed: np.ndarray, cost: np.ndarray | None = None) -> np.ndarray:
+        """Cost to go (metres, clearance-weighted, or weighted by `cost` per metre) from each
+        cell to the nearest goal cell; inf where the goal cannot be reached through allowed,
+        passable cells."""
         free = allowed & self.passable
-        return _dijkstra(goal & free, free, self.cost, self.res)
+        return _dijkstra(goal & free, free, self.cost if cost is None else cost, self.res)
+
+    @functools.cached_property
+    def hallway_offset(self) -> np.ndarray:
+        """How far each hallway cell is from the hallway's middle line: the largest
+        clearance within CENTRE_REACH of it (in the hallway), less its own; 0 elsewhere."""
+        halls = self.region_mask([i for i, r in enumerate(self.world.regions) if r.kind == "hallway"])
+        inside = np.where(halls, self.clearance, 0.0)
+        k = int(round(CENTRE_REACH / self.res))
+        widest = _window_max(_window_max(inside, k, axis=0), k, axis=1)
+        return np.where(halls, np.maximum(widest - self.clearance, 0.0), 0.0)
 
 
 _grids: weakref.WeakKeyDictionary[World, Grid] = weakref.WeakKeyDictionary()
@@ -71,6 +84,15 @@ def grid_for(world: World) -> Grid:
     if g is None:
         g = _grids[world] = Grid(world)
     return g
+
+
+def _window_max(a: np.ndarray, k: int, axis: int) -> np.ndarray:
+    """The largest value within k cells either side along one axis (edges padded)."""
+    pad = [(0, 0), (0, 0)]
+    pad[axis] = (k, k)
+    windows = np.lib.stride_tricks.sliding_window_view(np.pad(a, pad, constant_values=-np.inf),
+                                                       2 * k + 1, axis=axis)
+    return windows.max(axis=-1)
 
 
 @numba.njit(cache=True)

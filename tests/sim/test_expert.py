@@ -40,3 +40,48 @@ def test_unreachable_goal_is_reported_not_hidden(straight_world):
     ex = make_expert(world, "to_hallway", 0)
     ex.reset((9.4, 8.4, -2.4))
     assert not ex.reachable
+
+
+def _offsets_from_the_middle(world, seeds: int = 4) -> list[float]:
+    """How far the to_classroom expert drives from the hallway's middle line, over its
+    runs' hallway stretches (past their first 3 m, and 5 m or more from any door)."""
+    import numpy as np
+
+    from sim.env import VecEnv
+    from sim.expert import make_expert
+    from sim.planner import grid_for
+
+    grid = grid_for(world)
+    env = VecEnv(world, seeds, render=False)
+    env.reset("to_classroom", list(range(seeds)))
+    experts = [make_expert(world, "to_classroom", s) for s in range(seeds)]
+    for i, ex in enumerate(experts):
+        ex.reset(tuple(env.poses[i]))
+    trails = [[] for _ in experts]
+    while not env.done.all():
+        for i in np.flatnonzero(~env.done):
+            trails[i].append(tuple(env.poses[i]))
+        _, infos = env.step([ex.act(tuple(env.poses[i])) for i, ex in enumerate(experts)])
+    assert all(info.success for info in infos)
+    doors = [r.door.center for r in world.regions if r.kind == "classroom" and r.door]
+    out = []
+    for trail in trails:
+        x0, y0, _ = trail[0]
+        out += [float(grid.hallway_offset[grid.cell(x, y)]) for x, y, _ in trail
+                if np.hypot(x - x0, y - y0) > 3.0 and min(np.hypot(x - dx, y - dy) for dx, dy in doors) > 5.0]
+    assert len(out) > 100 * seeds  # tens of metres of hallway each
+    return out
+
+
+@pytest.mark.parametrize("floor", ["floor3", "floor1"])
+def test_to_classroom_keeps_to_the_middle_of_the_hallway_until_near_the_door(floor, monkeypatch):
+    """A person drives down the hallway and turns in at the door; the shortest way drifts
+    across the hallway towards a door 15 m off, which no camera image explains."""
+    import numpy as np
+
+    import sim.expert
+
+    middle = np.median(_offsets_from_the_middle(as_world(floor)))
+    monkeypatch.setattr(sim.expert, "CENTRE_PENALTY", 0.0)  # the shortest way
+    shortest = np.median(_offsets_from_the_middle(as_world(floor)))
+    assert middle < 0.4 and middle < 0.5 * shortest, (middle, shortest)
