@@ -12,14 +12,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-import numba
 import numpy as np
-import simplejpeg
 
-from app.expert_recording import ROBOTS, Demo, end_finished, place
+from app.expert_recording import ROBOTS, Demo, drive_pool, place
 from sim.actions import Action
 from sim.env import VecEnv
 from sim.mapfile import MapSpec
@@ -30,7 +27,7 @@ from storage.datadir import DataDir
 from storage.images import decode_resize
 from storage.models import Episode
 from storage.recorder import Recorder
-from storage.schema import JPEG_QUALITY, Command, EpisodeMeta, FrameRecord
+from storage.schema import Command, EpisodeMeta, FrameRecord
 
 
 @dataclass
@@ -53,55 +50,40 @@ def record_corrections(data: DataDir, spec: MapSpec, runs: list[Demo], runtime, 
         return []
     world = World(spec)
     env = VecEnv(world, min(robots, len(runs)), *size)
-    pending = list(reversed(runs))
-    slots: list[_Slot | None] = [None] * env.n
-    done: list[Episode] = []
     period_ns = int(round(env.dt * 1e9))
     w, h = runtime.width, runtime.height
-    with ThreadPoolExecutor(numba.get_num_threads(), "jpeg") as pool:
-        def start(i: int) -> bool:
-            if not pending:
-                return False
-            demo = pending.pop()
-            expert = place(env, world, i, demo, appearance)
-            start_ns = time.time_ns()
-            meta = EpisodeMeta(id=data.new_episode_id(demo.task), task=demo.task,
-                               task_index=TASK_INDEX[demo.task], mode="autonomous", robot="sim",
-                               map=world.spec.name, start_time_ns=start_ns,
-                               extra={"seed": str(demo.seed), "appearance": appearance,
-                                      "dagger_iteration": str(iteration),
-                                      "checkpoint": checkpoint_id, "safety_driver": "expert"})
-            slots[i] = _Slot(demo, SafetyDriver(world, expert, env.dt, settings),
-                             data.start_recording(meta, period_s=env.dt), start_ns)
-            return True
 
-        for i in range(env.n):
-            start(i)
-        obs = env.observe()
-        while any(s is not None for s in slots):
-            live = [i for i, s in enumerate(slots) if s is not None]
-            jpegs = list(pool.map(simplejpeg.encode_jpeg, [obs[i] for i in live],
-                                  [JPEG_QUALITY] * len(live)))  # before the step redraws obs
-            seen = np.stack(list(pool.map(decode_resize, jpegs, [w] * len(live), [h] * len(live))))
-            proposed = runtime.act_batch(seen, np.array([TASK_INDEX[slots[i].demo.task] for i in live]))
-            actions = np.zeros((env.n, 2))
-            for i, jpeg, (steer, throttle) in zip(live, jpegs, proposed):
-                s = slots[i]
-                pose = tuple(float(v) for v in env.poses[i])
-                policy = Action(float(steer), float(throttle))
-                label, intervening = s.driver.decide(pose, policy)
-                # no noise: what the robot executes is the label, the expert's or the policy's
-                command = Command(float(label.steering), float(label.throttle),
-                                  "expert" if intervening else "policy")
-                s.recorder.put(FrameRecord(
-                    s.start_ns + s.frames * period_ns, jpeg, command, command, s.demo.task,
-                    TASK_INDEX[s.demo.task], env.environment(i) or "hallway", pose,
-                    policy=Command(policy.steering, policy.throttle, "policy"),
-                    intervention=intervening), wait=True)
-                s.frames += 1
-                actions[i] = (label.steering, label.throttle)
-            _, infos = env.step(actions)
-            started = end_finished(data, infos, live, slots, done, on_done, start)
-            if started:
-                obs = env.observe(np.array(started))
-    return done
+    def start(i: int, demo: Demo) -> _Slot:
+        expert = place(env, world, i, demo, appearance)
+        start_ns = time.time_ns()
+        meta = EpisodeMeta(id=data.new_episode_id(demo.task), task=demo.task,
+                           task_index=TASK_INDEX[demo.task], mode="autonomous", robot="sim",
+                           map=world.spec.name, start_time_ns=start_ns,
+                           extra={"seed": str(demo.seed), "appearance": appearance,
+                                  "dagger_iteration": str(iteration),
+                                  "checkpoint": checkpoint_id, "safety_driver": "expert"})
+        return _Slot(demo, SafetyDriver(world, expert, env.dt, settings),
+                     data.start_recording(meta, period_s=env.dt), start_ns)
+
+    def step(live: list[int], slots: list, jpegs: list[bytes], pool) -> np.ndarray:
+        seen = np.stack(list(pool.map(decode_resize, jpegs, [w] * len(live), [h] * len(live))))
+        proposed = runtime.act_batch(seen, np.array([TASK_INDEX[slots[i].demo.task] for i in live]))
+        actions = np.zeros((env.n, 2))
+        for i, jpeg, (steer, throttle) in zip(live, jpegs, proposed):
+            s = slots[i]
+            pose = tuple(float(v) for v in env.poses[i])
+            policy = Action(float(steer), float(throttle))
+            label, intervening = s.driver.decide(pose, policy)
+            # no noise: what the robot executes is the label, the expert's or the policy's
+            command = Command(float(label.steering), float(label.throttle),
+                              "expert" if intervening else "policy")
+            s.recorder.put(FrameRecord(
+                s.start_ns + s.frames * period_ns, jpeg, command, command, s.demo.task,
+                TASK_INDEX[s.demo.task], env.environment(i) or "hallway", pose,
+                policy=Command(policy.steering, policy.throttle, "policy"),
+                intervention=intervening), wait=True)
+            s.frames += 1
+            actions[i] = (label.steering, label.throttle)
+        return actions
+
+    return drive_pool(data, env, runs, start, step, on_done)

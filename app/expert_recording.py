@@ -66,48 +66,67 @@ def record_demos(data: DataDir, spec: MapSpec, demos: list[Demo], settings: Dart
         return []
     world = World(spec)
     env = VecEnv(world, min(robots, len(demos)), *size)
-    pending = list(reversed(demos))
-    slots: list[_Slot | None] = [None] * env.n
-    done: list[Episode] = []
     period_ns = int(round(env.dt * 1e9))
+
+    def start(i: int, demo: Demo) -> _Slot:
+        return _start(data, env, world, i, demo, settings, appearance, starts)
+
+    def step(live: list[int], slots: list, jpegs: list[bytes], _pool) -> np.ndarray:
+        poses = {i: tuple(float(v) for v in env.poses[i]) for i in live}
+        labels = [slots[i].expert.act(poses[i]) for i in live]
+        executed = [slots[i].noiser.perturb(a) for i, a in zip(live, labels)]
+        for i, label, ex, jpeg in zip(live, labels, executed, jpegs):
+            s = slots[i]
+            s.recorder.put(FrameRecord(
+                s.start_ns + s.frames * period_ns, jpeg,
+                Command(float(label.steering), float(label.throttle), "expert"),
+                Command(float(ex.steering), float(ex.throttle), "expert"), s.demo.task,
+                TASK_INDEX[s.demo.task], env.environment(i) or "hallway", poses[i],
+                settings.noise_record() if s.frames == 0 else None), wait=True)
+            s.frames += 1
+        actions = np.zeros((env.n, 2))
+        actions[live] = [(a.steering, a.throttle) for a in executed]
+        return actions
+
+    return drive_pool(data, env, demos, start, step, on_done)
+
+
+def drive_pool(data: DataDir, env: VecEnv, runs: list, start: Callable[[int, object], object],
+               step: Callable[[list[int], list, list[bytes], ThreadPoolExecutor], np.ndarray],
+               on_done: Callable[[Episode], None] | None = None) -> list[Episode]:
+    """Every run recorded on the env's robots, a finished robot taking the next run at once.
+    `start(i, run)` puts robot i at the run's start and returns its slot (with the
+    `recorder` of the run's file); each control step, `step(live, slots, jpegs, pool)`
+    records the frame of every live robot (its camera image already encoded) and returns
+    the actions of all robots. The catalogued episodes, in the order they finished."""
+    pending = list(reversed(runs))
+    slots: list = [None] * env.n
+    done: list[Episode] = []
+
+    def next_run(i: int) -> bool:
+        if not pending:
+            return False
+        slots[i] = start(i, pending.pop())
+        return True
+
     with ThreadPoolExecutor(numba.get_num_threads(), "jpeg") as pool:
         for i in range(env.n):
-            _start(data, env, world, slots, i, pending.pop(), settings, appearance, starts)
+            next_run(i)
         obs = env.observe()
         while any(s is not None for s in slots):
             live = [i for i, s in enumerate(slots) if s is not None]
-            poses = {i: tuple(float(v) for v in env.poses[i]) for i in live}
-            labels = [slots[i].expert.act(poses[i]) for i in live]
-            executed = [slots[i].noiser.perturb(a) for i, a in zip(live, labels)]
             jpegs = list(pool.map(simplejpeg.encode_jpeg, [obs[i] for i in live],
                                   [JPEG_QUALITY] * len(live)))  # before the step redraws obs
-            for i, label, ex, jpeg in zip(live, labels, executed, jpegs):
-                s = slots[i]
-                s.recorder.put(FrameRecord(
-                    s.start_ns + s.frames * period_ns, jpeg,
-                    Command(float(label.steering), float(label.throttle), "expert"),
-                    Command(float(ex.steering), float(ex.throttle), "expert"), s.demo.task,
-                    TASK_INDEX[s.demo.task], env.environment(i) or "hallway", poses[i],
-                    settings.noise_record() if s.frames == 0 else None), wait=True)
-                s.frames += 1
-            actions = np.zeros((env.n, 2))
-            actions[live] = [(a.steering, a.throttle) for a in executed]
-            _, infos = env.step(actions)  # draws the robots still driving
-
-            def next_demo(i: int) -> bool:
-                if not pending:
-                    return False
-                _start(data, env, world, slots, i, pending.pop(), settings, appearance, starts)
-                return True
-            started = end_finished(data, infos, live, slots, done, on_done, next_demo)
+            _, infos = env.step(step(live, slots, jpegs, pool))  # draws the robots still driving
+            started = _end_finished(data, infos, live, slots, done, on_done, next_run)
             if started:
                 obs = env.observe(np.array(started))
     return done
 
 
-def end_finished(data: DataDir, infos, live: list[int], slots: list, done: list[Episode],
-                 on_done: Callable[[Episode], None] | None,
-                 start_next: Callable[[int], bool]) -> list[int]:
+def _end_finished(data: DataDir, infos, live: list[int], slots: list, done: list[Episode],
+                  on_done: Callable[[Episode], None] | None,
+                  start_next: Callable[[int], bool]) -> list[int]:
     """Close and catalogue the episode of each robot whose episode ended this step (its
     task's outcome, into `done`), and let `start_next(i)` put the next one there (True if
     it did). The robots restarted, to be observed again."""
@@ -139,8 +158,8 @@ def place(env: VecEnv, world: World, i: int, demo: Demo, appearance: str,
     return expert
 
 
-def _start(data: DataDir, env: VecEnv, world: World, slots: list, i: int, demo: Demo,
-           settings: DartSettings, appearance: str, starts: str) -> None:
+def _start(data: DataDir, env: VecEnv, world: World, i: int, demo: Demo,
+           settings: DartSettings, appearance: str, starts: str) -> _Slot:
     """Put robot i at the demonstration's start, with its expert, noise, look and file."""
     expert = place(env, world, i, demo, appearance,
                    collection_start(world, demo.task, demo.seed, starts))
@@ -152,4 +171,4 @@ def _start(data: DataDir, env: VecEnv, world: World, slots: list, i: int, demo: 
                        map=world.spec.name, start_time_ns=start_ns,
                        dart_iteration=settings.iteration,
                        extra={"seed": str(demo.seed), "appearance": appearance, "starts": starts})
-    slots[i] = _Slot(demo, expert, noiser, data.start_recording(meta, period_s=env.dt), start_ns)
+    return _Slot(demo, expert, noiser, data.start_recording(meta, period_s=env.dt), start_ns)
