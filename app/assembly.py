@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import socket
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,7 +57,7 @@ def build(config: ServeConfig, token: str | None = None):
         deploy_after_training(data.catalog, data.root, loop, job)
 
     jobs = JobRunner(data, on_done=after_job, runs_on=config.jobs_run_on,
-                     server=config.name or f"{socket.gethostname()}:{Path(config.data).resolve()}")
+                     server=config.name)  # None: app.jobs.default_server_name
     state = AppState(robot=robot, data=data, loop=loop, teleop=teleop, hub=hub,
                      guard=Guard(token, origins_for(config.host, config.port)), jobs=jobs,
                      remote=WorkerJobs(jobs, lease_s=config.worker_lease_s))

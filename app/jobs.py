@@ -252,6 +252,12 @@ JOB_KINDS = {"train": TrainJob(), "eval": EvalJob(), "dart_estimate": DartEstima
 
 
 # -- running them -----------------------------------------------------------------------------
+def default_server_name(data: DataDir) -> str:
+    """host:data folder: stable across restarts (on another port too), and two servers on
+    one machine with their own data folders and one shared catalog differ."""
+    return f"{socket.gethostname()}:{data.root.resolve()}"
+
+
 class JobRunner:
     def __init__(self, data: DataDir, on_done: Callable[[Job], None] | None = None,
                  command: list[str] | None = None, runs_on: str = "local",
@@ -259,7 +265,7 @@ class JobRunner:
         self.data = data
         self.runs_on = runs_on  # where a job runs unless its request says
         # this runner's name on its local jobs: servers sharing a catalog tell theirs apart
-        self.server = server or socket.gethostname()
+        self.server = server or default_server_name(data)
         self.on_done = on_done  # called from the watcher thread when a job ends well, before
         # it is stored as done: it may add to the job's result
         self.command = command or [sys.executable, "-m", "app.cli"]
