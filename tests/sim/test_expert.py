@@ -47,22 +47,23 @@ def _offsets_from_the_middle(world, seeds: int = 4) -> list[float]:
     runs' hallway stretches (past their first 3 m, and 5 m or more from any door)."""
     import numpy as np
 
-    from sim.env import VecEnv
     from sim.expert import make_expert
     from sim.planner import grid_for
+    from sim.trials import run_trials
 
     grid = grid_for(world)
-    env = VecEnv(world, seeds, render=False)
-    env.reset("to_classroom", list(range(seeds)))
-    experts = [make_expert(world, "to_classroom", s) for s in range(seeds)]
-    for i, ex in enumerate(experts):
-        ex.reset(tuple(env.poses[i]))
-    trails = [[] for _ in experts]
-    while not env.done.all():
+    experts, trails = [], [[] for _ in range(seeds)]
+
+    def act(env, _obs):  # the expert of each run, recording where it drives
+        if not experts:
+            for i in range(seeds):
+                experts.append(make_expert(world, "to_classroom", i))
+                experts[-1].reset(tuple(env.poses[i]))
         for i in np.flatnonzero(~env.done):
             trails[i].append(tuple(env.poses[i]))
-        _, infos = env.step([ex.act(tuple(env.poses[i])) for i, ex in enumerate(experts)])
-    assert all(info.success for info in infos)
+        return [ex.act(tuple(env.poses[i])) for i, ex in enumerate(experts)]
+
+    assert all(r.success for r in run_trials(world, "to_classroom", list(range(seeds)), act))
     doors = [r.door.center for r in world.regions if r.kind == "classroom" and r.door]
     out = []
     for trail in trails:
