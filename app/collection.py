@@ -18,17 +18,24 @@ from sim.floors import load_floors, parse_floor_spec
 from sim.tasks import TASK_INDEX
 from storage.datadir import DataDir
 
+ARRANGEMENTS = 8  # of a floor's hallway clutter per collection, with clutter random
+
 
 def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,
                      seed: int = 0, size: tuple[int, int] = (320, 240), appearance: str = "fixed",
-                     log=sys.stderr, desc: str = "collect", starts: str = "table1") -> dict[str, int]:
+                     log=sys.stderr, desc: str = "collect", starts: str = "table1",
+                     clutter: str = "fixed") -> dict[str, int]:
     """`episodes` expert episodes per task, spread over the floors (episode k of a task on
     floor k mod the count, its seed seed + 1000 * task index + k), each floor's driven many
-    robots at a time (app/expert_recording.py); their outcomes counted."""
+    robots at a time (app/expert_recording.py); their outcomes counted. With `clutter`
+    random, the j-th episodes of every task on a floor share one of ARRANGEMENTS
+    arrangements of its hallway clutter (seed + j mod ARRANGEMENTS; sim/clutter.py)."""
     demos: list[list[Demo]] = [[] for _ in floors]
     for task in tasks:
         for k in range(episodes):
-            demos[k % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + k))
+            j = k // len(floors)
+            arrangement = seed + j % ARRANGEMENTS if clutter == "random" else None
+            demos[k % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + k, arrangement))
     outcomes: dict[str, int] = {}
     with tqdm(total=episodes * len(tasks), desc=desc, unit="episode", file=log,
               disable=None) as bar:

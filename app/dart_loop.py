@@ -31,6 +31,7 @@ class DartPlan:
     seed: int = 0
     size: tuple[int, int] = (320, 240)
     appearance: str = "fixed"
+    clutter: str = "fixed"  # random: hallway clutter rearranged per episode group (sim/clutter.py)
 
     def __post_init__(self):
         if not 0 <= self.alpha <= MAX_ALPHA:
@@ -48,7 +49,8 @@ def collect_iteration(data: DataDir, floors: list, plan: DartPlan, k: int, log=s
     set_aside(data, [e.id for e in data.catalog.episodes() if e.dart_iteration == k], f"DART {k}", log)
     outcomes = collect_episodes(data, floors, plan.episodes, TASKS, settings_for(data, k),
                                 seed=plan.seed + 100_000 * k, size=plan.size,
-                                appearance=plan.appearance, log=log, desc=f"DART {k}: collect")
+                                appearance=plan.appearance, log=log, desc=f"DART {k}: collect",
+                                clutter=plan.clutter)
     return {"iteration": k, "episodes": sum(outcomes.values()), "outcomes": outcomes}
 
 

@@ -25,6 +25,7 @@ import simplejpeg
 
 from app.dart_noise import DartNoiser, DartSettings
 from sim.appearance import randomized
+from sim.clutter import rearranged
 from sim.env import VecEnv
 from sim.expert import make_expert
 from sim.mapfile import MapSpec
@@ -43,6 +44,7 @@ ROBOTS = 8  # at once per floor: enough to keep every core drawing
 class Demo:
     task: str
     seed: int
+    clutter: int | None = None  # the seed of the hallway clutter's arrangement; None: the floor's own
 
 
 @dataclass
@@ -61,9 +63,20 @@ def record_demos(data: DataDir, spec: MapSpec, demos: list[Demo], settings: Dart
                  starts: str = "table1") -> list[Episode]:
     """Drive and record every demonstration on the floor, up to `robots` at once; the
     catalogued episodes in the order they finished. `starts`: the map's Table I starts,
-    or `spread` over the goal tasks' start regions (sim/spread_starts.py)."""
-    if not demos:
-        return []
+    or `spread` over the goal tasks' start regions (sim/spread_starts.py). Demonstrations
+    with a `clutter` seed drive on the floor with its hallway clutter rearranged
+    (sim/clutter.py), those of one arrangement together."""
+    done: list[Episode] = []
+    for clutter in dict.fromkeys(d.clutter for d in demos):  # one world per arrangement
+        floor = spec if clutter is None else rearranged(spec, clutter)
+        done += _record_on(data, floor, [d for d in demos if d.clutter == clutter], settings, size,
+                           appearance, robots, on_done, starts)
+    return done
+
+
+def _record_on(data: DataDir, spec: MapSpec, demos: list[Demo], settings: DartSettings,
+               size: tuple[int, int], appearance: str, robots: int,
+               on_done: Callable[[Episode], None] | None, starts: str) -> list[Episode]:
     world = World(spec)
     env = VecEnv(world, min(robots, len(demos)), *size)
     period_ns = int(round(env.dt * 1e9))
@@ -170,5 +183,6 @@ def _start(data: DataDir, env: VecEnv, world: World, i: int, demo: Demo,
                        task_index=TASK_INDEX[demo.task], mode="expert", robot="sim",
                        map=world.spec.name, start_time_ns=start_ns,
                        dart_iteration=settings.iteration,
-                       extra={"seed": str(demo.seed), "appearance": appearance, "starts": starts})
+                       extra={"seed": str(demo.seed), "appearance": appearance, "starts": starts,
+                              **({} if demo.clutter is None else {"clutter": str(demo.clutter)})})
     return _Slot(demo, expert, noiser, data.start_recording(meta, period_s=env.dt), start_ns)

@@ -33,6 +33,11 @@ START_KIND: dict[str, str] = {
 Starts = Literal["table1", "spread"]
 STARTS: tuple[str, ...] = typing.get_args(Starts)
 
+# Where collection finds the hallway clutter: where the map puts it, or rearranged for each
+# group of episodes (sim/clutter.py); evaluation always uses the map's.
+Clutter = Literal["fixed", "random"]
+CLUTTER: tuple[str, ...] = typing.get_args(Clutter)
+
 
 class UnknownTask(SmilError, ValueError):
     """A task name that is not one of TASKS."""

@@ -6,7 +6,7 @@ import sys
 
 from app.commands.common import add_data_arg, image_size, noise_pair, positive_int, task_list
 from errors import UsageError
-from sim.tasks import STARTS, TASKS
+from sim.tasks import CLUTTER, STARTS, TASKS
 
 # what `run` needs is imported there: `smil` builds every command's flags at each start
 
@@ -32,6 +32,10 @@ def register(sub) -> None:
     p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
                    help="random: each episode sees the floor with other materials, light, fog, "
                         "colour and camera mounting (sim/appearance.py); evaluation never does")
+    p.add_argument("--clutter", choices=CLUTTER, default="fixed",
+                   help="random: the hallway clutter (bins, cabinets, people) stands elsewhere "
+                        "for each group of episodes, the floor otherwise the same (sim/clutter.py); "
+                        "evaluation never moves it")
     p.add_argument("--starts", choices=STARTS, default="table1",
                    help="table1: the map's starts (as evaluation uses); spread: the goal tasks "
                         "start anywhere in their start region, heading along the expert's way, "
@@ -47,7 +51,7 @@ def run(args) -> int:
     data = DataDir(args.data)
     outcomes = collect_episodes(data, _floors(args, data), args.episodes, args.tasks,
                                 _settings(args, data), args.seed, args.size, args.appearance,
-                                starts=args.starts)
+                                starts=args.starts, clutter=args.clutter)
     total = sum(outcomes.values())
     print(f"recorded {total} episodes in {args.data}: {outcomes}", file=sys.stderr)
     return 0

@@ -19,6 +19,7 @@ from app.commands.common import (
 
 def register(sub) -> None:
     from app.experiment import PAPER, PROTOCOLS
+    from sim.tasks import CLUTTER
     from trainer.config import PRESETS, VARIANTS
 
     p = sub.add_parser("experiment", help="the paper's experiments")
@@ -51,6 +52,10 @@ def register(sub) -> None:
     t.add_argument("--noise", type=noise_pair, default=(0.25, 0.05), metavar="STEER[,THROTTLE]",
                    help="fixed executed noise, with --dart-iterations 0 only")
     t.add_argument("--appearance", choices=("fixed", "random"), default="random")
+    t.add_argument("--clutter", choices=CLUTTER, default="fixed",
+                   help="random: the hallway clutter (bins, cabinets, people) stands elsewhere "
+                        "for each group of episodes, the floor otherwise the same (sim/clutter.py); "
+                        "evaluation never moves it")
     t.add_argument("--epochs", type=positive_int, help="instead of the preset's")
     t.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)
     t.add_argument("--steer-balance", type=float, metavar="S",
@@ -74,6 +79,7 @@ def run(args) -> int:
                 dart_iterations=args.dart_iterations, alpha=args.alpha,
                 dart_epochs=args.dart_epochs, dagger_iterations=args.dagger_iterations,
                 dagger_runs=args.dagger_runs, noise=args.noise, appearance=args.appearance,
+                clutter=args.clutter,
                 epochs=args.epochs, flip_tasks=args.flip_tasks,
                 **({} if args.steer_balance is None else {"steer_balance": args.steer_balance}),
                 tasks=args.tasks or TASKS, size=args.size)

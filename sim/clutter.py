@@ -1,0 +1,150 @@
+"""Clutter randomization, per arrangement, for collection only: the same floor (walls,
+rooms, doors, the classrooms' furniture, the task starts) with its hallway clutter (every
+obstacle standing in a hallway: bins, cabinets, people, blocks, pillars) put elsewhere in
+the hallway. Trained on one floor, a policy otherwise sees each obstacle in one place and
+learns the places rather than the avoiding: on floor 1, traverse_hallway ended on a bin and
+a person standing where floor 3 has none.
+
+Rules: an obstacle that stood against a wall goes against a wall (as far from it, turned
+with it), a free-standing one anywhere in the hallway; none within 1.4 m of a door's middle
+or 1.5 m of a task start, at least 1.1 m left to pass beside it, and 1.2 m between any two.
+An arrangement the scripted expert does not drive on every task (two starts each) is drawn
+again; after ATTEMPTS draws the floor keeps its own clutter. Evaluation never rearranges.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from sim.mapfile import Cylinder, MapSpec, Obstacle
+from sim.world import World
+
+ATTEMPTS = 8  # arrangements drawn before the floor keeps its own
+AGAINST_WALL = 0.35  # m: an obstacle whose edge is this close to a wall stands against it
+DOOR_CLEAR = 1.4  # m from a door's middle to an obstacle's edge
+START_CLEAR = 1.5  # m from any task start to an obstacle's edge
+PASSAGE = 1.1  # m left beside an obstacle, on one side at least
+APART = 1.2  # m between two obstacles' edges
+CHECK_TRIALS = 2  # expert runs per task on a drawn arrangement
+
+
+def rearranged(spec: MapSpec, seed: int, check: bool = True) -> MapSpec:
+    """The floor with its hallway clutter arranged anew from `seed` (the same seed, the same
+    arrangement); the floor itself if no arrangement passes (or it has no hallway clutter)."""
+    walls = World(dataclasses.replace(spec, obstacles=()))
+    hallway = [i for i, r in enumerate(spec.regions) if r.kind == "hallway"]
+    in_hallway = [int(walls.region_index(np.array([o.center[0]]), np.array([o.center[1]]))[0]) in hallway
+                  for o in spec.obstacles]
+    movable = [o for o, h in zip(spec.obstacles, in_hallway) if h]
+    if not movable:
+        return spec
+    kept = tuple(o for o, h in zip(spec.obstacles, in_hallway) if not h)
+    rng = np.random.default_rng([seed, 0xC1077E4])
+    for _ in range(ATTEMPTS):
+        placed = _draw(spec, walls, hallway, movable, rng)
+        if placed is None:
+            continue
+        candidate = dataclasses.replace(spec, obstacles=kept + tuple(placed))
+        if not check or _expert_drives(candidate, int(rng.integers(1 << 30))):
+            return candidate
+    return spec
+
+
+def extent(ob: Obstacle) -> float:
+    """Radius of the disc an obstacle fits in."""
+    return ob.radius if isinstance(ob, Cylinder) else math.hypot(*ob.size) / 2
+
+
+def _draw(spec: MapSpec, walls: World, hallway: list[int], movable: list[Obstacle],
+          rng: np.random.Generator, tries: int = 200) -> list[Obstacle] | None:
+    """Every movable obstacle at a new place obeying the rules, or None if one finds none."""
+    boxes = [walls.spec.regions[i].polygon for i in hallway]
+    lo = np.min([np.min(p, axis=0) for p in boxes], axis=0)
+    hi = np.max([np.max(p, axis=0) for p in boxes], axis=0)
+    doors = [r.door.center for r in spec.regions if r.door is not None]
+    starts = [p[:2] for poses in spec.starts.values() for p in poses]
+    placed: list[Obstacle] = []
+    for ob in movable:
+        e = extent(ob)
+        d_wall, _, along = _nearest_wall(walls.segments, *ob.center)
+        hugs = d_wall - _half_depth(ob, along) <= AGAINST_WALL
+        for _ in range(tries):
+            x, y = rng.uniform(lo, hi)
+            if int(walls.region_index(np.array([x]), np.array([y]))[0]) not in hallway:
+                continue
+            d, foot, direction = _nearest_wall(walls.segments, x, y)
+            normal = (np.array([x, y]) - foot) / max(d, 1e-9)
+            if hugs:  # against the nearest wall, as far from it as it stood from its own
+                x, y = foot + normal * d_wall
+                if walls.clearance_at(x, y) < d_wall - 0.01:  # another wall is nearer: a corner
+                    continue
+            elif d < e + 0.05:
+                continue
+            near_gap = (d_wall if hugs else d) - e
+            far_gap = _ray(walls.segments, (x, y), normal) - e
+            if max(near_gap, far_gap) < PASSAGE:
+                continue
+            if any(math.dist((x, y), p) < e + DOOR_CLEAR for p in doors) or \
+                    any(math.dist((x, y), p) < e + START_CLEAR for p in starts) or \
+                    any(math.dist((x, y), o.center) < e + extent(o) + APART for o in placed):
+                continue
+            placed.append(_moved(ob, (float(x), float(y)), along, direction))
+            break
+        else:
+            return None
+    return placed
+
+
+def _moved(ob: Obstacle, center: tuple[float, float], old_wall: np.ndarray,
+           new_wall: np.ndarray) -> Obstacle:
+    c = (round(center[0], 3), round(center[1], 3))
+    if isinstance(ob, Cylinder):
+        return dataclasses.replace(ob, center=c)
+    turn = math.atan2(new_wall[1], new_wall[0]) - math.atan2(old_wall[1], old_wall[0])
+    return dataclasses.replace(ob, center=c, yaw=round(ob.yaw + turn, 3))
+
+
+def _half_depth(ob: Obstacle, wall: np.ndarray) -> float:
+    """How far the obstacle reaches from its centre towards a wall running along `wall`."""
+    if isinstance(ob, Cylinder):
+        return ob.radius
+    rel = ob.yaw - math.atan2(wall[1], wall[0])
+    return abs(math.sin(rel)) * ob.size[0] / 2 + abs(math.cos(rel)) * ob.size[1] / 2
+
+
+def _nearest_wall(segments: np.ndarray, x: float, y: float):
+    """(distance, foot point, unit direction) of the wall segment nearest the point."""
+    a, b = segments[:, :2], segments[:, 2:]
+    ab = b - a
+    t = np.clip(((np.array([x, y]) - a) * ab).sum(1) / (ab * ab).sum(1), 0, 1)
+    feet = a + t[:, None] * ab
+    dist = np.hypot(feet[:, 0] - x, feet[:, 1] - y)
+    k = int(np.argmin(dist))
+    return float(dist[k]), feet[k], ab[k] / np.linalg.norm(ab[k])
+
+
+def _ray(segments: np.ndarray, origin, direction: np.ndarray) -> float:
+    """Distance along the ray to the first wall it meets (inf if none)."""
+    o, d = np.asarray(origin, dtype=float), np.asarray(direction, dtype=float)
+    a, ab = segments[:, :2], segments[:, 2:] - segments[:, :2]
+    denom = d[0] * ab[:, 1] - d[1] * ab[:, 0]
+    ok = np.abs(denom) > 1e-12
+    ao = a - o
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (ao[:, 0] * ab[:, 1] - ao[:, 1] * ab[:, 0]) / denom  # along the ray
+        s = (ao[:, 0] * d[1] - ao[:, 1] * d[0]) / denom  # along the segment
+    hit = ok & (t > 1e-6) & (s >= 0) & (s <= 1)
+    return float(t[hit].min()) if hit.any() else math.inf
+
+
+def _expert_drives(spec: MapSpec, seed: int) -> bool:
+    from sim.tasks import TASKS
+    from sim.trials import run_expert_trials
+
+    world = World(spec)
+    return all(r.success for task in TASKS
+               for r in run_expert_trials(world, task, CHECK_TRIALS, seed=seed))
+
