@@ -14,6 +14,7 @@ import numpy as np
 from app.commands.common import add_data_arg, image_size, int_list, positive_int
 from app.dart_noise import MAX_ALPHA
 from errors import UsageError
+from sim.tasks import CLUTTER
 
 
 def register(sub) -> None:
@@ -31,6 +32,8 @@ def register(sub) -> None:
                    help="the camera's recorded size (as smil collect)")
     p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
                    help="random: every demonstration under its own materials and light (as smil collect)")
+    p.add_argument("--clutter", choices=CLUTTER, default="fixed",
+                   help="random: the hallway clutter rearranged for each group of episodes (as smil collect)")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     add_data_arg(p)
     p.set_defaults(run=run)
@@ -54,7 +57,8 @@ def run(args) -> int:
 
     plan = DartPlan(iterations=args.iterations, episodes=args.episodes_per_iteration,
                     alpha=args.alpha, preset=args.preset, epochs=args.epochs,
-                    per_task=args.per_task, seed=args.seed, size=args.size, appearance=args.appearance)
+                    per_task=args.per_task, seed=args.seed, size=args.size, appearance=args.appearance,
+                    clutter=args.clutter)
     floors = [load_map(args.map)]
     data = DataDir(args.data)
     done = [it.iteration for it in data.catalog.dart_iterations()]

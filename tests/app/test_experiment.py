@@ -10,7 +10,7 @@ from tests.cli import smil as run_smil
 
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
-        "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
+        "--clutter", "random", "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
 
 
 def smil(*args):
@@ -19,6 +19,7 @@ def smil(*args):
 
 def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     from storage.datadir import DataDir
+    from storage.reader import EpisodeReader
     from tests.storage.helpers import record
 
     data, out = tmp_path / "data", tmp_path / "out"
@@ -49,6 +50,8 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     kept = DataDir(data).catalog.episodes(deleted=False)
     demos = [e for e in kept if e.mode == "expert"]
     assert sorted(e.dart_iteration for e in demos) == [0] * 8 + [1] * 4  # 2 + 1 per task
+    with EpisodeReader(DataDir(data).root / demos[0].file) as r:  # among rearranged clutter
+        assert r.meta.extra["clutter"] and r.meta.map == "floor3"
 
     # then HG-DAgger: a policy on those drove one run a task under the expert's watch
     runs = [e for e in kept if e.mode == "autonomous"]

@@ -66,3 +66,26 @@ def test_spread_starts_are_recorded_where_they_start_and_say_so(tmp_path):
         assert r.meta.extra["starts"] == "spread"
     assert eps[0].outcome == "success"
     assert np.allclose(first.pose, spread_start(World(spec), "to_classroom", 21))
+
+
+def test_a_demonstration_with_a_clutter_seed_drives_among_the_rearranged_clutter(tmp_path):
+    from app.collection import collect_episodes
+
+    demos = [Demo("traverse_hallway", 10), Demo("traverse_hallway", 10, clutter=3)]
+    own, moved = (_record(tmp_path / name, [d], (0.0, 0.0), "fixed", robots=1)[10]
+                  for name, d in zip(("own", "moved"), demos))
+    assert "clutter" not in own[1].extra and moved[1].extra["clutter"] == "3"
+    assert own[0].map == moved[0].map == "floor3"  # the same floor, selected by its name
+    assert own[2][0].pose == moved[2][0].pose  # from the same start, past other obstacles
+    n = min(len(own[2]), len(moved[2]))
+    assert any(a.jpeg != b.jpeg for a, b in zip(own[2][:n], moved[2][:n]))
+
+    data = DataDir(tmp_path / "collected")  # j-th episodes of every task share an arrangement
+    collect_episodes(data, [load_map("floor3")], 2, ["traverse_hallway", "to_hallway"],
+                     noise_settings((0.0, 0.0)), seed=40, size=(32, 24), clutter="random")
+    seen = {}
+    for ep in data.catalog.episodes():
+        with EpisodeReader(data.root / ep.file) as r:
+            seen[(ep.task, int(r.meta.extra["seed"]))] = r.meta.extra["clutter"]
+    assert seen == {("traverse_hallway", 40): "40", ("traverse_hallway", 41): "41",
+                    ("to_hallway", 3040): "40", ("to_hallway", 3041): "41"}

@@ -1,0 +1,82 @@
+"""Clutter randomization: a seed gives one arrangement of the hallway clutter, the rest of
+the floor stays the floor, the arrangement obeys the placement rules (doors, starts,
+passage, spacing, walls), and the expert still drives every task on it."""
+
+import dataclasses
+import math
+
+import pytest
+
+from sim import clutter
+from sim.clutter import extent, rearranged
+from sim.generate import floor_for_seed
+from sim.mapfile import load_map, parse_map
+from sim.tasks import TASKS
+from sim.trials import run_expert_trials
+from sim.world import World
+
+
+def _walls(spec) -> World:
+    return World(dataclasses.replace(spec, obstacles=()))
+
+
+def _hallway_obstacles(spec):
+    walls = _walls(spec)
+    return [o for o in spec.obstacles
+            if (r := walls.region_at(*o.center)) is not None and r.kind == "hallway"]
+
+
+def _floors():
+    yield load_map("floor3")
+    yield load_map("floor1")
+    for seed in (2, 5):  # generated: other hallway shapes, widths and clutter
+        doc = floor_for_seed(seed, 0)
+        yield parse_map(doc, source=doc["name"])
+
+
+def test_a_seed_gives_one_arrangement_and_only_the_hallway_clutter_moves():
+    spec = load_map("floor3")
+    a, b, c = rearranged(spec, 4), rearranged(spec, 4), rearranged(spec, 5)
+    assert a == b and a != c and a != spec
+    assert (a.name, a.walls, a.regions, a.starts, a.materials) == \
+        (spec.name, spec.walls, spec.regions, spec.starts, spec.materials)
+    moved, before = _hallway_obstacles(a), _hallway_obstacles(spec)
+    assert sorted(o.material for o in moved) == sorted(o.material for o in before)
+    assert {o.center for o in moved}.isdisjoint({o.center for o in before})
+    assert set(a.obstacles) - set(moved) == set(spec.obstacles) - set(before)  # classrooms untouched
+
+
+@pytest.mark.parametrize("spec", list(_floors()), ids=lambda s: s.name)
+def test_every_arrangement_keeps_doors_starts_and_a_way_past_clear(spec):
+    doors = [r.door.center for r in spec.regions if r.door is not None]
+    starts = [p[:2] for poses in spec.starts.values() for p in poses]
+    for seed in range(3):
+        floor = rearranged(spec, seed, check=False)
+        assert floor != spec
+        moved = _hallway_obstacles(floor)
+        for i, o in enumerate(moved):
+            e = extent(o)
+            assert min(math.dist(o.center, d) for d in doors) >= e + clutter.DOOR_CLEAR
+            assert min(math.dist(o.center, s) for s in starts) >= e + clutter.START_CLEAR
+            assert all(math.dist(o.center, p.center) >= e + extent(p) + clutter.APART
+                       for p in moved[i + 1:])
+        # what stood against a wall still does (as far from it); a free-standing one may too
+        assert sum(_against_wall(floor, o) for o in moved) >= \
+            sum(_against_wall(spec, o) for o in _hallway_obstacles(spec)) > 0
+
+def _against_wall(spec, ob) -> bool:
+    d, _, along = clutter._nearest_wall(_walls(spec).segments, *ob.center)
+    return d - clutter._half_depth(ob, along) <= clutter.AGAINST_WALL + 1e-6
+
+
+def test_the_expert_drives_every_task_on_a_rearranged_floor():
+    world = World(rearranged(load_map("floor3"), 11))
+    for task in TASKS:
+        results = run_expert_trials(world, task, 4, seed=300)
+        assert all(r.success for r in results), (task, [r.failure_reason for r in results])
+
+
+def test_a_floor_no_arrangement_fits_keeps_its_own_clutter(monkeypatch):
+    spec = load_map("floor3")
+    monkeypatch.setattr(clutter, "PASSAGE", 50.0)  # no hallway leaves 50 m to pass
+    assert rearranged(spec, 1) == spec
