@@ -75,10 +75,13 @@ class Plan:
     epochs: int | None = None
     flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
     steer_balance: float = TrainConfig.steer_balance  # turns drawn more often (trainer/sampler.py)
+    ema: float = TrainConfig.ema  # weights' moving average, decay per step (0: off)
     tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
     size: tuple[int, int] = (320, 240)
 
     def __post_init__(self):
+        if not 0 <= self.ema < 1:
+            raise UsageError(f"--ema is a decay per step in [0, 1), got {self.ema}")
         if self.dart_iterations and self.episodes < self.dart_iterations + 1:
             raise UsageError(f"{self.dart_iterations} DART iterations need at least "
                              f"{self.dart_iterations + 1} episodes per task (two in the first, "
@@ -167,7 +170,8 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
 
 SHARED_ACROSS_PLANS = ("variants", "train_seeds")  # each training has steps of its own
 # Fields a plan file written before they existed lacks, with what such a run did then.
-BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed"}
+BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed",
+                       "ema": 0.0}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -281,7 +285,7 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
     from trainer.train import train
 
     cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed, flip_tasks=plan.flip_tasks,
-                      steer_balance=plan.steer_balance)
+                      steer_balance=plan.steer_balance, ema=plan.ema)
     data = DataDir(data_dir)
     view = training_view(data, Selection(maps=floor_names(spec)), cfg.input_size,
                          ENVIRONMENTS, cfg.val_fraction, cfg.seed)

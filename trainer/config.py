@@ -64,6 +64,10 @@ class TrainConfig:
     # The person's corrections of a deployed policy (storage/training_view.Selection picks
     # them): drawn this many times as often as a demonstration frame of the same task.
     correction_weight: float = 1.0
+    # Weights averaged over the last steps (an exponential moving average, decay per step;
+    # 0: off, the last step's weights are saved). The saved and validated network is the
+    # average, which moves less with the last batches a training seed happened to draw.
+    ema: float = 0.0
     val_fraction: float = 0.15
     seed: int = 0
     amp: bool = True  # mixed precision, on CUDA only
@@ -114,6 +118,8 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
         raise ConfigError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
     cfg = TrainConfig(variant=variant, preset=preset, **{**PRESETS[preset], **VARIANTS[variant]})
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+    if not 0.0 <= cfg.ema < 1.0:
+        raise ConfigError(f"ema is a decay per step in [0, 1), got {cfg.ema}")
     if not 0.0 <= cfg.steer_balance <= 2.0:
         raise ConfigError(f"steer_balance must be in [0, 2], got {cfg.steer_balance}")
     if not 0.0 < cfg.correction_weight <= 100.0:

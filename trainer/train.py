@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 from tqdm import tqdm
 
 from sim.tasks import TASKS
@@ -131,6 +132,8 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     model = distributed.wrap(net, dev) if ranks else net  # what steps; `net` is what is saved
     opt = make_optimizer(net, c)
     sched = make_schedule(opt, c)
+    average = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(c.ema), use_buffers=True) \
+        if c.ema > 0 else None  # what is validated and saved, if on
     make_batch = BatchMaker(view, c, dev)
     weights = steering_weights(view.actions[:, 0], view.task_index, train_idx, c.steer_balance)
     weights = correction_weights(weights, view.correction, train_idx, c.correction_weight)
@@ -172,6 +175,8 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                 x, task, env, act = make_batch(distributed.shard(batch_idx, ranks))
                 data_time += time.perf_counter() - t
                 action_loss = train_step(model, opt, c, x, task, env, act)
+                if average is not None:
+                    average.update_parameters(net)
                 if dev.type == "cuda" and step % every == 0:
                     torch.cuda.synchronize()
                 now = time.perf_counter()
@@ -194,7 +199,8 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                     break
             sched.step()
             main = ranks is None or ranks.main
-            val = validate(net, c, make_batch.images, view, val_idx, dev) if len(val_idx) and main else {}
+            kept = net if average is None else average.module
+            val = validate(kept, c, make_batch.images, view, val_idx, dev) if len(val_idx) and main else {}
             metrics = {"epoch": epoch + 1, "train_loss": float(running) / max(count, 1),
                        "images_per_s": seen / max(train_time, 1e-9),
                        "data_share": data_time / max(train_time, 1e-9),
@@ -217,6 +223,8 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
         if not ranks.main:  # rank 0 saves; the others wait so that none exits first
             distributed.barrier()
             return TrainResult(Path(out), metrics, net)
+    if average is not None:
+        net = average.module
     path = save_checkpoint(out, net.cpu().eval(), metrics, view.key, trained_tasks)
     if ranks:
         distributed.barrier()

@@ -61,6 +61,8 @@ def register(sub) -> None:
     t.add_argument("--steer-balance", type=float, metavar="S",
                    help="draw turning frames more often in training (as smil train; default: "
                         "the trainer's)")
+    t.add_argument("--ema", type=float, metavar="DECAY",
+                   help="every training saves its weights' moving average (as smil train --ema)")
     t.add_argument("--tasks", type=task_list, default=None, help="tasks to evaluate: all (default), or some")
     t.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
     t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")
@@ -82,6 +84,7 @@ def run(args) -> int:
                 clutter=args.clutter,
                 epochs=args.epochs, flip_tasks=args.flip_tasks,
                 **({} if args.steer_balance is None else {"steer_balance": args.steer_balance}),
+                **({} if args.ema is None else {"ema": args.ema}),
                 tasks=args.tasks or TASKS, size=args.size)
     table = run_table2(plan, args.data, args.out)
     if args.json:

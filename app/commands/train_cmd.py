@@ -39,6 +39,9 @@ def register(sub) -> None:
     p.add_argument("--steer-balance", type=float, metavar="S",
                    help="draw turning frames more often: 0 as recorded (the paper's), 1 every "
                         "|steering| bin as often (the default; trainer/config.py says why)")
+    p.add_argument("--ema", type=float, metavar="DECAY",
+                   help="save the weights' moving average over the steps, DECAY per step "
+                        "(e.g. 0.995; default 0: the last step's weights)")
     p.add_argument("--no-corrections", action="store_true",
                    help="leave out the frames where a person took over from a deployed policy "
                         "(in by default: their commands are demonstrations)")
@@ -127,7 +130,7 @@ def train(args) -> int:
     cfg = make_config(args.variant, args.preset, epochs=args.epochs, batch_size=args.batch_size,
                       pretrained=args.pretrained, backbone=args.backbone, seed=args.seed,
                       flip_tasks=args.flip_tasks, steer_balance=args.steer_balance,
-                      correction_weight=args.correction_weight,
+                      correction_weight=args.correction_weight, ema=args.ema,
                       **({"channel_shuffle": 0.0, "channel_gain": 0.0} if args.no_colour else {}))
     ranks = distributed.from_env()
     if ranks is None and (args.nproc > 1 or args.nnodes > 1):  # run again, under torchrun

@@ -211,3 +211,24 @@ def test_training_reports_events(tiny_view, tmp_path):
     epoch = next(e for e in events if e["type"] == "epoch")
     assert {"train_loss", "val_loss", "env_accuracy", "images_per_s"} <= set(epoch)
     assert len((tmp_path / "events.jsonl").read_text().splitlines()) == len(events)
+
+
+def test_with_ema_the_saved_weights_are_the_average_over_the_steps(tiny_view, tmp_path):
+    from trainer.checkpoint import load_checkpoint
+
+    def moved(cfg, name):
+        """How far each saved weight is from where training started, and the checkpoint."""
+        torch.manual_seed(cfg.seed)  # as train() does before it builds the network
+        start = build_model(cfg).state_dict()
+        path = train(tiny_view, cfg, tmp_path / name, progress=False, max_steps=6).checkpoint
+        ckpt = load_checkpoint(path)
+        far = max(float((ckpt.state_dict[k].float() - v.float()).abs().max())
+                  for k, v in start.items() if v.is_floating_point())
+        return far, ckpt
+
+    last, _ = moved(tiny_config(lr=1e-2), "last.ckpt")
+    held, ckpt = moved(tiny_config(lr=1e-2, ema=0.999999), "ema.ckpt")  # the average barely moves
+    assert ckpt.config.ema == 0.999999 and ckpt.metrics["val_loss"] is not None
+    assert held < 0.1 * last, (held, last)  # (the average starts at the first step's weights)
+    with pytest.raises(Exception, match="ema"):
+        tiny_config(ema=1.0)
