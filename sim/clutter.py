@@ -1,13 +1,16 @@
 """Clutter randomization, per arrangement, for collection only: the same floor (walls,
-rooms, doors, the classrooms' furniture, the task starts) with its hallway clutter (every
-obstacle standing in a hallway: bins, cabinets, people, blocks, pillars) put elsewhere in
-the hallway. Trained on one floor, a policy otherwise sees each obstacle in one place and
-learns the places rather than the avoiding: on floor 1, traverse_hallway ended on a bin and
-a person standing where floor 3 has none.
+rooms, doors, the classrooms' desks and chairs, the task starts) with its loose obstacles
+put elsewhere in the region they stand in. Loose: every obstacle in a hallway (bins,
+cabinets, people, blocks, pillars) and whatever stands against a classroom's wall (bins,
+pillars, cabinets). Trained on one floor, a policy otherwise sees each obstacle in one
+place and learns the places rather than the avoiding: on floor 1, traverse_hallway ended on
+a bin and a person standing where floor 3 has none, and to_hallway on a pillar by a
+classroom's wall, which floor 3's classrooms do not have.
 
-Rules: an obstacle that stood against a wall goes against a wall (as far from it, turned
-with it), a free-standing one anywhere in the hallway; none within 1.4 m of a door's middle
-or 1.5 m of a task start, at least 1.1 m left to pass beside it, and 1.2 m between any two.
+Rules: an obstacle that stood against a wall goes against a wall of its region (as far from
+it, turned with it), a free-standing one anywhere in its region; none within 1.4 m of a
+door's middle or 1.5 m of a task start, at least 1.1 m left to pass beside it, and 1.2 m
+from any other obstacle.
 An arrangement the scripted expert does not drive on every task (two starts each) is drawn
 again; after ATTEMPTS draws the floor keeps its own clutter. Evaluation never rearranges.
 """
@@ -32,19 +35,20 @@ CHECK_TRIALS = 2  # expert runs per task on a drawn arrangement
 
 
 def rearranged(spec: MapSpec, seed: int, check: bool = True) -> MapSpec:
-    """The floor with its hallway clutter arranged anew from `seed` (the same seed, the same
-    arrangement); the floor itself if no arrangement passes (or it has no hallway clutter)."""
+    """The floor with its loose obstacles arranged anew from `seed` (the same seed, the same
+    arrangement); the floor itself if no arrangement passes (or it has nothing loose)."""
     walls = World(dataclasses.replace(spec, obstacles=()))
-    hallway = [i for i, r in enumerate(spec.regions) if r.kind == "hallway"]
-    in_hallway = [int(walls.region_index(np.array([o.center[0]]), np.array([o.center[1]]))[0]) in hallway
-                  for o in spec.obstacles]
-    movable = [o for o, h in zip(spec.obstacles, in_hallway) if h]
+    region_of = [int(walls.region_index(np.array([o.center[0]]), np.array([o.center[1]]))[0])
+                 for o in spec.obstacles]
+    loose = [r >= 0 and (spec.regions[r].kind == "hallway" or _against_wall(walls, o))
+             for o, r in zip(spec.obstacles, region_of)]
+    movable = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if m]
     if not movable:
         return spec
-    kept = tuple(o for o, h in zip(spec.obstacles, in_hallway) if not h)
+    kept = tuple(o for o, m in zip(spec.obstacles, loose) if not m)
     rng = np.random.default_rng([seed, 0xC1077E4])
     for _ in range(ATTEMPTS):
-        placed = _draw(spec, walls, hallway, movable, rng)
+        placed = _draw(spec, walls, movable, kept, rng)
         if placed is None:
             continue
         candidate = dataclasses.replace(spec, obstacles=kept + tuple(placed))
@@ -53,27 +57,32 @@ def rearranged(spec: MapSpec, seed: int, check: bool = True) -> MapSpec:
     return spec
 
 
+def _against_wall(walls: World, ob: Obstacle) -> bool:
+    d, _, along = _nearest_wall(walls.segments, *ob.center)
+    return d - _half_depth(ob, along) <= AGAINST_WALL
+
+
 def extent(ob: Obstacle) -> float:
     """Radius of the disc an obstacle fits in."""
     return ob.radius if isinstance(ob, Cylinder) else math.hypot(*ob.size) / 2
 
 
-def _draw(spec: MapSpec, walls: World, hallway: list[int], movable: list[Obstacle],
+def _draw(spec: MapSpec, walls: World, movable: list[tuple[Obstacle, int]], kept: tuple[Obstacle, ...],
           rng: np.random.Generator, tries: int = 200) -> list[Obstacle] | None:
-    """Every movable obstacle at a new place obeying the rules, or None if one finds none."""
-    boxes = [walls.spec.regions[i].polygon for i in hallway]
-    lo = np.min([np.min(p, axis=0) for p in boxes], axis=0)
-    hi = np.max([np.max(p, axis=0) for p in boxes], axis=0)
+    """Every movable obstacle at a new place in its own region obeying the rules, or None if
+    one finds none."""
     doors = [r.door.center for r in spec.regions if r.door is not None]
     starts = [p[:2] for poses in spec.starts.values() for p in poses]
     placed: list[Obstacle] = []
-    for ob in movable:
+    for ob, region in movable:
         e = extent(ob)
+        polygon = np.asarray(spec.regions[region].polygon)
+        lo, hi = polygon.min(axis=0), polygon.max(axis=0)
         d_wall, _, along = _nearest_wall(walls.segments, *ob.center)
-        hugs = d_wall - _half_depth(ob, along) <= AGAINST_WALL
+        hugs = _against_wall(walls, ob)
         for _ in range(tries):
             x, y = rng.uniform(lo, hi)
-            if int(walls.region_index(np.array([x]), np.array([y]))[0]) not in hallway:
+            if int(walls.region_index(np.array([x]), np.array([y]))[0]) != region:
                 continue
             d, foot, direction = _nearest_wall(walls.segments, x, y)
             normal = (np.array([x, y]) - foot) / max(d, 1e-9)
@@ -89,7 +98,7 @@ def _draw(spec: MapSpec, walls: World, hallway: list[int], movable: list[Obstacl
                 continue
             if any(math.dist((x, y), p) < e + DOOR_CLEAR for p in doors) or \
                     any(math.dist((x, y), p) < e + START_CLEAR for p in starts) or \
-                    any(math.dist((x, y), o.center) < e + extent(o) + APART for o in placed):
+                    any(math.dist((x, y), o.center) < e + extent(o) + APART for o in (*placed, *kept)):
                 continue
             placed.append(_moved(ob, (float(x), float(y)), along, direction))
             break

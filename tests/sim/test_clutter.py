@@ -1,6 +1,7 @@
-"""Clutter randomization: a seed gives one arrangement of the hallway clutter, the rest of
-the floor stays the floor, the arrangement obeys the placement rules (doors, starts,
-passage, spacing, walls), and the expert still drives every task on it."""
+"""Clutter randomization: a seed gives one arrangement of the loose obstacles (the hallway
+clutter, what stands against a classroom's wall), the rest of the floor stays the floor,
+each obstacle stays in its region, the arrangement obeys the placement rules (doors,
+starts, passage, spacing, walls), and the expert still drives every task on it."""
 
 import dataclasses
 import math
@@ -20,10 +21,15 @@ def _walls(spec) -> World:
     return World(dataclasses.replace(spec, obstacles=()))
 
 
-def _hallway_obstacles(spec):
+def _region(spec, ob) -> str:
+    return _walls(spec).region_at(*ob.center).id
+
+
+def _loose(spec):
+    """The obstacles rearranged: every one in a hallway, and the classrooms' against a wall."""
     walls = _walls(spec)
     return [o for o in spec.obstacles
-            if (r := walls.region_at(*o.center)) is not None and r.kind == "hallway"]
+            if walls.region_at(*o.center).kind == "hallway" or clutter._against_wall(walls, o)]
 
 
 def _floors():
@@ -34,16 +40,19 @@ def _floors():
         yield parse_map(doc, source=doc["name"])
 
 
-def test_a_seed_gives_one_arrangement_and_only_the_hallway_clutter_moves():
-    spec = load_map("floor3")
+def test_a_seed_gives_one_arrangement_and_only_the_loose_obstacles_move():
+    spec = load_map("floor1")
     a, b, c = rearranged(spec, 4), rearranged(spec, 4), rearranged(spec, 5)
     assert a == b and a != c and a != spec
     assert (a.name, a.walls, a.regions, a.starts, a.materials) == \
         (spec.name, spec.walls, spec.regions, spec.starts, spec.materials)
-    moved, before = _hallway_obstacles(a), _hallway_obstacles(spec)
-    assert sorted(o.material for o in moved) == sorted(o.material for o in before)
+    before = _loose(spec)
+    moved = sorted(set(a.obstacles) - set(spec.obstacles), key=lambda o: o.center)
+    assert sorted((o.material, _region(a, o)) for o in moved) == \
+        sorted((o.material, _region(spec, o)) for o in before)  # each in its own room
     assert {o.center for o in moved}.isdisjoint({o.center for o in before})
-    assert set(a.obstacles) - set(moved) == set(spec.obstacles) - set(before)  # classrooms untouched
+    assert set(a.obstacles) - set(moved) == set(spec.obstacles) - set(before)  # desks, chairs stay
+    assert any(_walls(spec).region_at(*o.center).kind == "classroom" for o in moved)  # floor 1's pillars
 
 
 @pytest.mark.parametrize("spec", list(_floors()), ids=lambda s: s.name)
@@ -53,20 +62,16 @@ def test_every_arrangement_keeps_doors_starts_and_a_way_past_clear(spec):
     for seed in range(3):
         floor = rearranged(spec, seed, check=False)
         assert floor != spec
-        moved = _hallway_obstacles(floor)
-        for i, o in enumerate(moved):
+        moved = sorted(set(floor.obstacles) - set(spec.obstacles), key=lambda o: o.center)
+        for o in moved:
             e = extent(o)
             assert min(math.dist(o.center, d) for d in doors) >= e + clutter.DOOR_CLEAR
             assert min(math.dist(o.center, s) for s in starts) >= e + clutter.START_CLEAR
             assert all(math.dist(o.center, p.center) >= e + extent(p) + clutter.APART
-                       for p in moved[i + 1:])
+                       for p in floor.obstacles if p != o)
         # what stood against a wall still does (as far from it); a free-standing one may too
-        assert sum(_against_wall(floor, o) for o in moved) >= \
-            sum(_against_wall(spec, o) for o in _hallway_obstacles(spec)) > 0
-
-def _against_wall(spec, ob) -> bool:
-    d, _, along = clutter._nearest_wall(_walls(spec).segments, *ob.center)
-    return d - clutter._half_depth(ob, along) <= clutter.AGAINST_WALL + 1e-6
+        assert sum(clutter._against_wall(_walls(floor), o) for o in moved) >= \
+            sum(clutter._against_wall(_walls(spec), o) for o in _loose(spec)) > 0
 
 
 def test_the_expert_drives_every_task_on_a_rearranged_floor():
