@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from tqdm import tqdm
 
 from app.checkpoints import checkpoint_path, new_id, register_checkpoint
-from app.collection import collect_episodes, noise_settings
+from app.collection import ARRANGEMENTS, collect_episodes, noise_settings
 from app.dagger_recording import record_corrections
 from app.expert_recording import Demo
 from sim.safety_driver import SafetySettings
@@ -38,6 +38,7 @@ class DaggerPlan:
     max_steps: int | None = None  # per training (smoke runs)
     correction_weight: float = 1.0
     safety: SafetySettings = SafetySettings()
+    clutter: str = "fixed"  # random: the policy drives among rearranged clutter (sim/clutter.py)
 
 
 def run_iteration(data: DataDir, floors: list, plan: DaggerPlan, k: int,
@@ -48,7 +49,7 @@ def run_iteration(data: DataDir, floors: list, plan: DaggerPlan, k: int,
     if k == 0:
         collect_episodes(data, floors, plan.episodes, plan.tasks, noise_settings(plan.noise), seed=seed,
                          size=plan.size, appearance=plan.appearance, log=log,
-                         desc="DAgger 0: demonstrations")
+                         desc="DAgger 0: demonstrations", clutter=plan.clutter)
         episodes = [e for e in data.catalog.episodes() if e.mode == "expert"]
     else:
         episodes = drive_under_watch(data, floors, plan, k, previous, seed, log)
@@ -67,7 +68,8 @@ def drive_under_watch(data: DataDir, floors: list, plan: DaggerPlan, k: int, che
     runs: list[list[Demo]] = [[] for _ in floors]
     for task in plan.tasks:
         for j in range(plan.episodes):
-            runs[j % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + j))
+            arrangement = seed + j // len(floors) % ARRANGEMENTS if plan.clutter == "random" else None
+            runs[j % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + j, arrangement))
     out: list[Episode] = []
     with tqdm(total=plan.episodes * len(plan.tasks), desc=f"DAgger {k}: policy drives", unit="episode",
               file=log, disable=None) as bar:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.expert_recording import ROBOTS, Demo, drive_pool, place
+from app.expert_recording import ROBOTS, Demo, by_arrangement, drive_pool, place
 from sim.actions import Action
 from sim.env import VecEnv
 from sim.mapfile import MapSpec
@@ -44,10 +44,18 @@ def record_corrections(data: DataDir, spec: MapSpec, runs: list[Demo], runtime, 
                        appearance: str = "fixed", settings: SafetySettings | None = None,
                        robots: int = ROBOTS, on_done: Callable[[Episode], None] | None = None
                        ) -> list[Episode]:
-    """Drive every run (task, seed: the Table I start) with the policy under the expert's
-    watch and record it; the catalogued episodes in the order they finished."""
-    if not runs:
-        return []
+    """Drive every run (task, seed: the Table I start; clutter: its arrangement) with the
+    policy under the expert's watch and record it; the catalogued episodes in the order they
+    finished."""
+    return [ep for floor, group in by_arrangement(spec, runs)
+            for ep in _record_on(data, floor, group, runtime, iteration, checkpoint_id, size,
+                                 appearance, settings, robots, on_done)]
+
+
+def _record_on(data: DataDir, spec: MapSpec, runs: list[Demo], runtime, iteration: int,
+               checkpoint_id: str, size: tuple[int, int], appearance: str,
+               settings: SafetySettings | None, robots: int,
+               on_done: Callable[[Episode], None] | None) -> list[Episode]:
     world = World(spec)
     env = VecEnv(world, min(robots, len(runs)), *size)
     period_ns = int(round(env.dt * 1e9))
@@ -59,7 +67,7 @@ def record_corrections(data: DataDir, spec: MapSpec, runs: list[Demo], runtime, 
         meta = EpisodeMeta(id=data.new_episode_id(demo.task), task=demo.task,
                            task_index=TASK_INDEX[demo.task], mode="autonomous", robot="sim",
                            map=world.spec.name, start_time_ns=start_ns,
-                           extra={"seed": str(demo.seed), "appearance": appearance,
+                           extra={**demo.extra(), "appearance": appearance,
                                   "dagger_iteration": str(iteration),
                                   "checkpoint": checkpoint_id, "safety_driver": "expert"})
         return _Slot(demo, SafetyDriver(world, expert, env.dt, settings),

@@ -261,7 +261,8 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     metrics = _train(plan, data_dir, spec, "smil", 0, path)["metrics"]
     register_checkpoint(data, path, "trained", checkpoint_id)
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1, episodes=plan.dagger_runs,
-                        preset=plan.preset, size=plan.size, appearance=plan.appearance)
+                        preset=plan.preset, size=plan.size, appearance=plan.appearance,
+                        clutter=plan.clutter)
     episodes = drive_under_watch(data, load_spec(spec, data_dir / "maps", log), dagger, k,
                                  checkpoint_id, DAGGER_SEED + 100_000 * k, log)
     row = iteration_row(k, checkpoint_id, None, episodes)

@@ -44,7 +44,11 @@ ROBOTS = 8  # at once per floor: enough to keep every core drawing
 class Demo:
     task: str
     seed: int
-    clutter: int | None = None  # the seed of the hallway clutter's arrangement; None: the floor's own
+    clutter: int | None = None  # the seed of the clutter's arrangement; None: the floor's own
+
+    def extra(self) -> dict[str, str]:
+        """What the episode's metadata says about the run: its seed, and its arrangement."""
+        return {"seed": str(self.seed), **({} if self.clutter is None else {"clutter": str(self.clutter)})}
 
 
 @dataclass
@@ -66,12 +70,16 @@ def record_demos(data: DataDir, spec: MapSpec, demos: list[Demo], settings: Dart
     or `spread` over the goal tasks' start regions (sim/spread_starts.py). Demonstrations
     with a `clutter` seed drive on the floor with its hallway clutter rearranged
     (sim/clutter.py), those of one arrangement together."""
-    done: list[Episode] = []
-    for clutter in dict.fromkeys(d.clutter for d in demos):  # one world per arrangement
-        floor = spec if clutter is None else rearranged(spec, clutter)
-        done += _record_on(data, floor, [d for d in demos if d.clutter == clutter], settings, size,
-                           appearance, robots, on_done, starts)
-    return done
+    return [ep for floor, group in by_arrangement(spec, demos)
+            for ep in _record_on(data, floor, group, settings, size, appearance, robots, on_done, starts)]
+
+
+def by_arrangement(spec: MapSpec, runs: list[Demo]) -> list[tuple[MapSpec, list[Demo]]]:
+    """The runs grouped by the arrangement of clutter they drive among (sim/clutter.py), each
+    group with its floor: one world, and one VecEnv, per arrangement."""
+    return [(spec if clutter is None else rearranged(spec, clutter),
+             [d for d in runs if d.clutter == clutter])
+            for clutter in dict.fromkeys(d.clutter for d in runs)]
 
 
 def _record_on(data: DataDir, spec: MapSpec, demos: list[Demo], settings: DartSettings,
@@ -183,6 +191,5 @@ def _start(data: DataDir, env: VecEnv, world: World, i: int, demo: Demo,
                        task_index=TASK_INDEX[demo.task], mode="expert", robot="sim",
                        map=world.spec.name, start_time_ns=start_ns,
                        dart_iteration=settings.iteration,
-                       extra={"seed": str(demo.seed), "appearance": appearance, "starts": starts,
-                              **({} if demo.clutter is None else {"clutter": str(demo.clutter)})})
+                       extra={**demo.extra(), "appearance": appearance, "starts": starts})
     return _Slot(demo, expert, noiser, data.start_recording(meta, period_s=env.dt), start_ns)

@@ -10,6 +10,7 @@ import json
 
 from app.commands.common import add_data_arg, image_size, noise_pair, positive_int, task_list
 from errors import UsageError
+from sim.tasks import CLUTTER
 
 
 def register(sub) -> None:
@@ -32,6 +33,9 @@ def register(sub) -> None:
     p.add_argument("--correction-weight", type=float, default=1.0, metavar="W",
                    help="draw correction frames W times as often as demonstrations")
     p.add_argument("--appearance", choices=("fixed", "random"), default="fixed")
+    p.add_argument("--clutter", choices=CLUTTER, default="fixed",
+                   help="random: demonstrations and the policy's runs among rearranged clutter "
+                        "(as smil collect)")
     p.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH",
                    help="the recorded camera (as smil collect)")
     p.add_argument("--seed", type=int, default=0)
@@ -55,7 +59,8 @@ def run(args) -> int:
     floors = [load_map(args.map)] if args.map else load_spec(args.floors, data.root / "maps")
     plan = DaggerPlan(iterations=args.iterations, episodes=args.episodes_per_iteration,
                       preset=args.preset, epochs=args.epochs, seed=args.seed,
-                      appearance=args.appearance, noise=args.noise, max_steps=args.max_steps,
+                      appearance=args.appearance, clutter=args.clutter, noise=args.noise,
+                      max_steps=args.max_steps,
                       size=args.size, **({"tasks": args.tasks} if args.tasks else {}),
                       correction_weight=args.correction_weight)
     rows, previous = [], None

@@ -61,6 +61,8 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
                                                    "to_classroom", "to_hallway"])
     assert corrected["interventions"] == sum(e.interventions for e in runs)
     assert all(e.autonomy is not None for e in runs)
+    with EpisodeReader(DataDir(data).root / runs[0].file) as r:  # the policy among them too
+        assert r.meta.extra["clutter"] and r.meta.extra["checkpoint"] == corrected["checkpoint_id"]
     [row] = DataDir(data).catalog.dagger_iterations()  # what the page's DART panel shows
     assert row.iteration == 1 and row.checkpoint_id == corrected["checkpoint_id"]
     assert DataDir(data).catalog.checkpoint(row.checkpoint_id) is not None
