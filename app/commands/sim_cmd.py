@@ -30,6 +30,9 @@ def register(sub) -> None:
     r.add_argument("--out", type=Path, required=True, help="PNG file to write")
     r.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
     r.add_argument("--view", choices=("camera", "topdown"), default="camera")
+    r.add_argument("--clutter", type=int, metavar="SEED",
+                   help="the floor with its clutter rearranged as collection's arrangement SEED "
+                        "does (sim/clutter.py)")
     r.set_defaults(run=render)
 
     e = s.add_parser("expert", help="run the scripted expert for seeded trials")
@@ -62,7 +65,10 @@ def _map_task(p, allow_all: bool = False) -> None:
 
 
 def render(args) -> int:
-    world = as_world(load_map(args.map))
+    from sim.clutter import rearranged
+
+    spec = load_map(args.map)
+    world = as_world(spec if args.clutter is None else rearranged(spec, args.clutter))
     pose = start_pose(world, args.task, args.seed)
     if args.view == "camera":
         img = Image.fromarray(Renderer(world, *args.size).render(pose))

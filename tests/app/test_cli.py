@@ -17,6 +17,11 @@ def test_sim_render_writes_a_png_of_the_requested_size(tmp_path):
     smil("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
          "--out", str(top))
     assert Image.open(top).size[0] > 500
+    moved = tmp_path / "moved.png"  # the same floor with collection's arrangement 3 of its clutter
+    smil("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
+         "--clutter", "3", "--out", str(moved))
+    a, b = Image.open(top), Image.open(moved)
+    assert a.size == b.size and a.tobytes() != b.tobytes()
 
 
 def test_sim_expert_json_is_the_only_thing_on_stdout():
