@@ -71,7 +71,8 @@ class Plan:
     dagger_runs: int = 6  # per task and HG-DAgger iteration
     noise: tuple[float, float] = (0.25, 0.05)  # executed-noise standard deviations
     appearance: str = "random"
-    clutter: str = "fixed"  # random: the training floors' hallway clutter rearranged (sim/clutter.py)
+    clutter: str = "fixed"  # random: the training floors' loose obstacles rearranged (sim/clutter.py)
+    starts: str = "table1"  # of the demonstrations; spread: goal tasks near their goal (sim/spread_starts.py)
     epochs: int | None = None
     flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
     steer_balance: float = TrainConfig.steer_balance  # turns drawn more often (trainer/sampler.py)
@@ -171,7 +172,7 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
 SHARED_ACROSS_PLANS = ("variants", "train_seeds")  # each training has steps of its own
 # Fields a plan file written before they existed lacks, with what such a run did then.
 BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed",
-                       "ema": 0.0}
+                       "ema": 0.0, "starts": "table1"}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -216,7 +217,7 @@ def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, epis
     data = DataDir(data_dir)
     dart = DartPlan(iterations=plan.dart_iterations, episodes=episodes, alpha=plan.alpha,
                     preset=plan.preset, epochs=plan.dart_epochs, size=plan.size,
-                    appearance=plan.appearance, clutter=plan.clutter)
+                    appearance=plan.appearance, clutter=plan.clutter, starts=plan.starts)
     result = collect_iteration(data, load_spec(spec, data_dir / "maps", log), dart, k, log)
     if k + 1 < plan.dart_iterations:
         est = estimate_iteration(data, dart, k, progress=False)
@@ -235,7 +236,8 @@ def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
     set_aside(data, [e.id for e in data.catalog.episodes(deleted=None)], "table2", log)
     counts = collect_episodes(data, load_spec(spec, data_dir / "maps", log), plan.episodes, TASKS,
                               noise_settings(plan.noise), seed=0, size=plan.size,
-                              appearance=plan.appearance, log=log, clutter=plan.clutter)
+                              appearance=plan.appearance, log=log, clutter=plan.clutter,
+                              starts=plan.starts)
     return {"episodes": sum(counts.values()), "outcomes": counts}
 
 

@@ -19,7 +19,7 @@ from app.commands.common import (
 
 def register(sub) -> None:
     from app.experiment import PAPER, PROTOCOLS
-    from sim.tasks import CLUTTER
+    from sim.tasks import CLUTTER, STARTS
     from trainer.config import PRESETS, VARIANTS
 
     p = sub.add_parser("experiment", help="the paper's experiments")
@@ -56,6 +56,10 @@ def register(sub) -> None:
                    help="random: the hallway clutter (bins, cabinets, people) stands elsewhere "
                         "for each group of episodes, the floor otherwise the same (sim/clutter.py); "
                         "evaluation never moves it")
+    t.add_argument("--starts", choices=STARTS, default="table1",
+                   help="where the demonstrations start (as smil collect): table1, or spread the "
+                        "goal tasks over their start region near the goal; evaluation and "
+                        "HG-DAgger's runs always start at Table I's starts")
     t.add_argument("--epochs", type=positive_int, help="instead of the preset's")
     t.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)
     t.add_argument("--steer-balance", type=float, metavar="S",
@@ -81,7 +85,7 @@ def run(args) -> int:
                 dart_iterations=args.dart_iterations, alpha=args.alpha,
                 dart_epochs=args.dart_epochs, dagger_iterations=args.dagger_iterations,
                 dagger_runs=args.dagger_runs, noise=args.noise, appearance=args.appearance,
-                clutter=args.clutter,
+                clutter=args.clutter, starts=args.starts,
                 epochs=args.epochs, flip_tasks=args.flip_tasks,
                 **({} if args.steer_balance is None else {"steer_balance": args.steer_balance}),
                 **({} if args.ema is None else {"ema": args.ema}),

@@ -10,7 +10,7 @@ from tests.cli import smil as run_smil
 
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
-        "--clutter", "random", "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
+        "--clutter", "random", "--starts", "spread", "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
 
 
 def smil(*args):
@@ -52,6 +52,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert sorted(e.dart_iteration for e in demos) == [0] * 8 + [1] * 4  # 2 + 1 per task
     with EpisodeReader(DataDir(data).root / demos[0].file) as r:  # among rearranged clutter
         assert r.meta.extra["clutter"] and r.meta.map == "floor3"
+        assert r.meta.extra["starts"] == "spread"  # the goal tasks near their goal
 
     # then HG-DAgger: a policy on those drove one run a task under the expert's watch
     runs = [e for e in kept if e.mode == "autonomous"]
