@@ -18,7 +18,14 @@ from sim.floors import load_floors, parse_floor_spec
 from sim.tasks import TASK_INDEX
 from storage.datadir import DataDir
 
-ARRANGEMENTS = 8  # of a floor's hallway clutter per collection, with clutter random
+ARRANGEMENTS = 8  # of a floor's loose obstacles per collection, with clutter random
+
+
+def arrangement(seed: int, j: int, clutter: str) -> int | None:
+    """The clutter arrangement the j-th run of a task on a floor drives among (sim/clutter.py):
+    one of ARRANGEMENTS per collection, shared by the j-th runs of every task; None for the
+    floor's own clutter."""
+    return seed + j % ARRANGEMENTS if clutter == "random" else None
 
 
 def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,
@@ -28,14 +35,12 @@ def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings
     """`episodes` expert episodes per task, spread over the floors (episode k of a task on
     floor k mod the count, its seed seed + 1000 * task index + k), each floor's driven many
     robots at a time (app/expert_recording.py); their outcomes counted. With `clutter`
-    random, the j-th episodes of every task on a floor share one of ARRANGEMENTS
-    arrangements of its hallway clutter (seed + j mod ARRANGEMENTS; sim/clutter.py)."""
+    random, each drives among an `arrangement` of its floor's loose obstacles."""
     demos: list[list[Demo]] = [[] for _ in floors]
     for task in tasks:
         for k in range(episodes):
-            j = k // len(floors)
-            arrangement = seed + j % ARRANGEMENTS if clutter == "random" else None
-            demos[k % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + k, arrangement))
+            demos[k % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + k,
+                                               arrangement(seed, k // len(floors), clutter)))
     outcomes: dict[str, int] = {}
     with tqdm(total=episodes * len(tasks), desc=desc, unit="episode", file=log,
               disable=None) as bar:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from tqdm import tqdm
 
 from app.checkpoints import checkpoint_path, new_id, register_checkpoint
-from app.collection import ARRANGEMENTS, collect_episodes, noise_settings
+from app.collection import arrangement, collect_episodes, noise_settings
 from app.dagger_recording import record_corrections
 from app.expert_recording import Demo
 from sim.safety_driver import SafetySettings
@@ -68,8 +68,8 @@ def drive_under_watch(data: DataDir, floors: list, plan: DaggerPlan, k: int, che
     runs: list[list[Demo]] = [[] for _ in floors]
     for task in plan.tasks:
         for j in range(plan.episodes):
-            arrangement = seed + j // len(floors) % ARRANGEMENTS if plan.clutter == "random" else None
-            runs[j % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + j, arrangement))
+            runs[j % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + j,
+                                              arrangement(seed, j // len(floors), plan.clutter)))
     out: list[Episode] = []
     with tqdm(total=plan.episodes * len(plan.tasks), desc=f"DAgger {k}: policy drives", unit="episode",
               file=log, disable=None) as bar:

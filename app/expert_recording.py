@@ -68,7 +68,7 @@ def record_demos(data: DataDir, spec: MapSpec, demos: list[Demo], settings: Dart
     """Drive and record every demonstration on the floor, up to `robots` at once; the
     catalogued episodes in the order they finished. `starts`: the map's Table I starts,
     or `spread` over the goal tasks' start regions (sim/spread_starts.py). Demonstrations
-    with a `clutter` seed drive on the floor with its hallway clutter rearranged
+    with a `clutter` seed drive on the floor with its loose obstacles rearranged
     (sim/clutter.py), those of one arrangement together."""
     return [ep for floor, group in by_arrangement(spec, demos)
             for ep in _record_on(data, floor, group, settings, size, appearance, robots, on_done, starts)]

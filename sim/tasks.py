@@ -33,7 +33,7 @@ START_KIND: dict[str, str] = {
 Starts = Literal["table1", "spread"]
 STARTS: tuple[str, ...] = typing.get_args(Starts)
 
-# Where collection finds the hallway clutter: where the map puts it, or rearranged for each
+# Where collection finds the loose obstacles: where the map puts them, or rearranged for each
 # group of episodes (sim/clutter.py); evaluation always uses the map's.
 Clutter = Literal["fixed", "random"]
 CLUTTER: tuple[str, ...] = typing.get_args(Clutter)

@@ -33,9 +33,9 @@ def register(sub) -> None:
                    help="random: each episode sees the floor with other materials, light, fog, "
                         "colour and camera mounting (sim/appearance.py); evaluation never does")
     p.add_argument("--clutter", choices=CLUTTER, default="fixed",
-                   help="random: the hallway clutter (bins, cabinets, people) stands elsewhere "
-                        "for each group of episodes, the floor otherwise the same (sim/clutter.py); "
-                        "evaluation never moves it")
+                   help="random: the loose obstacles (all in a hallway, what stands against a "
+                        "classroom's wall) stand elsewhere for each group of episodes, the floor "
+                        "otherwise the same (sim/clutter.py); evaluation never moves them")
     p.add_argument("--starts", choices=STARTS, default="table1",
                    help="table1: the map's starts (as evaluation uses); spread: the goal tasks "
                         "start anywhere in their start region, heading along the expert's way, "

@@ -33,7 +33,7 @@ def register(sub) -> None:
     p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
                    help="random: every demonstration under its own materials and light (as smil collect)")
     p.add_argument("--clutter", choices=CLUTTER, default="fixed",
-                   help="random: the hallway clutter rearranged for each group of episodes (as smil collect)")
+                   help="random: the loose obstacles rearranged for each group of episodes (as smil collect)")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     add_data_arg(p)
     p.set_defaults(run=run)

@@ -53,9 +53,9 @@ def register(sub) -> None:
                    help="fixed executed noise, with --dart-iterations 0 only")
     t.add_argument("--appearance", choices=("fixed", "random"), default="random")
     t.add_argument("--clutter", choices=CLUTTER, default="fixed",
-                   help="random: the hallway clutter (bins, cabinets, people) stands elsewhere "
-                        "for each group of episodes, the floor otherwise the same (sim/clutter.py); "
-                        "evaluation never moves it")
+                   help="random: the loose obstacles (all in a hallway, what stands against a "
+                        "classroom's wall) stand elsewhere for each group of episodes, the floor "
+                        "otherwise the same (sim/clutter.py); evaluation never moves them")
     t.add_argument("--starts", choices=STARTS, default="table1",
                    help="where the demonstrations start (as smil collect): table1, or spread the "
                         "goal tasks over their start region near the goal; evaluation and "
