@@ -10,7 +10,8 @@ from tests.cli import smil as run_smil
 
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
-        "--clutter", "random", "--starts", "spread", "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
+        "--clutter", "random", "--starts", "spread",
+        "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
 
 
 def smil(*args):
