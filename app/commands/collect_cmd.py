@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import sys
 
-from app.commands.common import add_data_arg, image_size, noise_pair, positive_int, task_list
+from app.commands.common import add_clutter_arg, add_data_arg, image_size, noise_pair, positive_int, task_list
 from errors import UsageError
-from sim.tasks import CLUTTER, STARTS, TASKS
+from sim.tasks import STARTS, TASKS
 
 # what `run` needs is imported there: `smil` builds every command's flags at each start
 
@@ -32,10 +32,7 @@ def register(sub) -> None:
     p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
                    help="random: each episode sees the floor with other materials, light, fog, "
                         "colour and camera mounting (sim/appearance.py); evaluation never does")
-    p.add_argument("--clutter", choices=CLUTTER, default="fixed",
-                   help="random: the loose obstacles (all in a hallway, what stands against a "
-                        "classroom's wall) stand elsewhere for each group of episodes, the floor "
-                        "otherwise the same (sim/clutter.py); evaluation never moves them")
+    add_clutter_arg(p)
     p.add_argument("--starts", choices=STARTS, default="table1",
                    help="table1: the map's starts (as evaluation uses); spread: the goal tasks "
                         "start anywhere in their start region, heading along the expert's way, "

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import json
 
-from app.commands.common import add_data_arg, image_size, noise_pair, positive_int, task_list
+from app.commands.common import add_clutter_arg, add_data_arg, image_size, noise_pair, positive_int, task_list
 from errors import UsageError
-from sim.tasks import CLUTTER
 
 
 def register(sub) -> None:
@@ -33,9 +32,8 @@ def register(sub) -> None:
     p.add_argument("--correction-weight", type=float, default=1.0, metavar="W",
                    help="draw correction frames W times as often as demonstrations")
     p.add_argument("--appearance", choices=("fixed", "random"), default="fixed")
-    p.add_argument("--clutter", choices=CLUTTER, default="fixed",
-                   help="random: demonstrations and the policy's runs among rearranged clutter "
-                        "(as smil collect)")
+    add_clutter_arg(p, "random: demonstrations and the policy's runs among rearranged clutter "
+                       "(as smil collect)")
     p.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH",
                    help="the recorded camera (as smil collect)")
     p.add_argument("--seed", type=int, default=0)

@@ -11,10 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from app.commands.common import add_data_arg, image_size, int_list, positive_int
+from app.commands.common import add_clutter_arg, add_data_arg, image_size, int_list, positive_int
 from app.dart_noise import MAX_ALPHA
 from errors import UsageError
-from sim.tasks import CLUTTER
 
 
 def register(sub) -> None:
@@ -32,8 +31,7 @@ def register(sub) -> None:
                    help="the camera's recorded size (as smil collect)")
     p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
                    help="random: every demonstration under its own materials and light (as smil collect)")
-    p.add_argument("--clutter", choices=CLUTTER, default="fixed",
-                   help="random: the loose obstacles rearranged for each group of episodes (as smil collect)")
+    add_clutter_arg(p, "random: the loose obstacles rearranged for each group of episodes (as smil collect)")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     add_data_arg(p)
     p.set_defaults(run=run)

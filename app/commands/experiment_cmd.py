@@ -7,6 +7,7 @@ from pathlib import Path
 
 from app.commands.common import (
     FLIP_HELP,
+    add_clutter_arg,
     flip_list,
     image_size,
     names_from,
@@ -19,7 +20,7 @@ from app.commands.common import (
 
 def register(sub) -> None:
     from app.experiment import PAPER, PROTOCOLS
-    from sim.tasks import CLUTTER, STARTS
+    from sim.tasks import STARTS
     from trainer.config import PRESETS, VARIANTS
 
     p = sub.add_parser("experiment", help="the paper's experiments")
@@ -52,10 +53,7 @@ def register(sub) -> None:
     t.add_argument("--noise", type=noise_pair, default=(0.25, 0.05), metavar="STEER[,THROTTLE]",
                    help="fixed executed noise, with --dart-iterations 0 only")
     t.add_argument("--appearance", choices=("fixed", "random"), default="random")
-    t.add_argument("--clutter", choices=CLUTTER, default="fixed",
-                   help="random: the loose obstacles (all in a hallway, what stands against a "
-                        "classroom's wall) stand elsewhere for each group of episodes, the floor "
-                        "otherwise the same (sim/clutter.py); evaluation never moves them")
+    add_clutter_arg(t)
     t.add_argument("--starts", choices=STARTS, default="table1",
                    help="where the demonstrations start (as smil collect): table1, or spread the "
                         "goal tasks over their start region near the goal; evaluation and "
