@@ -31,10 +31,12 @@ MAX_WAY = 10.0  # m (clearance-weighted) from the goal: a start farther off is m
 def collection_start(world: World, task: str, seed: int, starts: str = "table1"
                      ) -> tuple[float, float, float]:
     """Where a demonstration of `task` starts: the map's jittered Table I start, or with
-    `spread` (goal tasks only) a seeded pose anywhere in the start region's kind."""
+    `spread` (goal tasks only) a seeded pose anywhere in the start region's kind; `mixed`
+    spreads the odd seeds and keeps Table I's for the even ones, so the demonstrations
+    show both when to turn from the far start and how to turn in from anywhere near."""
     if starts not in STARTS:
         raise ValueError(f"unknown starts {starts!r}; expected one of {', '.join(STARTS)}")
-    if starts == "table1" or task not in SPREAD_TASKS:
+    if starts == "table1" or task not in SPREAD_TASKS or (starts == "mixed" and seed % 2 == 0):
         return start_pose(world, task, seed)
     return spread_start(world, task, seed)
 

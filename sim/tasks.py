@@ -28,9 +28,10 @@ START_KIND: dict[str, str] = {
     "to_hallway": "classroom",
 }
 
-# Where collection starts the goal tasks: Table I's starts, or anywhere in their start
-# region near the goal (sim/spread_starts.py); evaluation always uses Table I's.
-Starts = Literal["table1", "spread"]
+# Where collection starts the goal tasks: Table I's starts, anywhere in their start region
+# near the goal (sim/spread_starts.py), or each for half the episodes (mixed); evaluation
+# always uses Table I's.
+Starts = Literal["table1", "spread", "mixed"]
 STARTS: tuple[str, ...] = typing.get_args(Starts)
 
 # Where collection finds the loose obstacles: where the map puts them, or rearranged for each

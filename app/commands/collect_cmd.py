@@ -36,7 +36,8 @@ def register(sub) -> None:
     p.add_argument("--starts", choices=STARTS, default="table1",
                    help="table1: the map's starts (as evaluation uses); spread: the goal tasks "
                         "start anywhere in their start region, heading along the expert's way, "
-                        "so more of each episode turns into or out of a door (sim/spread_starts.py)")
+                        "so more of each episode turns into or out of a door (sim/spread_starts.py); "
+                        "mixed: half of each (odd seeds spread)")
     add_data_arg(p)
     p.set_defaults(run=run)
 

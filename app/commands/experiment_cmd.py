@@ -55,8 +55,9 @@ def register(sub) -> None:
     t.add_argument("--appearance", choices=("fixed", "random"), default="random")
     add_clutter_arg(t)
     t.add_argument("--starts", choices=STARTS, default="table1",
-                   help="where the demonstrations start (as smil collect): table1, or spread the "
-                        "goal tasks over their start region near the goal; evaluation and "
+                   help="where the demonstrations start (as smil collect): table1, spread the "
+                        "goal tasks over their start region near the goal, or mixed (half "
+                        "each); evaluation and "
                         "HG-DAgger's runs always start at Table I's starts")
     t.add_argument("--epochs", type=positive_int, help="instead of the preset's")
     t.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)

@@ -60,5 +60,9 @@ def test_the_same_seed_gives_the_same_start_and_traverse_tasks_keep_the_maps():
     for task in ("traverse_hallway", "traverse_classroom"):
         assert collection_start(world, task, 3, "spread") == start_pose(world, task, 3)
     assert collection_start(world, "to_classroom", 3, "table1") == start_pose(world, "to_classroom", 3)
+    mixed = [collection_start(world, "to_classroom", s, "mixed") for s in range(4)]
+    assert mixed[0::2] == [start_pose(world, "to_classroom", s) for s in (0, 2)]
+    assert mixed[1::2] == [spread_start(world, "to_classroom", s) for s in (1, 3)]
+    assert collection_start(world, "traverse_hallway", 1, "mixed") == start_pose(world, "traverse_hallway", 1)
     with pytest.raises(ValueError, match="unknown starts"):
         collection_start(world, "to_classroom", 3, "everywhere")
