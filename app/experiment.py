@@ -72,7 +72,7 @@ class Plan:
     noise: tuple[float, float] = (0.25, 0.05)  # executed-noise standard deviations
     appearance: str = "random"
     clutter: str = "fixed"  # random: the training floors' loose obstacles rearranged (sim/clutter.py)
-    starts: str = "table1"  # of the demonstrations; spread or mixed: goal tasks near their goal (sim/spread_starts.py)
+    starts: str = "table1"  # of the demos; spread, mixed: goal tasks near the goal (sim/spread_starts.py)
     epochs: int | None = None
     flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
     steer_balance: float = TrainConfig.steer_balance  # turns drawn more often (trainer/sampler.py)
