@@ -7,10 +7,17 @@ place and learns the places rather than the avoiding: on floor 1, traverse_hallw
 a bin and a person standing where floor 3 has none, and to_hallway on a pillar by a
 classroom's wall, which floor 3's classrooms do not have.
 
+Closed doors (panels: a wall mounted flat on a hallway wall) move too, to either side of
+the hallway: floor 3's six all hang on the right-hand wall and its classroom doors open on
+the left, floor 1's hang on the left, and a policy trained on floor 3 turned into the first
+of them in every to_classroom trial on floor 1 (docs/results.md).
+
 Rules: an obstacle that stood against a wall goes against a wall of its region (as far from
 it, turned with it), a free-standing one anywhere in its region; none within 1.4 m of a
 door's middle or 1.5 m of a task start, at least 1.1 m left to pass beside it, and 1.2 m
 from any other obstacle.
+A panel goes on a hallway-facing stretch of a wall, at least 0.3 m from the stretch's ends
+(a corner, a door's jamb), 1.4 m from any door's middle and 0.6 m from another panel.
 An arrangement the scripted expert does not drive on every task (two starts each) is drawn
 again; after ATTEMPTS draws the floor keeps its own clutter. Evaluation never rearranges.
 """
@@ -22,7 +29,7 @@ import math
 
 import numpy as np
 
-from sim.mapfile import Cylinder, MapSpec, Obstacle
+from sim.mapfile import Cylinder, MapSpec, Obstacle, Wall
 from sim.world import World
 
 ATTEMPTS = 8  # arrangements drawn before the floor keeps its own
@@ -32,26 +39,35 @@ START_CLEAR = 1.5  # m from any task start to an obstacle's edge
 PASSAGE = 1.1  # m left beside an obstacle, on one side at least
 APART = 1.2  # m between two obstacles' edges
 CHECK_TRIALS = 2  # expert runs per task on a drawn arrangement
+PANEL_GAP = 0.05  # m: a wall this close to another along its whole length is mounted on it
+PANEL_LONGEST = 2.0  # m: longer than this it is a wall, not a closed door
+PANEL_END_CLEAR = 0.3  # m from either end of the wall stretch a panel hangs on
+PANEL_APART = 0.6  # m between two panels' ends
+HALLWAY_PROBE = 0.3  # m out from a wall, where a point tells which side faces a hallway
 
 
 def rearranged(spec: MapSpec, seed: int, check: bool = True) -> MapSpec:
     """The floor with its loose obstacles arranged anew from `seed` (the same seed, the same
     arrangement); the floor itself if no arrangement passes (or it has nothing loose)."""
     walls = World(dataclasses.replace(spec, obstacles=()))
+    panels = _panels(spec, walls)
+    fixed_walls = tuple(w for i, w in enumerate(spec.walls) if i not in panels)
     region_of = [int(walls.region_index(np.array([o.center[0]]), np.array([o.center[1]]))[0])
                  for o in spec.obstacles]
     loose = [r >= 0 and (spec.regions[r].kind == "hallway" or _against_wall(walls, o))
              for o, r in zip(spec.obstacles, region_of)]
     movable = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if m]
-    if not movable:
+    if not movable and not panels:
         return spec
     kept = tuple(o for o, m in zip(spec.obstacles, loose) if not m)
     rng = np.random.default_rng([seed, 0xC1077E4])
     for _ in range(ATTEMPTS):
         placed = _draw(spec, walls, movable, kept, rng)
-        if placed is None:
+        hung = _hang(spec, walls, fixed_walls, [spec.walls[i] for i in panels], rng)
+        if placed is None or hung is None:
             continue
-        candidate = dataclasses.replace(spec, obstacles=kept + tuple(placed))
+        candidate = dataclasses.replace(spec, walls=fixed_walls + tuple(hung),
+                                        obstacles=kept + tuple(placed))
         if not check or _expert_drives(candidate, int(rng.integers(1 << 30))):
             return candidate
     return spec
@@ -105,6 +121,59 @@ def _draw(spec: MapSpec, walls: World, movable: list[tuple[Obstacle, int]], kept
         else:
             return None
     return placed
+
+
+def _panels(spec: MapSpec, walls: World) -> set[int]:
+    """Indices of the walls mounted flat on another wall, facing a hallway (closed doors)."""
+    segs = np.array([(*w.start, *w.end) for w in spec.walls], dtype=np.float64).reshape(-1, 4)
+    out = set()
+    for i, w in enumerate(spec.walls):
+        if math.dist(w.start, w.end) > PANEL_LONGEST:
+            continue
+        others = np.delete(segs, i, axis=0)
+        feet = [_nearest_wall(others, *end) for end in (w.start, w.end)]
+        if not all(d <= PANEL_GAP for d, _, _ in feet):
+            continue
+        mid = (np.add(w.start, w.end) / 2)
+        out_dir = mid - (feet[0][1] + feet[1][1]) / 2
+        probe = mid + out_dir / max(np.linalg.norm(out_dir), 1e-9) * HALLWAY_PROBE
+        if walls.environment_at(*probe) == "hallway":
+            out.add(i)
+    return out
+
+
+def _hang(spec: MapSpec, walls: World, fixed: tuple[Wall, ...], panels: list[Wall],
+          rng: np.random.Generator, tries: int = 200) -> list[Wall] | None:
+    """Each panel on a hallway-facing stretch of a fixed wall, either side of the hallway,
+    as far off it as it hung before; None if one finds no place."""
+    doors = [r.door.center for r in spec.regions if r.door is not None]
+    hosts = [w for w in fixed if math.dist(w.start, w.end) > 2 * PANEL_END_CLEAR]
+    length = np.array([math.dist(w.start, w.end) for w in hosts])
+    hung: list[tuple[np.ndarray, float, Wall]] = []  # (middle, half length, panel)
+    for panel in panels:
+        half = math.dist(panel.start, panel.end) / 2
+        gap, _, _ = _nearest_wall(np.array([(*w.start, *w.end) for w in fixed]), *panel.start)
+        for _ in range(tries):
+            host = hosts[int(rng.choice(len(hosts), p=length / length.sum()))]
+            a, b = np.asarray(host.start, dtype=float), np.asarray(host.end, dtype=float)
+            span = float(np.linalg.norm(b - a))
+            if span < 2 * (half + PANEL_END_CLEAR):
+                continue
+            u = (b - a) / span
+            side = np.array([-u[1], u[0]]) * (1 if rng.random() < 0.5 else -1)
+            mid = a + u * rng.uniform(half + PANEL_END_CLEAR, span - half - PANEL_END_CLEAR)
+            ends = (mid - u * half + side * gap, mid + u * half + side * gap)
+            if not all(walls.environment_at(*(e + side * HALLWAY_PROBE)) == "hallway" for e in ends) or \
+                    any(math.dist(mid, d) < half + DOOR_CLEAR for d in doors) or \
+                    any(math.dist(mid, m) < half + h + PANEL_APART for m, h, _ in hung):
+                continue
+            hung.append((mid, half, dataclasses.replace(
+                panel, start=tuple(round(float(v), 3) for v in ends[0]),
+                end=tuple(round(float(v), 3) for v in ends[1]))))
+            break
+        else:
+            return None
+    return [w for _, _, w in hung]
 
 
 def _moved(ob: Obstacle, center: tuple[float, float], old_wall: np.ndarray,

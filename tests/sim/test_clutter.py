@@ -1,11 +1,13 @@
 """Clutter randomization: a seed gives one arrangement of the loose obstacles (the hallway
-clutter, what stands against a classroom's wall), the rest of the floor stays the floor,
+clutter, what stands against a classroom's wall) and of the closed doors on the hallway's
+walls, the rest of the floor stays the floor,
 each obstacle stays in its region, the arrangement obeys the placement rules (doors,
 starts, passage, spacing, walls), and the expert still drives every task on it."""
 
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from sim import clutter
@@ -32,6 +34,11 @@ def _loose(spec):
             if walls.region_at(*o.center).kind == "hallway" or clutter._against_wall(walls, o)]
 
 
+def _closed_doors(spec):
+    """The walls mounted flat on a hallway wall."""
+    return [spec.walls[i] for i in sorted(clutter._panels(spec, _walls(spec)))]
+
+
 def _floors():
     yield load_map("floor3")
     yield load_map("floor1")
@@ -44,8 +51,9 @@ def test_a_seed_gives_one_arrangement_and_only_the_loose_obstacles_move():
     spec = load_map("floor1")
     a, b, c = rearranged(spec, 4), rearranged(spec, 4), rearranged(spec, 5)
     assert a == b and a != c and a != spec
-    assert (a.name, a.walls, a.regions, a.starts, a.materials) == \
-        (spec.name, spec.walls, spec.regions, spec.starts, spec.materials)
+    assert (a.name, a.regions, a.starts, a.materials) == \
+        (spec.name, spec.regions, spec.starts, spec.materials)
+    assert set(spec.walls) - set(a.walls) == set(_closed_doors(spec))  # only those move
     before = _loose(spec)
     moved = sorted(set(a.obstacles) - set(spec.obstacles), key=lambda o: o.center)
     assert sorted((o.material, _region(a, o)) for o in moved) == \
@@ -72,6 +80,32 @@ def test_every_arrangement_keeps_doors_starts_and_a_way_past_clear(spec):
         # what stood against a wall still does (as far from it); a free-standing one may too
         assert sum(clutter._against_wall(_walls(floor), o) for o in moved) >= \
             sum(clutter._against_wall(_walls(spec), o) for o in _loose(spec)) > 0
+
+
+def test_closed_doors_move_to_either_side_of_the_hallway_clear_of_the_doorways():
+    spec = load_map("floor3")  # its six closed doors all hang on the right-hand wall (y = 0)
+    before = _closed_doors(spec)
+    assert len(before) == 6 and all(w.start[1] < 0.1 for w in before)
+    fixed = [w for w in spec.walls if w not in before]
+    fixed_segs = np.array([(*w.start, *w.end) for w in fixed])
+    doorways = [r.door.center for r in spec.regions if r.door is not None]
+    left = 0
+    for seed in range(4):
+        floor = rearranged(spec, seed, check=False)
+        after = [w for w in floor.walls if w not in fixed]
+        assert [w for w in floor.walls if w in fixed] == fixed  # the walls stay the walls
+        assert set(after).isdisjoint(before)
+        assert sorted((w.material, round(math.dist(w.start, w.end), 2)) for w in after) == \
+            sorted((w.material, round(math.dist(w.start, w.end), 2)) for w in before)
+        assert _closed_doors(floor) == after  # each flat on a wall, facing the hallway
+        for w in after:
+            half = math.dist(w.start, w.end) / 2
+            middle = np.add(w.start, w.end) / 2
+            assert min(math.dist(middle, d) for d in doorways) >= half + clutter.DOOR_CLEAR
+            assert all(clutter._nearest_wall(fixed_segs, *end)[0] <= clutter.PANEL_GAP
+                       for end in (w.start, w.end))
+        left += sum(w.start[1] > 2.9 and w.end[1] > 2.9 for w in after)
+    assert left > 0  # the classroom doors' side holds closed doors too
 
 
 def test_the_expert_drives_every_task_on_a_rearranged_floor():
