@@ -7,6 +7,10 @@ place and learns the places rather than the avoiding: on floor 1, traverse_hallw
 a bin and a person standing where floor 3 has none, and to_hallway on a pillar by a
 classroom's wall, which floor 3's classrooms do not have.
 
+A classroom's free-standing furniture (desks, chairs) moves as one, up to 0.6 m each way,
+each piece jittered by up to 0.1 m and 0.15 rad: floor 3's four classrooms are laid out
+alike, and the aisles a policy learns to drive there are not where floor 1's are.
+
 Closed doors (panels: a wall mounted flat on a hallway wall) move too, to either side of
 the hallway: floor 3's six all hang on the right-hand wall and its classroom doors open on
 the left, floor 1's hang on the left, and a policy trained on floor 3 turned into the first
@@ -44,11 +48,17 @@ PANEL_LONGEST = 2.0  # m: longer than this it is a wall, not a closed door
 PANEL_END_CLEAR = 0.3  # m from either end of the wall stretch a panel hangs on
 PANEL_APART = 0.6  # m between two panels' ends
 HALLWAY_PROBE = 0.3  # m out from a wall, where a point tells which side faces a hallway
+FURNITURE_SHIFT = 0.6  # m each way at most: a classroom's desks and chairs move together
+FURNITURE_JITTER = 0.1  # m each way, and FURNITURE_TURN rad, each piece on its own
+FURNITURE_TURN = 0.15
+FURNITURE_WALL_GAP = 0.5  # m from a piece's edge to a wall (or as near as it stood, if nearer)
 
 
 def rearranged(spec: MapSpec, seed: int, check: bool = True) -> MapSpec:
-    """The floor with its loose obstacles arranged anew from `seed` (the same seed, the same
-    arrangement); the floor itself if no arrangement passes (or it has nothing loose)."""
+    """The floor with its loose obstacles, closed doors and classroom furniture arranged anew
+    from `seed` (the same seed, the same arrangement): its obstacles are the furniture first,
+    in the floor's order, then the loose ones. The floor itself if no arrangement passes (or
+    it has nothing to move)."""
     walls = World(dataclasses.replace(spec, obstacles=()))
     panels = _panels(spec, walls)
     fixed_walls = tuple(w for i, w in enumerate(spec.walls) if i not in panels)
@@ -57,11 +67,12 @@ def rearranged(spec: MapSpec, seed: int, check: bool = True) -> MapSpec:
     loose = [r >= 0 and (spec.regions[r].kind == "hallway" or _against_wall(walls, o))
              for o, r in zip(spec.obstacles, region_of)]
     movable = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if m]
-    if not movable and not panels:
+    if len(movable) + len(panels) == 0 and all(r < 0 for r in region_of):
         return spec
-    kept = tuple(o for o, m in zip(spec.obstacles, loose) if not m)
+    furniture = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if not m]
     rng = np.random.default_rng([seed, 0xC1077E4])
     for _ in range(ATTEMPTS):
+        kept = _shift_furniture(spec, walls, furniture, rng)
         placed = _draw(spec, walls, movable, kept, rng)
         hung = _hang(spec, walls, fixed_walls, [spec.walls[i] for i in panels], rng)
         if placed is None or hung is None:
@@ -121,6 +132,53 @@ def _draw(spec: MapSpec, walls: World, movable: list[tuple[Obstacle, int]], kept
         else:
             return None
     return placed
+
+
+def _shift_furniture(spec: MapSpec, walls: World, furniture: list[tuple[Obstacle, int]],
+                     rng: np.random.Generator, tries: int = 50) -> tuple[Obstacle, ...]:
+    """Each classroom's free-standing furniture moved by one offset, each piece jittered and
+    turned a little: the rows stay rows, the aisles move. A room where no draw keeps every
+    piece in it, off the walls, and clear of the doors and starts keeps its own."""
+    doors = [r.door.center for r in spec.regions if r.door is not None]
+    starts = [p[:2] for poses in spec.starts.values() for p in poses]
+    out = [o for o, _ in furniture]
+    for room in sorted({r for _, r in furniture if r >= 0}):
+        pieces = [i for i, (_, r) in enumerate(furniture) if r == room]
+        for _ in range(tries):
+            shift = rng.uniform(-FURNITURE_SHIFT, FURNITURE_SHIFT, 2)
+            moved = [_jittered(out[i], shift, rng) for i in pieces]
+            if all(_fits(walls, room, out[i], new, doors, starts) for i, new in zip(pieces, moved)):
+                for i, new in zip(pieces, moved):
+                    out[i] = new
+                break
+    return tuple(out)
+
+
+def _jittered(ob: Obstacle, shift: np.ndarray, rng: np.random.Generator) -> Obstacle:
+    x, y = np.asarray(ob.center) + shift + rng.uniform(-FURNITURE_JITTER, FURNITURE_JITTER, 2)
+    c = (round(float(x), 3), round(float(y), 3))
+    turn = float(rng.uniform(-FURNITURE_TURN, FURNITURE_TURN))
+    if isinstance(ob, Cylinder):
+        return dataclasses.replace(ob, center=c)
+    return dataclasses.replace(ob, center=c, yaw=round(ob.yaw + turn, 3))
+
+
+def _fits(walls: World, room: int, old: Obstacle, new: Obstacle, doors, starts) -> bool:
+    """The moved piece is in its room and no nearer a wall, door or start than the rules
+    allow (or than it stood, where it stood nearer)."""
+    if int(walls.region_index(np.array([new.center[0]]), np.array([new.center[1]]))[0]) != room:
+        return False
+    e = extent(new)
+
+    def no_nearer(points, rule):
+        before = min((math.dist(old.center, p) for p in points), default=math.inf) - e
+        after = min((math.dist(new.center, p) for p in points), default=math.inf) - e
+        return after >= min(before, rule) - 1e-6
+
+    wall_before = walls.clearance_at(*old.center) - e
+    wall_after = walls.clearance_at(*new.center) - e
+    return wall_after >= min(wall_before, FURNITURE_WALL_GAP) - 1e-6 and \
+        no_nearer(doors, DOOR_CLEAR) and no_nearer(starts, START_CLEAR)
 
 
 def _panels(spec: MapSpec, walls: World) -> set[int]:

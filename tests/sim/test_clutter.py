@@ -47,7 +47,13 @@ def _floors():
         yield parse_map(doc, source=doc["name"])
 
 
-def test_a_seed_gives_one_arrangement_and_only_the_loose_obstacles_move():
+def _furniture(spec):
+    """What stays in its room but moves with it: the classrooms' free-standing pieces."""
+    loose = set(_loose(spec))
+    return [o for o in spec.obstacles if o not in loose]
+
+
+def test_a_seed_gives_one_arrangement_and_only_the_loose_obstacles_go_elsewhere():
     spec = load_map("floor1")
     a, b, c = rearranged(spec, 4), rearranged(spec, 4), rearranged(spec, 5)
     assert a == b and a != c and a != spec
@@ -55,12 +61,33 @@ def test_a_seed_gives_one_arrangement_and_only_the_loose_obstacles_move():
         (spec.name, spec.regions, spec.starts, spec.materials)
     assert set(spec.walls) - set(a.walls) == set(_closed_doors(spec))  # only those move
     before = _loose(spec)
-    moved = sorted(set(a.obstacles) - set(spec.obstacles), key=lambda o: o.center)
+    furniture = _furniture(spec)
+    moved = a.obstacles[len(furniture):]  # the furniture first, in the floor's order
     assert sorted((o.material, _region(a, o)) for o in moved) == \
         sorted((o.material, _region(spec, o)) for o in before)  # each in its own room
     assert {o.center for o in moved}.isdisjoint({o.center for o in before})
-    assert set(a.obstacles) - set(moved) == set(spec.obstacles) - set(before)  # desks, chairs stay
     assert any(_walls(spec).region_at(*o.center).kind == "classroom" for o in moved)  # floor 1's pillars
+
+
+def test_a_classrooms_desks_and_chairs_move_together_and_stay_in_it():
+    spec = load_map("floor1")
+    furniture = _furniture(spec)
+    rooms = {_region(spec, o) for o in furniture}
+    assert len(rooms) == 4 and all(_walls(spec).region_at(*o.center).kind == "classroom" for o in furniture)
+    shifted = 0
+    for seed in range(3):
+        floor = rearranged(spec, seed, check=False)
+        after = floor.obstacles[:len(furniture)]
+        assert [(o.material, _region(spec, o)) for o in furniture] == \
+            [(o.material, _region(floor, o)) for o in after]
+        for room in rooms:
+            moves = np.array([np.subtract(n.center, o.center) for o, n in zip(furniture, after)
+                              if _region(spec, o) == room])
+            shift = moves.mean(axis=0)
+            assert np.abs(shift).max() <= clutter.FURNITURE_SHIFT + clutter.FURNITURE_JITTER
+            assert np.abs(moves - shift).max() <= 2 * clutter.FURNITURE_JITTER + 1e-3  # rows stay rows
+            shifted += np.hypot(*shift) > 0.1
+    assert shifted >= 6  # of 12 rooms drawn, most move
 
 
 @pytest.mark.parametrize("spec", list(_floors()), ids=lambda s: s.name)
@@ -70,7 +97,7 @@ def test_every_arrangement_keeps_doors_starts_and_a_way_past_clear(spec):
     for seed in range(3):
         floor = rearranged(spec, seed, check=False)
         assert floor != spec
-        moved = sorted(set(floor.obstacles) - set(spec.obstacles), key=lambda o: o.center)
+        moved = floor.obstacles[len(_furniture(spec)):]
         for o in moved:
             e = extent(o)
             assert min(math.dist(o.center, d) for d in doors) >= e + clutter.DOOR_CLEAR
