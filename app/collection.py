@@ -14,6 +14,7 @@ from tqdm import tqdm
 from app.dart_noise import DartSettings
 from app.episode_ops import Delete
 from app.expert_recording import Demo, record_demos
+from sim.clutter import Arrangement
 from sim.floors import load_floors, parse_floor_spec
 from sim.tasks import TASK_INDEX
 from storage.datadir import DataDir
@@ -21,11 +22,13 @@ from storage.datadir import DataDir
 ARRANGEMENTS = 8  # of a floor's loose obstacles per collection, with clutter random
 
 
-def arrangement(seed: int, j: int, clutter: str) -> int | None:
+def arrangement(seed: int, j: int, clutter: str) -> Arrangement | None:
     """The clutter arrangement the j-th run of a task on a floor drives among (sim/clutter.py):
     one of ARRANGEMENTS per collection, shared by the j-th runs of every task; None for the
     floor's own clutter."""
-    return seed + j % ARRANGEMENTS if clutter == "random" else None
+    if clutter == "fixed":
+        return None
+    return Arrangement(seed + j % ARRANGEMENTS, full=clutter == "full")
 
 
 def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,

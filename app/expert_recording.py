@@ -25,7 +25,7 @@ import simplejpeg
 
 from app.dart_noise import DartNoiser, DartSettings
 from sim.appearance import randomized
-from sim.clutter import rearranged
+from sim.clutter import Arrangement, rearranged
 from sim.env import VecEnv
 from sim.expert import make_expert
 from sim.mapfile import MapSpec
@@ -44,11 +44,17 @@ ROBOTS = 8  # at once per floor: enough to keep every core drawing
 class Demo:
     task: str
     seed: int
-    clutter: int | None = None  # the seed of the clutter's arrangement; None: the floor's own
+    clutter: Arrangement | None = None  # None: the floor's own
 
     def extra(self) -> dict[str, str]:
-        """What the episode's metadata says about the run: its seed, and its arrangement."""
-        return {"seed": str(self.seed), **({} if self.clutter is None else {"clutter": str(self.clutter)})}
+        """What the episode's metadata says about the run: its seed, and its arrangement's
+        (`clutter`; `clutter_full` where the closed doors and furniture moved too)."""
+        out = {"seed": str(self.seed)}
+        if self.clutter is not None:
+            out["clutter"] = str(self.clutter.seed)
+            if self.clutter.full:
+                out["clutter_full"] = "true"
+        return out
 
 
 @dataclass
@@ -77,7 +83,7 @@ def record_demos(data: DataDir, spec: MapSpec, demos: list[Demo], settings: Dart
 def by_arrangement(spec: MapSpec, runs: list[Demo]) -> list[tuple[MapSpec, list[Demo]]]:
     """The runs grouped by the arrangement of clutter they drive among (sim/clutter.py), each
     group with its floor: one world, and one VecEnv, per arrangement."""
-    return [(spec if clutter is None else rearranged(spec, clutter),
+    return [(spec if clutter is None else rearranged(spec, clutter.seed, full=clutter.full),
              [d for d in runs if d.clutter == clutter])
             for clutter in dict.fromkeys(d.clutter for d in runs)]
 

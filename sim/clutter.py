@@ -7,6 +7,8 @@ place and learns the places rather than the avoiding: on floor 1, traverse_hallw
 a bin and a person standing where floor 3 has none, and to_hallway on a pillar by a
 classroom's wall, which floor 3's classrooms do not have.
 
+With `full` (collection's `--clutter full`; not the default `random`, since the runs with it
+drove worse: docs/results.md), the closed doors and the classrooms' furniture move too.
 A classroom's free-standing furniture (desks, chairs) moves as one, up to 0.6 m each way,
 each piece jittered by up to 0.1 m and 0.15 rad: floor 3's four classrooms are laid out
 alike, and the aisles a policy learns to drive there are not where floor 1's are.
@@ -30,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -54,27 +57,35 @@ FURNITURE_TURN = 0.15
 FURNITURE_WALL_GAP = 0.5  # m from a piece's edge to a wall (or as near as it stood, if nearer)
 
 
-def rearranged(spec: MapSpec, seed: int, check: bool = True) -> MapSpec:
-    """The floor with its loose obstacles, closed doors and classroom furniture arranged anew
-    from `seed` (the same seed, the same arrangement): its obstacles are the furniture first,
-    in the floor's order, then the loose ones. The floor itself if no arrangement passes (or
-    it has nothing to move)."""
+@dataclass(frozen=True)
+class Arrangement:
+    """Which arrangement a run drives among: its seed, and whether the closed doors and the
+    classrooms' furniture move too (collection's `--clutter full`) or only the loose obstacles."""
+    seed: int
+    full: bool = False
+
+
+def rearranged(spec: MapSpec, seed: int, check: bool = True, full: bool = False) -> MapSpec:
+    """The floor with its loose obstacles arranged anew from `seed` (the same seed, the same
+    arrangement), with `full` its closed doors and classroom furniture too: its obstacles are
+    the furniture first, in the floor's order, then the loose ones. The floor itself if no
+    arrangement passes (or it has nothing to move)."""
     walls = World(dataclasses.replace(spec, obstacles=()))
-    panels = _panels(spec, walls)
+    panels = _panels(spec, walls) if full else set()
     fixed_walls = tuple(w for i, w in enumerate(spec.walls) if i not in panels)
     region_of = [int(walls.region_index(np.array([o.center[0]]), np.array([o.center[1]]))[0])
                  for o in spec.obstacles]
     loose = [r >= 0 and (spec.regions[r].kind == "hallway" or _against_wall(walls, o))
              for o, r in zip(spec.obstacles, region_of)]
     movable = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if m]
-    if len(movable) + len(panels) == 0 and all(r < 0 for r in region_of):
+    if len(movable) + len(panels) == 0 and (not full or all(r < 0 for r in region_of)):
         return spec
     furniture = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if not m]
     rng = np.random.default_rng([seed, 0xC1077E4])
     for _ in range(ATTEMPTS):
-        kept = _shift_furniture(spec, walls, furniture, rng)
+        kept = _shift_furniture(spec, walls, furniture, rng) if full else tuple(o for o, _ in furniture)
         placed = _draw(spec, walls, movable, kept, rng)
-        hung = _hang(spec, walls, fixed_walls, [spec.walls[i] for i in panels], rng)
+        hung = _hang(spec, walls, fixed_walls, [spec.walls[i] for i in panels], rng) if full else []
         if placed is None or hung is None:
             continue
         candidate = dataclasses.replace(spec, walls=fixed_walls + tuple(hung),

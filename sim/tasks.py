@@ -34,9 +34,10 @@ START_KIND: dict[str, str] = {
 Starts = Literal["table1", "spread", "mixed"]
 STARTS: tuple[str, ...] = typing.get_args(Starts)
 
-# Where collection finds the loose obstacles: where the map puts them, or rearranged for each
-# group of episodes (sim/clutter.py); evaluation always uses the map's.
-Clutter = Literal["fixed", "random"]
+# Where collection finds the loose obstacles: where the map puts them, rearranged for each
+# group of episodes (sim/clutter.py), or rearranged with the closed doors and the classrooms'
+# furniture too (full); evaluation always uses the map's.
+Clutter = Literal["fixed", "random", "full"]
 CLUTTER: tuple[str, ...] = typing.get_args(Clutter)
 
 

@@ -33,6 +33,9 @@ def register(sub) -> None:
     r.add_argument("--clutter", type=int, metavar="SEED",
                    help="the floor with its clutter rearranged as collection's arrangement SEED "
                         "does (sim/clutter.py)")
+    r.add_argument("--clutter-kind", choices=("random", "full"), default="random",
+                   help="with --clutter: the loose obstacles only, or the closed doors and the "
+                        "classrooms' furniture too (as smil collect --clutter)")
     r.set_defaults(run=render)
 
     e = s.add_parser("expert", help="run the scripted expert for seeded trials")
@@ -68,7 +71,8 @@ def render(args) -> int:
     from sim.clutter import rearranged
 
     spec = load_map(args.map)
-    world = as_world(spec if args.clutter is None else rearranged(spec, args.clutter))
+    world = as_world(spec if args.clutter is None else
+                     rearranged(spec, args.clutter, full=args.clutter_kind == "full"))
     pose = start_pose(world, args.task, args.seed)
     if args.view == "camera":
         img = Image.fromarray(Renderer(world, *args.size).render(pose))

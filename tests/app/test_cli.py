@@ -22,6 +22,10 @@ def test_sim_render_writes_a_png_of_the_requested_size(tmp_path):
          "--clutter", "3", "--out", str(moved))
     a, b = Image.open(top), Image.open(moved)
     assert a.size == b.size and a.tobytes() != b.tobytes()
+    full = tmp_path / "full.png"  # the closed doors and the classrooms' furniture moved too
+    smil("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
+         "--clutter", "3", "--clutter-kind", "full", "--out", str(full))
+    assert Image.open(full).tobytes() not in (a.tobytes(), b.tobytes())
 
 
 def test_sim_expert_json_is_the_only_thing_on_stdout():

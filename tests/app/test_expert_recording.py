@@ -7,6 +7,7 @@ import simplejpeg
 
 from app.collection import noise_settings
 from app.expert_recording import Demo, record_demos
+from sim.clutter import Arrangement
 from sim.mapfile import load_map
 from storage.datadir import DataDir
 from storage.reader import EpisodeReader
@@ -71,7 +72,7 @@ def test_spread_starts_are_recorded_where_they_start_and_say_so(tmp_path):
 def test_a_demonstration_with_a_clutter_seed_drives_among_the_rearranged_clutter(tmp_path):
     from app.collection import collect_episodes
 
-    demos = [Demo("traverse_hallway", 10), Demo("traverse_hallway", 10, clutter=3)]
+    demos = [Demo("traverse_hallway", 10), Demo("traverse_hallway", 10, clutter=Arrangement(3))]
     own, moved = (_record(tmp_path / name, [d], (0.0, 0.0), "fixed", robots=1)[10]
                   for name, d in zip(("own", "moved"), demos))
     assert "clutter" not in own[1].extra and moved[1].extra["clutter"] == "3"
@@ -82,10 +83,12 @@ def test_a_demonstration_with_a_clutter_seed_drives_among_the_rearranged_clutter
 
     data = DataDir(tmp_path / "collected")  # j-th episodes of every task share an arrangement
     collect_episodes(data, [load_map("floor3")], 2, ["traverse_hallway", "to_hallway"],
-                     noise_settings((0.0, 0.0)), seed=40, size=(32, 24), clutter="random")
+                     noise_settings((0.0, 0.0)), seed=40, size=(32, 24), clutter="full")
     seen = {}
     for ep in data.catalog.episodes():
         with EpisodeReader(data.root / ep.file) as r:
-            seen[(ep.task, int(r.meta.extra["seed"]))] = r.meta.extra["clutter"]
-    assert seen == {("traverse_hallway", 40): "40", ("traverse_hallway", 41): "41",
-                    ("to_hallway", 3040): "40", ("to_hallway", 3041): "41"}
+            extra = r.meta.extra
+            seen[(ep.task, int(extra["seed"]))] = (extra["clutter"], extra["clutter_full"])
+    assert seen == {("traverse_hallway", 40): ("40", "true"), ("traverse_hallway", 41): ("41", "true"),
+                    ("to_hallway", 3040): ("40", "true"), ("to_hallway", 3041): ("41", "true")}
+    assert "clutter_full" not in moved[1].extra  # random moves the loose obstacles only

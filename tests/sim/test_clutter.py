@@ -57,12 +57,15 @@ def test_a_seed_gives_one_arrangement_and_only_the_loose_obstacles_go_elsewhere(
     spec = load_map("floor1")
     a, b, c = rearranged(spec, 4), rearranged(spec, 4), rearranged(spec, 5)
     assert a == b and a != c and a != spec
-    assert (a.name, a.regions, a.starts, a.materials) == \
-        (spec.name, spec.regions, spec.starts, spec.materials)
-    assert set(spec.walls) - set(a.walls) == set(_closed_doors(spec))  # only those move
+    assert (a.name, a.walls, a.regions, a.starts, a.materials) == \
+        (spec.name, spec.walls, spec.regions, spec.starts, spec.materials)
     before = _loose(spec)
     furniture = _furniture(spec)
-    moved = a.obstacles[len(furniture):]  # the furniture first, in the floor's order
+    assert a.obstacles[:len(furniture)] == tuple(furniture)  # first, in the floor's order, unmoved
+    moved = a.obstacles[len(furniture):]
+    full = rearranged(spec, 4, full=True)  # the closed doors and the furniture move too
+    assert set(spec.walls) - set(full.walls) == set(_closed_doors(spec))
+    assert full.obstacles[:len(furniture)] != tuple(furniture)
     assert sorted((o.material, _region(a, o)) for o in moved) == \
         sorted((o.material, _region(spec, o)) for o in before)  # each in its own room
     assert {o.center for o in moved}.isdisjoint({o.center for o in before})
@@ -76,7 +79,7 @@ def test_a_classrooms_desks_and_chairs_move_together_and_stay_in_it():
     assert len(rooms) == 4 and all(_walls(spec).region_at(*o.center).kind == "classroom" for o in furniture)
     shifted = 0
     for seed in range(3):
-        floor = rearranged(spec, seed, check=False)
+        floor = rearranged(spec, seed, check=False, full=True)
         after = floor.obstacles[:len(furniture)]
         assert [(o.material, _region(spec, o)) for o in furniture] == \
             [(o.material, _region(floor, o)) for o in after]
@@ -95,7 +98,7 @@ def test_every_arrangement_keeps_doors_starts_and_a_way_past_clear(spec):
     doors = [r.door.center for r in spec.regions if r.door is not None]
     starts = [p[:2] for poses in spec.starts.values() for p in poses]
     for seed in range(3):
-        floor = rearranged(spec, seed, check=False)
+        floor = rearranged(spec, seed, check=False, full=True)
         assert floor != spec
         moved = floor.obstacles[len(_furniture(spec)):]
         for o in moved:
@@ -118,7 +121,7 @@ def test_closed_doors_move_to_either_side_of_the_hallway_clear_of_the_doorways()
     doorways = [r.door.center for r in spec.regions if r.door is not None]
     left = 0
     for seed in range(4):
-        floor = rearranged(spec, seed, check=False)
+        floor = rearranged(spec, seed, check=False, full=True)
         after = [w for w in floor.walls if w not in fixed]
         assert [w for w in floor.walls if w in fixed] == fixed  # the walls stay the walls
         assert set(after).isdisjoint(before)
@@ -136,7 +139,7 @@ def test_closed_doors_move_to_either_side_of_the_hallway_clear_of_the_doorways()
 
 
 def test_the_expert_drives_every_task_on_a_rearranged_floor():
-    world = World(rearranged(load_map("floor3"), 11))
+    world = World(rearranged(load_map("floor3"), 11, full=True))
     for task in TASKS:
         results = run_expert_trials(world, task, 4, seed=300)
         assert all(r.success for r in results), (task, [r.failure_reason for r in results])
