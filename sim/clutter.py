@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -57,7 +56,7 @@ FURNITURE_TURN = 0.15
 FURNITURE_WALL_GAP = 0.5  # m from a piece's edge to a wall (or as near as it stood, if nearer)
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Arrangement:
     """Which arrangement a run drives among: its seed, and whether the closed doors and the
     classrooms' furniture move too (collection's `--clutter full`) or only the loose obstacles."""
@@ -78,9 +77,9 @@ def rearranged(spec: MapSpec, seed: int, check: bool = True, full: bool = False)
     loose = [r >= 0 and (spec.regions[r].kind == "hallway" or _against_wall(walls, o))
              for o, r in zip(spec.obstacles, region_of)]
     movable = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if m]
-    if len(movable) + len(panels) == 0 and (not full or all(r < 0 for r in region_of)):
-        return spec
     furniture = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if not m]
+    if not (movable or panels or (full and any(r >= 0 for _, r in furniture))):
+        return spec
     rng = np.random.default_rng([seed, 0xC1077E4])
     for _ in range(ATTEMPTS):
         kept = _shift_furniture(spec, walls, furniture, rng) if full else tuple(o for o, _ in furniture)
@@ -109,8 +108,7 @@ def _draw(spec: MapSpec, walls: World, movable: list[tuple[Obstacle, int]], kept
           rng: np.random.Generator, tries: int = 200) -> list[Obstacle] | None:
     """Every movable obstacle at a new place in its own region obeying the rules, or None if
     one finds none."""
-    doors = [r.door.center for r in spec.regions if r.door is not None]
-    starts = [p[:2] for poses in spec.starts.values() for p in poses]
+    doors, starts = _doors(spec), _starts(spec)
     placed: list[Obstacle] = []
     for ob, region in movable:
         e = extent(ob)
@@ -150,8 +148,7 @@ def _shift_furniture(spec: MapSpec, walls: World, furniture: list[tuple[Obstacle
     """Each classroom's free-standing furniture moved by one offset, each piece jittered and
     turned a little: the rows stay rows, the aisles move. A room where no draw keeps every
     piece in it, off the walls, and clear of the doors and starts keeps its own."""
-    doors = [r.door.center for r in spec.regions if r.door is not None]
-    starts = [p[:2] for poses in spec.starts.values() for p in poses]
+    doors, starts = _doors(spec), _starts(spec)
     out = [o for o, _ in furniture]
     for room in sorted({r for _, r in furniture if r >= 0}):
         pieces = [i for i, (_, r) in enumerate(furniture) if r == room]
@@ -166,12 +163,8 @@ def _shift_furniture(spec: MapSpec, walls: World, furniture: list[tuple[Obstacle
 
 
 def _jittered(ob: Obstacle, shift: np.ndarray, rng: np.random.Generator) -> Obstacle:
-    x, y = np.asarray(ob.center) + shift + rng.uniform(-FURNITURE_JITTER, FURNITURE_JITTER, 2)
-    c = (round(float(x), 3), round(float(y), 3))
-    turn = float(rng.uniform(-FURNITURE_TURN, FURNITURE_TURN))
-    if isinstance(ob, Cylinder):
-        return dataclasses.replace(ob, center=c)
-    return dataclasses.replace(ob, center=c, yaw=round(ob.yaw + turn, 3))
+    center = np.asarray(ob.center) + shift + rng.uniform(-FURNITURE_JITTER, FURNITURE_JITTER, 2)
+    return _placed(ob, center, float(rng.uniform(-FURNITURE_TURN, FURNITURE_TURN)))
 
 
 def _fits(walls: World, room: int, old: Obstacle, new: Obstacle, doors, starts) -> bool:
@@ -215,13 +208,14 @@ def _hang(spec: MapSpec, walls: World, fixed: tuple[Wall, ...], panels: list[Wal
           rng: np.random.Generator, tries: int = 200) -> list[Wall] | None:
     """Each panel on a hallway-facing stretch of a fixed wall, either side of the hallway,
     as far off it as it hung before; None if one finds no place."""
-    doors = [r.door.center for r in spec.regions if r.door is not None]
+    doors = _doors(spec)
     hosts = [w for w in fixed if math.dist(w.start, w.end) > 2 * PANEL_END_CLEAR]
     length = np.array([math.dist(w.start, w.end) for w in hosts])
+    fixed_segs = np.array([(*w.start, *w.end) for w in fixed])
     hung: list[tuple[np.ndarray, float, Wall]] = []  # (middle, half length, panel)
     for panel in panels:
         half = math.dist(panel.start, panel.end) / 2
-        gap, _, _ = _nearest_wall(np.array([(*w.start, *w.end) for w in fixed]), *panel.start)
+        gap, _, _ = _nearest_wall(fixed_segs, *panel.start)
         for _ in range(tries):
             host = hosts[int(rng.choice(len(hosts), p=length / length.sum()))]
             a, b = np.asarray(host.start, dtype=float), np.asarray(host.end, dtype=float)
@@ -247,11 +241,25 @@ def _hang(spec: MapSpec, walls: World, fixed: tuple[Wall, ...], panels: list[Wal
 
 def _moved(ob: Obstacle, center: tuple[float, float], old_wall: np.ndarray,
            new_wall: np.ndarray) -> Obstacle:
-    c = (round(center[0], 3), round(center[1], 3))
+    turn = math.atan2(new_wall[1], new_wall[0]) - math.atan2(old_wall[1], old_wall[0])
+    return _placed(ob, center, turn)
+
+
+def _placed(ob: Obstacle, center, turn: float) -> Obstacle:
+    """The obstacle at `center` (to the millimetre), turned by `turn` (a cylinder has no
+    turn to take)."""
+    c = (round(float(center[0]), 3), round(float(center[1]), 3))
     if isinstance(ob, Cylinder):
         return dataclasses.replace(ob, center=c)
-    turn = math.atan2(new_wall[1], new_wall[0]) - math.atan2(old_wall[1], old_wall[0])
     return dataclasses.replace(ob, center=c, yaw=round(ob.yaw + turn, 3))
+
+
+def _doors(spec: MapSpec) -> list[tuple[float, float]]:
+    return [r.door.center for r in spec.regions if r.door is not None]
+
+
+def _starts(spec: MapSpec) -> list[tuple[float, float]]:
+    return [p[:2] for poses in spec.starts.values() for p in poses]
 
 
 def _half_depth(ob: Obstacle, wall: np.ndarray) -> float:
