@@ -27,7 +27,7 @@ class Open(BaseModel):
 class TrainResult(Open):
     checkpoint_id: str
     # numbers and names; lists: whose corrections it trained on (checkpoints, iterations)
-    metrics: dict[str, float | int | str | list[str] | list[int] | None]
+    metrics: dict[str, float | int | str | list[str] | list[int] | list[float] | None]
     deployed: bool | None = None  # "train and deploy" only
     deploy_error: str | None = None
 

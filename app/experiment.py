@@ -39,7 +39,7 @@ from pathlib import Path
 from errors import UsageError
 from sim.tasks import TASKS
 from sim.trials import cluster_interval, wilson
-from trainer.config import TrainConfig
+from trainer.config import MAX_MEMBERS, TrainConfig
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -77,12 +77,15 @@ class Plan:
     flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
     steer_balance: float = TrainConfig.steer_balance  # turns drawn more often (trainer/sampler.py)
     ema: float = TrainConfig.ema  # weights' moving average, decay per step (0: off)
+    members: int = TrainConfig.members  # networks averaged per training (trainer/ensemble.py)
     tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
     size: tuple[int, int] = (320, 240)
 
     def __post_init__(self):
         if not 0 <= self.ema < 1:
             raise UsageError(f"--ema is a decay per step in [0, 1), got {self.ema}")
+        if not 1 <= self.members <= MAX_MEMBERS:
+            raise UsageError(f"--members must be 1 to {MAX_MEMBERS}, got {self.members}")
         if self.dart_iterations and self.episodes < self.dart_iterations + 1:
             raise UsageError(f"{self.dart_iterations} DART iterations need at least "
                              f"{self.dart_iterations + 1} episodes per task (two in the first, "
@@ -146,12 +149,15 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     for name, fn in collect:
         steps.run(name, fn)
     trials: list[dict] = []
+    # an ensemble's steps are its own: one out folder compares one network and K on one collection
+    kind = f"-x{plan.members}" if plan.members > 1 else ""
     for variant, seed in runs:
-        ckpt = out / "checkpoints" / f"{variant}-{seed}.safetensors"
-        steps.run(f"train-{variant}-{seed}",
-                  lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c))
+        ckpt = out / "checkpoints" / f"{variant}-{seed}{kind}.safetensors"
+        steps.run(f"train-{variant}-{seed}{kind}",
+                  lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c,
+                                                           plan.members))
         for floor in test_floors:
-            name = f"eval-{variant}-{seed}-{floor.name}"
+            name = f"eval-{variant}-{seed}{kind}-{floor.name}"
             r = steps.run(name, lambda c=ckpt, f=floor: _evaluate(plan, data_dir, c, f, log))
             trials += [t | {"variant": variant, "train_seed": seed, "floor": floor.label}
                        for t in r["trials"]]
@@ -169,10 +175,10 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     return table
 
 
-SHARED_ACROSS_PLANS = ("variants", "train_seeds")  # each training has steps of its own
+SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members")  # each training has steps of its own
 # Fields a plan file written before they existed lacks, with what such a run did then.
 BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed",
-                       "ema": 0.0, "starts": "table1"}
+                       "ema": 0.0, "starts": "table1", "members": 1}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -260,7 +266,9 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     checkpoint_id = new_id(f"table2-dagger{k}")
     path = checkpoint_path(data, checkpoint_id)
     path.parent.mkdir(parents=True, exist_ok=True)
-    metrics = _train(plan, data_dir, spec, "smil", 0, path)["metrics"]
+    # one network whatever --members says: the collection, and so every variant's and
+    # ensemble's demonstrations, stay those of the plan without it
+    metrics = _train(plan, data_dir, spec, "smil", 0, path, members=1)["metrics"]
     register_checkpoint(data, path, "trained", checkpoint_id)
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1, episodes=plan.dagger_runs,
                         preset=plan.preset, size=plan.size, appearance=plan.appearance,
@@ -279,20 +287,21 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     return summary | {"val_loss": metrics.get("val_loss"), "episode_ids": [e.id for e in episodes]}
 
 
-def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt: Path) -> dict:
+def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt: Path,
+           members: int) -> dict:
     from sim.floors import floor_names
     from sim.tasks import ENVIRONMENTS
     from storage.datadir import DataDir
     from storage.training_view import Selection, training_view
     from trainer.config import make_config
-    from trainer.train import train
+    from trainer.ensemble import train_members
 
     cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed, flip_tasks=plan.flip_tasks,
-                      steer_balance=plan.steer_balance, ema=plan.ema)
+                      steer_balance=plan.steer_balance, ema=plan.ema, members=members)
     data = DataDir(data_dir)
-    view = training_view(data, Selection(maps=floor_names(spec)), cfg.input_size,
-                         ENVIRONMENTS, cfg.val_fraction, cfg.seed)
-    result = train(view, cfg, ckpt)
+    selection = Selection(maps=floor_names(spec))
+    result = train_members(lambda s: training_view(data, selection, cfg.input_size, ENVIRONMENTS,
+                                                   cfg.val_fraction, s), cfg, ckpt)
     return {"checkpoint": str(result.checkpoint), "metrics": result.metrics}
 
 
@@ -373,8 +382,11 @@ def table_markdown(table: dict) -> str:
     return (f"# Table II, protocol {table['protocol']} ({table['preset']})\n\n"
             f"Trained on {', '.join(table['train_floors'])}; tested on "
             f"{', '.join(table['test_floors'])}; {table['trials_per_floor']} trials per task and "
-            f"floor, training seeds: {table['train_seeds']} for smil, multihead and plain.\n"
-            f"Success rate over trials and training seeds [95 % Wilson interval over trials] "
-            f"{{95 % interval over floors and training seeds, a cluster bootstrap: the one to "
-            f"quote when trials on a floor end alike}}.\n\n"
+            f"floor, training seeds: {table['train_seeds']} for smil, multihead and plain"
+            + (f", each training an ensemble of {members} networks trained apart, their commands "
+               f"averaged" if (members := table.get("plan", {}).get("members", 1)) > 1 else "")
+            + ".\n"
+            "Success rate over trials and training seeds [95 % Wilson interval over trials] "
+            "{95 % interval over floors and training seeds, a cluster bootstrap: the one to "
+            "quote when trials on a floor end alike}.\n\n"
             + head + "\n".join(rows) + "\n" + notes)

@@ -13,6 +13,7 @@ from sim.tasks import TASKS
 # becomes a door on the right that the floor does not have), so only the traverse tasks,
 # whose mirror images are as valid as the originals, are flipped by default.
 DEFAULT_FLIP_TASKS = ("traverse_hallway", "traverse_classroom")
+MAX_MEMBERS = 16  # networks in an ensemble (each a full training)
 
 
 class ConfigError(SmilError, ValueError):
@@ -68,6 +69,9 @@ class TrainConfig:
     # 0: off, the last step's weights are saved). The saved and validated network is the
     # average, which moves less with the last batches a training seed happened to draw.
     ema: float = 0.0
+    # Networks trained apart and averaged (trainer/ensemble.py): 1 is one network, the
+    # paper's. Member k of seed s trains with seed s * members + k.
+    members: int = 1
     val_fraction: float = 0.15
     seed: int = 0
     amp: bool = True  # mixed precision, on CUDA only
@@ -120,6 +124,8 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
     if not 0.0 <= cfg.ema < 1.0:
         raise ConfigError(f"ema is a decay per step in [0, 1), got {cfg.ema}")
+    if not 1 <= cfg.members <= MAX_MEMBERS:
+        raise ConfigError(f"members must be 1 to {MAX_MEMBERS}, got {cfg.members}")
     if not 0.0 <= cfg.steer_balance <= 2.0:
         raise ConfigError(f"steer_balance must be in [0, 2], got {cfg.steer_balance}")
     if not 0.0 < cfg.correction_weight <= 100.0:

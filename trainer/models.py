@@ -4,10 +4,13 @@ Backbone -> f (512-d) -> environment head (linear, 2 classes)
                       -> four sub-policies, each FC-ReLU-(dropout)-FC-ReLU-(dropout)-FC.
 SMIL: j = sum_i h2^i over all sub-policies; the task selects which layer 3 reads j.
 multihead: task t's layer 3 reads its own h2^t. plain: one sub-policy, no task input.
+With `members` > 1 the model is an ensemble of that many such networks, trained apart
+(trainer/ensemble.py), whose commands are averaged.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 
@@ -142,5 +145,25 @@ class SmilNet(nn.Module):
         return outs.gather(1, idx).squeeze(1), env
 
 
-def build_model(config: TrainConfig) -> SmilNet:
-    return SmilNet(config)
+class EnsembleNet(nn.Module):
+    """`config.members` networks of one config, each trained on its own (its own first
+    weights, batches and validation episodes): the command is the mean of theirs, each
+    clipped to the action range first, so one member's runaway output counts as a full
+    command and no more. Why: at a few dozen demonstrations per task, which of the four
+    tasks a single network drives well swings with its training seed (docs/results.md)."""
+
+    def __init__(self, config: TrainConfig):
+        super().__init__()
+        self.config = config
+        member = dataclasses.replace(config, members=1)
+        self.members = nn.ModuleList([SmilNet(member) for _ in range(config.members)])
+
+    def forward(self, images: torch.Tensor, task: torch.Tensor):
+        outs = [m(images, task) for m in self.members]
+        actions = torch.stack([a.clamp(-1.0, 1.0) for a, _ in outs]).mean(dim=0)
+        env = None if outs[0][1] is None else torch.stack([e for _, e in outs]).mean(dim=0)
+        return actions, env
+
+
+def build_model(config: TrainConfig) -> SmilNet | EnsembleNet:
+    return EnsembleNet(config) if config.members > 1 else SmilNet(config)

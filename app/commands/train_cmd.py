@@ -42,6 +42,9 @@ def register(sub) -> None:
     p.add_argument("--ema", type=float, metavar="DECAY",
                    help="save the weights' moving average over the steps, DECAY per step "
                         "(e.g. 0.995; default 0: the last step's weights)")
+    p.add_argument("--members", type=positive_int, metavar="K",
+                   help="train K networks apart (seeds S*K to S*K+K-1) and save them as one "
+                        "ensemble that averages their commands (default 1: one network)")
     p.add_argument("--no-corrections", action="store_true",
                    help="leave out the frames where a person took over from a deployed policy "
                         "(in by default: their commands are demonstrations)")
@@ -123,6 +126,7 @@ def train(args) -> int:
     from storage.training_view import Selection, training_view
     from trainer import distributed
     from trainer.config import make_config
+    from trainer.ensemble import train_members
     from trainer.train import Cancelled
     from trainer.train import train as run_training
 
@@ -131,8 +135,12 @@ def train(args) -> int:
                       pretrained=args.pretrained, backbone=args.backbone, seed=args.seed,
                       flip_tasks=args.flip_tasks, steer_balance=args.steer_balance,
                       correction_weight=args.correction_weight, ema=args.ema,
+                      members=args.members,
                       **({"channel_shuffle": 0.0, "channel_gain": 0.0} if args.no_colour else {}))
     ranks = distributed.from_env()
+    if cfg.members > 1 and (ranks is not None or args.nproc > 1 or args.nnodes > 1):
+        raise UsageError("--members trains its networks one after another in one process: "
+                         "leave out --nproc and --nnodes")
     if ranks is None and (args.nproc > 1 or args.nnodes > 1):  # run again, under torchrun
         if args.nnodes > 1 and not args.rdzv_endpoint:
             raise UsageError("--nnodes needs --rdzv-endpoint HOST:PORT (where the machines meet)")
@@ -146,30 +154,40 @@ def train(args) -> int:
                           correction_window=args.correction_window,
                           policy_frames=args.policy_frames)
     data = DataDir(args.data)
-    bar = tqdm(desc="training view", unit="frame", file=sys.stderr, disable=None)
 
-    def progress(done, total):
-        bar.total = total
-        bar.n = done
-        bar.refresh()
+    def view_for(seed: int):
+        """The training view split with this seed (built and cached on first use)."""
+        bar = tqdm(desc="training view", unit="frame", file=sys.stderr, disable=None)
 
-    if ranks is not None:  # rank 0 builds the cache, then the others read it
-        distributed.init(ranks, args.device)
-        if not ranks.main:
-            distributed.barrier()
-    view = training_view(data, selection, cfg.input_size, ENVIRONMENTS, cfg.val_fraction,
-                         cfg.seed, progress=progress)
-    if ranks is not None and ranks.main:
-        distributed.barrier()
-    bar.close()
-    print(f"training view {view.key}: {len(view)} frames ({len(view.train_indices)} train, "
-          f"{len(view.val_indices)} validation) from {len(view.episode_ids)} episodes"
-          f"{'' if view.built else ' (cached)'}", file=sys.stderr)
+        def progress(done, total):
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+        view = training_view(data, selection, cfg.input_size, ENVIRONMENTS, cfg.val_fraction,
+                             seed, progress=progress)
+        bar.close()
+        print(f"training view {view.key}: {len(view)} frames ({len(view.train_indices)} train, "
+              f"{len(view.val_indices)} validation) from {len(view.episode_ids)} episodes"
+              f"{'' if view.built else ' (cached)'}", file=sys.stderr)
+        return view
+
     stop = threading.Event()  # SIGTERM (a cancelled job) stops at the next step
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
-        result = run_training(view, cfg, args.out, device=args.device, events_path=args.events,
-                              stop=stop, max_steps=args.max_steps, ranks=ranks)
+        if cfg.members > 1:
+            result = train_members(view_for, cfg, args.out, device=args.device,
+                                   events_path=args.events, stop=stop, max_steps=args.max_steps)
+        else:
+            if ranks is not None:  # rank 0 builds the cache, then the others read it
+                distributed.init(ranks, args.device)
+                if not ranks.main:
+                    distributed.barrier()
+            view = view_for(cfg.seed)
+            if ranks is not None and ranks.main:
+                distributed.barrier()
+            result = run_training(view, cfg, args.out, device=args.device, events_path=args.events,
+                                  stop=stop, max_steps=args.max_steps, ranks=ranks)
     except Cancelled:
         print("training cancelled: no checkpoint written", file=sys.stderr)
         return 143

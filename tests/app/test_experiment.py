@@ -22,6 +22,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     from storage.datadir import DataDir
     from storage.reader import EpisodeReader
     from tests.storage.helpers import record
+    from trainer.checkpoint import load_checkpoint
 
     data, out = tmp_path / "data", tmp_path / "out"
     leftover = record(DataDir(data), n=10)  # a collection that was cut short
@@ -92,6 +93,14 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     both = json.loads(more.stdout)
     assert list(both["variants"]) == ["smil", "plain"]
     assert both["variants"]["smil"] == table["variants"]["smil"]
+
+    ensemble = smil("experiment", "table2", *TINY, "--members", "2", "--data", str(data),
+                    "--out", str(out))  # the same collection, trainings and trials of their own
+    assert ensemble.returncode == 0, ensemble.stderr
+    assert "collect" not in ensemble.stderr.split("this run spent")[1]
+    assert load_checkpoint(out / "checkpoints" / "smil-0-x2.safetensors").config.members == 2
+    assert load_checkpoint(out / "checkpoints" / "smil-0.safetensors").config.members == 1
+    assert "each training an ensemble of 2 networks" in (out / "table2.md").read_text()
 
     other = smil("experiment", "table2", *TINY[:-6], "--trials", "2", "--data", str(data),
                  "--out", str(out))

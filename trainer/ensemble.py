@@ -1,0 +1,84 @@
+"""Ensembles: `config.members` networks trained one after another, each exactly as `train`
+trains one network with its own seed (first weights, batches, validation episodes), saved
+as one checkpoint whose model averages their commands (trainer.models.EnsembleNet): the
+runtime, the exports and deployment take it as they take one network."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import statistics
+import threading
+from collections.abc import Callable
+from pathlib import Path
+
+from storage.training_view import TrainingView
+from trainer.checkpoint import save_checkpoint
+from trainer.config import TrainConfig
+from trainer.models import EnsembleNet
+from trainer.train import TrainResult, train
+
+
+def member_seeds(seed: int, members: int) -> list[int]:
+    """Member k of training seed s trains with seed s * members + k: the seeds of
+    different training seeds never overlap, and seed 0's members are the single
+    networks of seeds 0, 1, ..."""
+    return [seed * members + k for k in range(members)]
+
+
+def train_members(view_for: Callable[[int], TrainingView], config: TrainConfig, out: Path | str,
+                  device: str | None = None, on_event: Callable[[dict], None] | None = None,
+                  events_path: Path | None = None, stop: threading.Event | None = None,
+                  progress: bool = True, max_steps: int | None = None) -> TrainResult:
+    """Train `config` (one network, or its members) and save the checkpoint to `out`.
+    `view_for(seed)` is the training view split with that seed."""
+    if config.members == 1:
+        return train(view_for(config.seed), config, out, device, on_event, events_path, stop,
+                     progress, max_steps)
+    out = Path(out)
+    events = open(events_path, "a") if events_path else None  # noqa: SIM115
+    results: list[TrainResult] = []
+    keys: list[str] = []  # each member's training view
+    try:
+        for k, seed in enumerate(member_seeds(config.seed, config.members)):
+            def emit(ev: dict, k=k) -> None:
+                ev = {**ev, "member": k, "members": config.members}
+                if on_event:
+                    on_event(ev)
+                if events:
+                    events.write(json.dumps(ev) + "\n")
+                    events.flush()
+
+            member = dataclasses.replace(config, members=1, seed=seed)
+            part = out.with_name(f"{out.name}.member{k}")
+            view = view_for(seed)
+            keys.append(view.key)
+            results.append(train(view, member, part, device, emit, None, stop, progress, max_steps))
+            part.unlink()  # its weights go into the ensemble's file
+    finally:
+        if events:
+            events.close()
+    net = EnsembleNet(config)
+    for m, r in zip(net.members, results):
+        m.load_state_dict(r.model.state_dict())
+    metrics = _ensemble_metrics(results, config)
+    path = save_checkpoint(out, net.eval(), metrics, "+".join(keys), metrics["tasks"].split(","))
+    return TrainResult(path, metrics, net)
+
+
+def _ensemble_metrics(results: list[TrainResult], config: TrainConfig) -> dict:
+    """The first member's metrics, with what differs between members summed (steps, time)
+    or averaged (losses), and each member's validation loss."""
+    ms = [r.metrics for r in results]
+    out = {**ms[0], "members": config.members,
+           "member_seeds": member_seeds(config.seed, config.members),
+           "steps": sum(m["steps"] for m in ms), "train_time_s": sum(m["train_time_s"] for m in ms),
+           "images_per_s": statistics.fmean(m["images_per_s"] for m in ms)}
+    for key in ("val_loss", "baseline_val_loss", "env_accuracy", "train_loss"):
+        values = [m.get(key) for m in ms]
+        out[key] = statistics.fmean(values) if None not in values else None
+    if None not in (losses := [m.get("val_loss") for m in ms]):
+        out["member_val_losses"] = losses
+    out["tasks"] = ",".join(t for t in ms[0]["tasks"].split(",")  # what every member can drive
+                            if all(t in m["tasks"].split(",") for m in ms))
+    return out
