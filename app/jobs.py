@@ -23,7 +23,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from app.checkpoints import checkpoint_path, new_id, register_checkpoint
 from app.http_edge import Seed
@@ -34,6 +34,7 @@ from storage.datadir import DataDir
 from storage.models import Checkpoint, Job
 from storage.schema import MAX_DART_ITERATION
 from storage.training_view import Selection, selection_summary
+from trainer.config import MAX_MEMBERS
 
 log = logging.getLogger(__name__)
 FINAL = ("done", "failed", "cancelled", "interrupted")
@@ -96,6 +97,7 @@ class TrainParams(Params):
     correction_weight: float = Field(default=1.0, gt=0.0, le=100.0)
     deploy: bool = False  # "train and deploy": deploy the checkpoint when the job ends well
     nproc: int = Field(default=1, ge=1, le=64)  # processes (one per GPU): smil train --nproc
+    members: int = Field(default=1, ge=1, le=MAX_MEMBERS)  # an ensemble: smil train --members
 
     @field_validator("variant", "preset")
     @classmethod
@@ -115,6 +117,13 @@ class TrainParams(Params):
             raise ValueError(f"unknown task {', '.join(bad) or '(none)'}; expected some of "
                              f"{', '.join(TASKS)}")
         return v
+
+    @model_validator(mode="after")
+    def _one_process_for_an_ensemble(self) -> TrainParams:
+        if self.members > 1 and self.nproc > 1:
+            raise ValueError("an ensemble's networks train one after another in one process: "
+                             "members > 1 needs nproc 1")
+        return self
 
 
 class EvalParams(Params):
@@ -194,6 +203,7 @@ class TrainJob:
                 p.preset, "--events", str(paths.events), "--out", str(out)]
         for flag, value in (("--epochs", p.epochs), ("--max-steps", p.max_steps),
                             ("--seed", p.seed), ("--nproc", p.nproc if p.nproc > 1 else None),
+                            ("--members", p.members if p.members > 1 else None),
                             ("--correction-window", p.correction_window or None),
                             ("--correction-weight",
                              None if p.correction_weight == 1 else p.correction_weight)):

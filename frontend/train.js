@@ -86,7 +86,8 @@ async function startTraining(deploy) {
   if (maps) body.maps = maps;
   Object.assign(body, { corrections, correction_window: correctionWindow,
                         correction_weight: parseFloat($("t-weight").value) || 1,
-                        runs_on: $("t-runs-on").value, nproc: parseInt($("t-nproc").value, 10) || 1 });
+                        runs_on: $("t-runs-on").value, nproc: parseInt($("t-nproc").value, 10) || 1,
+                        members: parseInt($("t-members").value, 10) || 1 });
   const job = await api("POST", "/api/jobs", body).catch(() => null);
   if (job) { say(`job ${job.id} ${job.status}${deploy ? "; it deploys when it ends well" : ""}`); refreshJobs(); showJob(job.id); }
 }

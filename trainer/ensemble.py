@@ -37,32 +37,48 @@ def train_members(view_for: Callable[[int], TrainingView], config: TrainConfig, 
                      progress, max_steps)
     out = Path(out)
     events = open(events_path, "a") if events_path else None  # noqa: SIM115
+
+    def emit(ev: dict) -> None:
+        if on_event:
+            on_event(ev)
+        if events:
+            events.write(json.dumps(ev) + "\n")
+            events.flush()
+
     results: list[TrainResult] = []
     keys: list[str] = []  # each member's training view
     try:
         for k, seed in enumerate(member_seeds(config.seed, config.members)):
-            def emit(ev: dict, k=k) -> None:
+            # one curve for the whole ensemble: steps count on from the members before,
+            # the members' own "done" (their files are not kept) gives way to the ensemble's
+            before = sum(r.metrics["steps"] for r in results)
+
+            def member_event(ev: dict, k=k, before=before) -> None:
+                if ev["type"] == "done":
+                    return
                 ev = {**ev, "member": k, "members": config.members}
-                if on_event:
-                    on_event(ev)
-                if events:
-                    events.write(json.dumps(ev) + "\n")
-                    events.flush()
+                if "step" in ev:
+                    ev["step"] += before
+                if ev["type"] == "start":
+                    ev["steps"] = before + ev["steps"] * (config.members - k)
+                emit(ev)
 
             member = dataclasses.replace(config, members=1, seed=seed)
             part = out.with_name(f"{out.name}.member{k}")
             view = view_for(seed)
             keys.append(view.key)
-            results.append(train(view, member, part, device, emit, None, stop, progress, max_steps))
+            results.append(train(view, member, part, device, member_event, None, stop, progress,
+                                 max_steps))
             part.unlink()  # its weights go into the ensemble's file
+        net = EnsembleNet(config)
+        for m, r in zip(net.members, results):
+            m.load_state_dict(r.model.state_dict())
+        metrics = _ensemble_metrics(results, config)
+        path = save_checkpoint(out, net.eval(), metrics, "+".join(keys), metrics["tasks"].split(","))
+        emit({"type": "done", "checkpoint": str(path), **metrics})
     finally:
         if events:
             events.close()
-    net = EnsembleNet(config)
-    for m, r in zip(net.members, results):
-        m.load_state_dict(r.model.state_dict())
-    metrics = _ensemble_metrics(results, config)
-    path = save_checkpoint(out, net.eval(), metrics, "+".join(keys), metrics["tasks"].split(","))
     return TrainResult(path, metrics, net)
 
 

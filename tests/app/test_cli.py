@@ -73,7 +73,7 @@ def test_bench_reports_ratios_against_a_baseline():
         assert r["value"] > 0 and r["baseline"] > 0 and r["ratio"] > 0 and r["baseline_name"]
 
 
-def test_train_takes_the_flip_and_colour_settings_into_the_checkpoint(tmp_path):
+def test_train_takes_the_flip_colour_and_ensemble_settings_into_the_checkpoint(tmp_path):
     from storage.datadir import DataDir
     from tests.storage.helpers import TASKS, record
     from trainer.checkpoint import load_checkpoint
@@ -91,6 +91,12 @@ def test_train_takes_the_flip_and_colour_settings_into_the_checkpoint(tmp_path):
     bad = smil("train", "--data", str(data), "--flip-tasks", "fly", "--out", str(tmp_path / "c"),
                check=False)
     assert bad.returncode == 2 and "unknown task" in bad.stderr and "fly" in bad.stderr
+    smil("train", "--data", str(data), "--max-steps", "1", "--members", "2", "--seed", "1",
+         "--out", str(tmp_path / "d.ckpt"))  # an ensemble of two: seeds 2 and 3
+    assert load_checkpoint(tmp_path / "d.ckpt").metrics["member_seeds"] == [2, 3]
+    both = smil("train", "--data", str(data), "--members", "2", "--nproc", "2",
+                "--out", str(tmp_path / "e.ckpt"), check=False)
+    assert both.returncode == 2 and "leave out --nproc" in both.stderr
 
 
 def test_our_errors_are_one_line_and_a_bug_keeps_its_traceback(monkeypatch, capsys):

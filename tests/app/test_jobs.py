@@ -84,6 +84,23 @@ def test_a_training_job_streams_its_curves_and_lists_its_checkpoint(server, trai
         assert end["server"].endswith(f":{server.state.data.root.resolve()}")
 
 
+def test_an_ensemble_job_draws_one_curve_and_lists_one_checkpoint(server):
+    with server.client() as c:
+        r = c.post("/api/jobs", json={"kind": "train", "epochs": 1, "max_steps": 4, "members": 2})
+        assert r.status_code == 200, r.text
+    events, end = follow(server, r.json()["id"])
+    assert end["status"] == "done", end
+    steps = [e["step"] for e in events if e["type"] == "step"]
+    assert steps == sorted(steps) and len(set(steps)) == len(steps)  # on from member 0's
+    assert {e["member"] for e in events if e["type"] == "step"} == {0, 1}
+    assert [e["type"] for e in events].count("done") == 1 and events[-1]["type"] == "done"
+    with server.client() as c:
+        listed = next(k for k in c.get("/api/checkpoints").json() if k["id"] == end["checkpoint_id"])
+    assert listed["metrics"]["members"] == 2
+    assert listed["metrics"]["steps"] == events[-1]["steps"] == steps[-1]  # both members'
+    assert len(listed["metrics"]["member_val_losses"]) == 2
+
+
 def test_the_training_process_is_not_the_server_and_runs_niced(server):
     with server.client() as c:
         job = c.post("/api/jobs", json={"kind": "train", "epochs": 50}).json()
@@ -106,6 +123,8 @@ def test_the_training_process_is_not_the_server_and_runs_niced(server):
     ({"kind": "train", "epochs": 0}, 422, "epochs"),
     ({"kind": "train", "tasks": ["fly"]}, 422, "unknown task"),
     ({"kind": "train", "learning_rate": 3}, 422, "learning_rate"),
+    ({"kind": "train", "members": 0}, 422, "members"),
+    ({"kind": "train", "members": 2, "nproc": 2}, 422, "members > 1 needs nproc 1"),
     ({"kind": "eval", "checkpoint_id": "nope"}, 404, "no checkpoint 'nope'"),
 ])
 def test_bad_job_requests_get_clear_errors(server, body, code, words):

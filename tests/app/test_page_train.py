@@ -165,6 +165,7 @@ def test_the_form_shows_each_split_and_trains_the_tasks_ticked(page, server):
     page.wait_for_function("document.querySelector('p.message').textContent.includes('floor')")
     page.locator("#t-floors input[value='floor3']").check()
     page.wait_for_function("document.querySelectorAll('#t-split tbody tr').length === 2")
+    page.locator("#t-members").fill("2")  # an ensemble of two networks
     start_from_the_form(page, epochs=1)
     wait_done(page)
     job_id = page.locator("#job-id").inner_text()
@@ -173,6 +174,8 @@ def test_the_form_shows_each_split_and_trains_the_tasks_ticked(page, server):
     from trainer.checkpoint import load_checkpoint
 
     path = server.state.data.root / "checkpoints" / f"{ckpt}.safetensors"
-    assert load_checkpoint(path).trained_tasks == ["traverse_hallway", "traverse_classroom"]
+    trained = load_checkpoint(path)
+    assert trained.trained_tasks == ["traverse_hallway", "traverse_classroom"]
+    assert trained.config.members == 2 and trained.metrics["member_seeds"] == [0, 1]
     for task in ("to_classroom", "to_hallway"):
         page.locator(f"#t-tasks input[value='{task}']").check()
