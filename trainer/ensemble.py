@@ -6,7 +6,6 @@ runtime, the exports and deployment take it as they take one network."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import statistics
 import threading
 from collections.abc import Callable
@@ -16,7 +15,7 @@ from storage.training_view import TrainingView
 from trainer.checkpoint import save_checkpoint
 from trainer.config import TrainConfig
 from trainer.models import EnsembleNet
-from trainer.train import TrainResult, train
+from trainer.train import EventSink, TrainResult, train
 
 
 def member_seeds(seed: int, members: int) -> list[int]:
@@ -36,14 +35,7 @@ def train_members(view_for: Callable[[int], TrainingView], config: TrainConfig, 
         return train(view_for(config.seed), config, out, device, on_event, events_path, stop,
                      progress, max_steps)
     out = Path(out)
-    events = open(events_path, "a") if events_path else None  # noqa: SIM115
-
-    def emit(ev: dict) -> None:
-        if on_event:
-            on_event(ev)
-        if events:
-            events.write(json.dumps(ev) + "\n")
-            events.flush()
+    emit = EventSink(on_event, events_path)
 
     results: list[TrainResult] = []
     keys: list[str] = []  # each member's training view
@@ -77,8 +69,7 @@ def train_members(view_for: Callable[[int], TrainingView], config: TrainConfig, 
         path = save_checkpoint(out, net.eval(), metrics, "+".join(keys), metrics["tasks"].split(","))
         emit({"type": "done", "checkpoint": str(path), **metrics})
     finally:
-        if events:
-            events.close()
+        emit.close()
     return TrainResult(path, metrics, net)
 
 

@@ -43,6 +43,26 @@ class Cancelled(Exception):
     pass
 
 
+class EventSink:
+    """Where a training's JSON events go: a callback, a JSON-lines file (appended), both
+    or neither."""
+
+    def __init__(self, on_event: Callable[[dict], None] | None = None, path: Path | None = None):
+        self.on_event = on_event
+        self.file = open(path, "a") if path else None  # noqa: SIM115
+
+    def __call__(self, ev: dict) -> None:
+        if self.on_event:
+            self.on_event(ev)
+        if self.file:
+            self.file.write(json.dumps(ev) + "\n")
+            self.file.flush()
+
+    def close(self) -> None:
+        if self.file:
+            self.file.close()
+
+
 def pick_device(name: str | None = None) -> torch.device:
     if name:
         return torch.device(name)
@@ -141,14 +161,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
                           weights)
     baseline = float(((view.actions[val_idx] - view.actions[train_idx].mean(axis=0)) ** 2)
                      .mean()) if len(val_idx) else None
-    events = open(events_path, "a") if events_path else None  # noqa: SIM115
-
-    def emit(ev: dict) -> None:
-        if on_event:
-            on_event(ev)
-        if events:
-            events.write(json.dumps(ev) + "\n")
-            events.flush()
+    emit = EventSink(on_event, events_path)
 
     total_steps = c.epochs * len(batches) if max_steps is None else min(max_steps, c.epochs * len(batches))
     every = max(1, min(EVENT_EVERY, total_steps // 50))  # a short job still draws a curve
@@ -229,6 +242,5 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
     if ranks:
         distributed.barrier()
     emit({"type": "done", "checkpoint": str(path), **metrics})
-    if events:
-        events.close()
+    emit.close()
     return TrainResult(path, metrics, net)
