@@ -2,14 +2,18 @@
 uint8 cache with their labels, split into train and validation by episode.
 
 The cache is keyed by the selection and the episodes' content (file, trim, relabels,
-environment mark), so it is rebuilt only when one of those changes. It is written under a
-temporary name and renamed when complete: a crash mid-build never leaves a half cache.
+environment mark), so it is rebuilt only when one of those changes. The split is not in the
+cache: it is drawn from the seed when the view is opened, so trainings of other seeds (an
+experiment's, an ensemble's members) decode the frames once between them. The cache is
+written under a temporary name of its builder's own and renamed when complete: a crash
+mid-build never leaves a half cache, and two builders at once never mix their files.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -23,7 +27,7 @@ from storage.edits import Edits
 from storage.images import decode_resize
 from storage.models import Episode
 
-CACHE_VERSION = 2
+CACHE_VERSION = 3  # 3: the split is drawn on opening, not stored
 AUTONOMY_FIELDS = ("corrections", "correction_window", "policy_frames")
 
 
@@ -63,7 +67,7 @@ class Selection:
 @dataclass
 class TrainingView:
     path: Path
-    key: str
+    key: str  # the cache's: the frames and labels, whatever the split
     images: np.ndarray  # (N, H, W, 3) uint8, memory-mapped
     actions: np.ndarray  # (N, 2) float32: label steering, throttle
     executed: np.ndarray  # (N, 2) float32
@@ -71,7 +75,7 @@ class TrainingView:
     environment_index: np.ndarray  # (N,) int64, into `environments`
     episode_index: np.ndarray  # (N,) int64, into `episode_ids`
     frame_index: np.ndarray  # (N,) int64: the recorded frame number
-    is_val: np.ndarray  # (N,) bool
+    is_val: np.ndarray  # (N,) bool: the split of the seed the view was opened with
     correction: np.ndarray  # (N,) bool: the person's correction (or the window before one)
     episode_ids: list[str]
     environments: list[str]
@@ -93,23 +97,25 @@ class TrainingView:
 
 
 ARRAYS = ("actions", "executed", "task_index", "environment_index", "episode_index",
-          "frame_index", "is_val", "correction")
-OPTIONAL_ARRAYS = {"correction": np.bool_}  # views built before it: zeros
+          "frame_index", "correction")
 
 
 def training_view(data: DataDir, selection: Selection, size: tuple[int, int],
                   environments: Sequence[str], val_fraction: float = 0.2, seed: int = 0,
                   progress: Callable[[int, int], None] | None = None) -> TrainingView:
-    """The cached view for the selection at `size` (width, height), building it if needed."""
+    """The cached view for the selection at `size` (width, height), building it if needed,
+    split into train and validation by `seed` (split_by_episode)."""
     episodes = selected_episodes(data, selection)
     if not episodes:
         raise SelectionError(f"no episodes match {selection}")
-    key = _key(episodes, selection, size, list(environments), val_fraction, seed)
-    path = data.cache_dir / key
-    if (path / "meta.json").exists():
-        return _load(path, built=False)
-    _build(data, episodes, selection, path, size, list(environments), val_fraction, seed, progress)
-    return _load(path, built=True)
+    path = data.cache_dir / _key(episodes, selection, size, list(environments))
+    built = not (path / "meta.json").exists()
+    if built:
+        _build(data, episodes, selection, path, size, list(environments), progress)
+    view = _load(path, built)
+    val = split_by_episode([e.id for e in episodes], val_fraction, seed, [e.task for e in episodes])
+    view.is_val = np.isin(view.episode_index, [i for i, e in enumerate(view.episode_ids) if e in val])
+    return view
 
 
 def selected_episodes(data: DataDir, selection: Selection) -> list[Episode]:
@@ -203,7 +209,7 @@ def _ranges(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
-def _key(episodes, selection, size, environments, val_fraction, seed) -> str:
+def _key(episodes, selection, size, environments) -> str:
     # the autonomy fields (and an episode's spans) enter the key only when they are not the
     # defaults, so the views of demonstrations made before them stay valid
     defaults = asdict(Selection())
@@ -213,7 +219,7 @@ def _key(episodes, selection, size, environments, val_fraction, seed) -> str:
                # since frames of tasks not selected are left out (a key of its own, so the
                # views of selections of every task stay valid)
                **({"only_selected_tasks": True} if selection.tasks is not None else {}),
-               "environments": environments, "val_fraction": val_fraction, "seed": seed,
+               "environments": environments,
                "episodes": [[e.id, e.file_size, e.frames, e.trim_start, e.trim_end, e.relabels,
                              e.env_change] + ([e.policy_spans, e.intervention_spans]
                                               if e.policy_spans or e.intervention_spans else [])
@@ -239,21 +245,19 @@ def split_by_episode(ids: list[str], val_fraction: float, seed: int,
     return out
 
 
-def _build(data, episodes, selection, path, size, environments, val_fraction, seed,
-           progress) -> None:
+def _build(data, episodes, selection, path, size, environments, progress) -> None:
     w, h = size
     n = sum(k for e in episodes for t, k in _task_counts(e, selection).items()
             if selection.wants_task(t))
-    tmp = path.with_name(path.name + ".building")
-    shutil.rmtree(tmp, ignore_errors=True)
+    tmp = path.with_name(f"{path.name}.building-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)  # a crashed build of this process id
     tmp.mkdir(parents=True)
     images = np.lib.format.open_memmap(tmp / "images.npy", mode="w+", dtype=np.uint8,
                                        shape=(n, h, w, 3))
     arrays = {"actions": np.zeros((n, 2), np.float32), "executed": np.zeros((n, 2), np.float32),
               **{k: np.zeros(n, np.int64) for k in ("task_index", "environment_index",
                                                     "episode_index", "frame_index")},
-              "is_val": np.zeros(n, bool), "correction": np.zeros(n, bool)}
-    val = split_by_episode([e.id for e in episodes], val_fraction, seed, [e.task for e in episodes])
+              "correction": np.zeros(n, bool)}
     env_index = {name: i for i, name in enumerate(environments)}
     corrected: dict[str, set] = {"checkpoints": set(), "dagger_iterations": set()}
     k = 0
@@ -280,7 +284,6 @@ def _build(data, episodes, selection, path, size, environments, val_fraction, se
                 arrays["environment_index"][k] = env_index.get(f.environment, -1)
                 arrays["episode_index"][k] = ei
                 arrays["frame_index"][k] = f.index
-                arrays["is_val"][k] = ep.id in val
                 arrays["correction"][k] = plan.correction[f.index]
                 k += 1
                 if progress and k % 256 == 0:
@@ -295,17 +298,21 @@ def _build(data, episodes, selection, path, size, environments, val_fraction, se
                                                "episode_ids": [e.id for e in episodes],
                                                "environments": environments,
                                                "corrected": {k: sorted(v) for k, v in corrected.items()}}))
-    shutil.rmtree(path, ignore_errors=True)
-    tmp.rename(path)
+    try:
+        tmp.rename(path)
+    except OSError:  # another builder finished the same cache first: keep theirs
+        if not (path / "meta.json").exists():
+            raise
+        shutil.rmtree(tmp, ignore_errors=True)
     if progress:
         progress(n, n)
 
 
 def _load(path: Path, built: bool) -> TrainingView:
     meta = json.loads((path / "meta.json").read_text())
-    arrays = {name: np.load(path / f"{name}.npy") if (path / f"{name}.npy").exists()
-              else np.zeros(meta["frames"], OPTIONAL_ARRAYS[name]) for name in ARRAYS}
+    arrays = {name: np.load(path / f"{name}.npy") for name in ARRAYS}
     return TrainingView(path=path, key=meta["key"],
                         images=np.load(path / "images.npy", mmap_mode="r"),
+                        is_val=np.zeros(meta["frames"], bool),  # the opener draws the split
                         episode_ids=meta["episode_ids"], environments=meta["environments"],
                         built=built, corrected=meta.get("corrected", {}), **arrays)

@@ -38,11 +38,11 @@ def train_members(view_for: Callable[[int], TrainingView], config: TrainConfig, 
     emit = EventSink(on_event, events_path)
 
     results: list[TrainResult] = []
-    keys: list[str] = []  # each member's training view
+    keys: list[str] = []  # each member's training view (one cache: the split differs)
     try:
         for k, seed in enumerate(member_seeds(config.seed, config.members)):
             # one curve for the whole ensemble: steps count on from the members before,
-            # the members' own "done" (their files are not kept) gives way to the ensemble's
+            # the members' own "done" (they are not saved) gives way to the ensemble's
             before = sum(r.metrics["steps"] for r in results)
 
             def member_event(ev: dict, k=k, before=before) -> None:
@@ -56,17 +56,16 @@ def train_members(view_for: Callable[[int], TrainingView], config: TrainConfig, 
                 emit(ev)
 
             member = dataclasses.replace(config, members=1, seed=seed)
-            part = out.with_name(f"{out.name}.member{k}")
             view = view_for(seed)
             keys.append(view.key)
-            results.append(train(view, member, part, device, member_event, None, stop, progress,
+            results.append(train(view, member, None, device, member_event, None, stop, progress,
                                  max_steps))
-            part.unlink()  # its weights go into the ensemble's file
         net = EnsembleNet(config)
         for m, r in zip(net.members, results):
             m.load_state_dict(r.model.state_dict())
         metrics = _ensemble_metrics(results, config)
-        path = save_checkpoint(out, net.eval(), metrics, "+".join(keys), metrics["tasks"].split(","))
+        path = save_checkpoint(out, net.eval(), metrics, "+".join(dict.fromkeys(keys)),
+                               metrics["tasks"].split(","))
         emit({"type": "done", "checkpoint": str(path), **metrics})
     finally:
         emit.close()

@@ -34,7 +34,7 @@ EVENT_EVERY = 20  # steps
 
 @dataclass
 class TrainResult:
-    checkpoint: Path
+    checkpoint: Path | None  # None: not saved (an ensemble's member)
     metrics: dict
     model: SmilNet
 
@@ -129,11 +129,12 @@ def _autocast(c: TrainConfig, device):
     return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
 
 
-def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str | None = None,
+def train(view: TrainingView, config: TrainConfig, out: Path | str | None, device: str | None = None,
           on_event: Callable[[dict], None] | None = None, events_path: Path | None = None,
           stop: threading.Event | None = None, progress: bool = True,
           max_steps: int | None = None, ranks: distributed.Ranks | None = None) -> TrainResult:
-    """Train `config` on the view's train split and save the checkpoint to `out`. With
+    """Train `config` on the view's train split and save the checkpoint to `out` (None: keep
+    the trained network in the result only, as an ensemble does its members'). With
     `ranks` (torchrun's processes), this process trains its share of every global batch
     (trainer/distributed.py); only rank 0 reports, validates and saves."""
     dev = distributed.init(ranks, device) if ranks else pick_device(device)
@@ -235,12 +236,13 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str, device: str 
         metrics["processes"] = ranks.world
         if not ranks.main:  # rank 0 saves; the others wait so that none exits first
             distributed.barrier()
-            return TrainResult(Path(out), metrics, net)
+            return TrainResult(None if out is None else Path(out), metrics, net)
     if average is not None:
         net = average.module
-    path = save_checkpoint(out, net.cpu().eval(), metrics, view.key, trained_tasks)
+    net = net.cpu().eval()
+    path = None if out is None else save_checkpoint(out, net, metrics, view.key, trained_tasks)
     if ranks:
         distributed.barrier()
-    emit({"type": "done", "checkpoint": str(path), **metrics})
+    emit({"type": "done", "checkpoint": None if path is None else str(path), **metrics})
     emit.close()
     return TrainResult(path, metrics, net)

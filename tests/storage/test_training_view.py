@@ -73,6 +73,22 @@ def test_split_is_by_episode(data):
     assert split_by_episode(["a", "b"], 0.2, 0) and not split_by_episode(["a"], 0.2, 0)
 
 
+def test_views_of_other_seeds_share_one_cache_and_split_apart(data):
+    for _ in range(10):
+        record(data, n=8, task="traverse_hallway")
+    first = training_view(data, Selection(), (16, 12), ENVS, val_fraction=0.3, seed=0)
+    splits = {0: set(first.episode_index[first.is_val])}
+    for seed in (1, 2, 3):
+        v = training_view(data, Selection(), (16, 12), ENVS, val_fraction=0.3, seed=seed)
+        assert not v.built and v.key == first.key  # the frames were decoded once
+        ids = [v.episode_ids[i] for i in set(v.episode_index[v.is_val])]
+        assert sorted(ids) == sorted(split_by_episode(v.episode_ids, 0.3, seed, ["traverse_hallway"] * 10))
+        splits[seed] = set(v.episode_index[v.is_val])
+    assert len({frozenset(s) for s in splits.values()}) > 1  # the seed draws the split
+    again = training_view(data, Selection(), (16, 12), ENVS, val_fraction=0.3, seed=0)
+    assert set(again.episode_index[again.is_val]) == splits[0]
+
+
 def test_split_keeps_training_episodes_of_every_task():
     ids = [f"e{i}" for i in range(8)]
     tasks = ["t0", "t0", "t1", "t1", "t2", "t2", "t3", "t3"]

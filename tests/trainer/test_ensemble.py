@@ -33,7 +33,9 @@ def test_members_are_the_single_networks_of_their_seeds(ensemble, tiny_data, tmp
     assert c.metrics["members"] == 2 and c.metrics["member_seeds"] == [2, 3]
     assert len(c.metrics["member_val_losses"]) == 2
     assert c.metrics["val_loss"] == pytest.approx(np.mean(c.metrics["member_val_losses"]))
-    assert not list(ensemble.parent.glob("*.member*"))  # the members' own files are gone
+    assert list(ensemble.parent.iterdir()) == [ensemble]  # no file of a member's own
+    # the members' views are one cache (the frames decoded once), split by their seeds
+    assert c.dataset_hash == views(tiny_data)(2).key == views(tiny_data)(3).key
     for k, seed in enumerate([2, 3]):
         single = tmp_path / f"single{seed}.ckpt"
         train(views(tiny_data)(seed), tiny_config(seed=seed), single, progress=False)
