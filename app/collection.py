@@ -28,7 +28,7 @@ def arrangement(seed: int, j: int, clutter: str) -> Arrangement | None:
     floor's own clutter."""
     if clutter == "fixed":
         return None
-    return Arrangement(seed + j % ARRANGEMENTS, full=clutter == "full")
+    return Arrangement.of_kind(seed + j % ARRANGEMENTS, clutter)
 
 
 def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,

@@ -25,7 +25,7 @@ import simplejpeg
 
 from app.dart_noise import DartNoiser, DartSettings
 from sim.appearance import randomized
-from sim.clutter import Arrangement, rearranged
+from sim.clutter import Arrangement
 from sim.env import VecEnv
 from sim.expert import make_expert
 from sim.mapfile import MapSpec
@@ -48,11 +48,14 @@ class Demo:
 
     def extra(self) -> dict[str, str]:
         """What the episode's metadata says about the run: its seed, and its arrangement's
-        (`clutter`; `clutter_full` where the closed doors and furniture moved too)."""
+        (`clutter`; `clutter_doors` where the closed doors moved too, `clutter_full` where
+        the classrooms' furniture did as well)."""
         out = {"seed": str(self.seed)}
         if self.clutter is not None:
             out["clutter"] = str(self.clutter.seed)
-            if self.clutter.full:
+            if self.clutter.doors:
+                out["clutter_doors"] = "true"
+            if self.clutter.furniture:
                 out["clutter_full"] = "true"
         return out
 
@@ -83,7 +86,7 @@ def record_demos(data: DataDir, spec: MapSpec, demos: list[Demo], settings: Dart
 def by_arrangement(spec: MapSpec, runs: list[Demo]) -> list[tuple[MapSpec, list[Demo]]]:
     """The runs grouped by the arrangement of clutter they drive among (sim/clutter.py), each
     group with its floor: one world, and one VecEnv, per arrangement."""
-    return [(spec if clutter is None else rearranged(spec, clutter.seed, full=clutter.full),
+    return [(spec if clutter is None else clutter.apply(spec),
              [d for d in runs if d.clutter == clutter])
             for clutter in dict.fromkeys(d.clutter for d in runs)]
 

@@ -7,11 +7,12 @@ place and learns the places rather than the avoiding: on floor 1, traverse_hallw
 a bin and a person standing where floor 3 has none, and to_hallway on a pillar by a
 classroom's wall, which floor 3's classrooms do not have.
 
-With `full` (collection's `--clutter full`; not the default `random`, since the runs with it
-drove worse: docs/results.md), the closed doors and the classrooms' furniture move too.
-A classroom's free-standing furniture (desks, chairs) moves as one, up to 0.6 m each way,
-each piece jittered by up to 0.1 m and 0.15 rad: floor 3's four classrooms are laid out
-alike, and the aisles a policy learns to drive there are not where floor 1's are.
+Two more kinds move more (collection's `--clutter doors|full`; not the default `random`,
+docs/results.md says how they drove): `doors` moves the closed doors too, `full` the closed
+doors and the classrooms' furniture. A classroom's free-standing furniture (desks, chairs)
+moves as one, up to 0.6 m each way, each piece jittered by up to 0.1 m and 0.15 rad: floor
+3's four classrooms are laid out alike, and the aisles a policy learns to drive there are
+not where floor 1's are.
 
 Closed doors (panels: a wall mounted flat on a hallway wall) move too, to either side of
 the hallway: floor 3's six all hang on the right-hand wall and its classroom doors open on
@@ -58,33 +59,46 @@ FURNITURE_WALL_GAP = 0.5  # m from a piece's edge to a wall (or as near as it st
 
 @dataclasses.dataclass(frozen=True)
 class Arrangement:
-    """Which arrangement a run drives among: its seed, and whether the closed doors and the
-    classrooms' furniture move too (collection's `--clutter full`) or only the loose obstacles."""
+    """Which arrangement a run drives among: its seed, and what moves besides the loose
+    obstacles: the closed doors (`doors`), the classrooms' furniture (`furniture`)."""
     seed: int
-    full: bool = False
+    doors: bool = False
+    furniture: bool = False
+
+    @classmethod
+    def of_kind(cls, seed: int, kind: str) -> Arrangement:
+        """The arrangement of collection's `--clutter KIND` (sim/tasks.CLUTTER, not fixed)."""
+        return cls(seed, **KINDS[kind])
+
+    def apply(self, spec: MapSpec, check: bool = True) -> MapSpec:
+        return rearranged(spec, self.seed, check, self.doors, self.furniture)
 
 
-def rearranged(spec: MapSpec, seed: int, check: bool = True, full: bool = False) -> MapSpec:
+KINDS = {"random": {}, "doors": {"doors": True}, "full": {"doors": True, "furniture": True}}
+
+
+def rearranged(spec: MapSpec, seed: int, check: bool = True, doors: bool = False,
+               furniture: bool = False) -> MapSpec:
     """The floor with its loose obstacles arranged anew from `seed` (the same seed, the same
-    arrangement), with `full` its closed doors and classroom furniture too: its obstacles are
-    the furniture first, in the floor's order, then the loose ones. The floor itself if no
-    arrangement passes (or it has nothing to move)."""
+    arrangement), with `doors` its closed doors too, with `furniture` its classrooms'
+    furniture: its obstacles are the furniture first, in the floor's order, then the loose
+    ones. The floor itself if no arrangement passes (or it has nothing to move)."""
     walls = World(dataclasses.replace(spec, obstacles=()))
-    panels = _panels(spec, walls) if full else set()
+    panels = _panels(spec, walls) if doors else set()
     fixed_walls = tuple(w for i, w in enumerate(spec.walls) if i not in panels)
     region_of = [int(walls.region_index(np.array([o.center[0]]), np.array([o.center[1]]))[0])
                  for o in spec.obstacles]
     loose = [r >= 0 and (spec.regions[r].kind == "hallway" or _against_wall(walls, o))
              for o, r in zip(spec.obstacles, region_of)]
     movable = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if m]
-    furniture = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if not m]
-    if not (movable or panels or (full and any(r >= 0 for _, r in furniture))):
+    fixed = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if not m]
+    if not (movable or panels or (furniture and any(r >= 0 for _, r in fixed))):
         return spec
     rng = np.random.default_rng([seed, 0xC1077E4])
     for _ in range(ATTEMPTS):
-        kept = _shift_furniture(spec, walls, furniture, rng) if full else tuple(o for o, _ in furniture)
+        kept = _shift_furniture(spec, walls, fixed, rng) if furniture else tuple(o for o, _ in fixed)
         placed = _draw(spec, walls, movable, kept, rng)
-        hung = _hang(spec, walls, fixed_walls, [spec.walls[i] for i in panels], rng) if full else []
+        hung = _hang(spec, walls, fixed_walls, [spec.walls[i] for i in panels], rng) if doors else []
         if placed is None or hung is None:
             continue
         candidate = dataclasses.replace(spec, walls=fixed_walls + tuple(hung),

@@ -35,9 +35,9 @@ Starts = Literal["table1", "spread", "mixed"]
 STARTS: tuple[str, ...] = typing.get_args(Starts)
 
 # Where collection finds the loose obstacles: where the map puts them, rearranged for each
-# group of episodes (sim/clutter.py), or rearranged with the closed doors and the classrooms'
-# furniture too (full); evaluation always uses the map's.
-Clutter = Literal["fixed", "random", "full"]
+# group of episodes (sim/clutter.py), rearranged with the closed doors too (doors), or with
+# the closed doors and the classrooms' furniture too (full); evaluation always uses the map's.
+Clutter = Literal["fixed", "random", "doors", "full"]
 CLUTTER: tuple[str, ...] = typing.get_args(Clutter)
 
 

@@ -17,8 +17,9 @@ def add_data_arg(p: argparse.ArgumentParser) -> None:
 
 
 CLUTTER_HELP = ("random: the loose obstacles (all in a hallway, what stands against a classroom's wall) "
-                "stand elsewhere for each group of episodes, the floor otherwise the same; full: "
-                "the closed doors and the classrooms' furniture move too (sim/clutter.py); "
+                "stand elsewhere for each group of episodes, the floor otherwise the same; doors: "
+                "the closed doors move too; full: the closed doors and the classrooms' furniture "
+                "move too (sim/clutter.py); "
                 "evaluation never moves them")
 
 

@@ -11,6 +11,7 @@ from tqdm import tqdm
 
 from app.commands.common import image_size, positive_int
 from errors import UsageError
+from sim.clutter import KINDS, Arrangement
 from sim.env import SimEnv, as_world, start_pose
 from sim.expert import make_expert
 from sim.mapfile import load_map
@@ -33,9 +34,9 @@ def register(sub) -> None:
     r.add_argument("--clutter", type=int, metavar="SEED",
                    help="the floor with its clutter rearranged as collection's arrangement SEED "
                         "does (sim/clutter.py)")
-    r.add_argument("--clutter-kind", choices=("random", "full"), default="random",
-                   help="with --clutter: the loose obstacles only, or the closed doors and the "
-                        "classrooms' furniture too (as smil collect --clutter)")
+    r.add_argument("--clutter-kind", choices=tuple(KINDS), default="random",
+                   help="with --clutter: the loose obstacles only, the closed doors too, or the "
+                        "closed doors and the classrooms' furniture too (as smil collect --clutter)")
     r.set_defaults(run=render)
 
     e = s.add_parser("expert", help="run the scripted expert for seeded trials")
@@ -68,11 +69,9 @@ def _map_task(p, allow_all: bool = False) -> None:
 
 
 def render(args) -> int:
-    from sim.clutter import rearranged
-
     spec = load_map(args.map)
     world = as_world(spec if args.clutter is None else
-                     rearranged(spec, args.clutter, full=args.clutter_kind == "full"))
+                     Arrangement.of_kind(args.clutter, args.clutter_kind).apply(spec))
     pose = start_pose(world, args.task, args.seed)
     if args.view == "camera":
         img = Image.fromarray(Renderer(world, *args.size).render(pose))

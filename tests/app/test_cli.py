@@ -25,7 +25,10 @@ def test_sim_render_writes_a_png_of_the_requested_size(tmp_path):
     full = tmp_path / "full.png"  # the closed doors and the classrooms' furniture moved too
     smil("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
          "--clutter", "3", "--clutter-kind", "full", "--out", str(full))
-    assert Image.open(full).tobytes() not in (a.tobytes(), b.tobytes())
+    doors = tmp_path / "doors.png"  # the closed doors moved, the furniture where it stood
+    smil("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
+         "--clutter", "3", "--clutter-kind", "doors", "--out", str(doors))
+    assert len({Image.open(p).tobytes() for p in (top, moved, full, doors)}) == 4
 
 
 def test_sim_expert_json_is_the_only_thing_on_stdout():

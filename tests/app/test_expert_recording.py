@@ -88,7 +88,11 @@ def test_a_demonstration_with_a_clutter_seed_drives_among_the_rearranged_clutter
     for ep in data.catalog.episodes():
         with EpisodeReader(data.root / ep.file) as r:
             extra = r.meta.extra
-            seen[(ep.task, int(extra["seed"]))] = (extra["clutter"], extra["clutter_full"])
-    assert seen == {("traverse_hallway", 40): ("40", "true"), ("traverse_hallway", 41): ("41", "true"),
-                    ("to_hallway", 3040): ("40", "true"), ("to_hallway", 3041): ("41", "true")}
-    assert "clutter_full" not in moved[1].extra  # random moves the loose obstacles only
+            seen[(ep.task, int(extra["seed"]))] = (extra["clutter"], extra["clutter_doors"],
+                                                   extra["clutter_full"])
+    assert seen == {("traverse_hallway", 40): ("40", "true", "true"),
+                    ("traverse_hallway", 41): ("41", "true", "true"),
+                    ("to_hallway", 3040): ("40", "true", "true"),
+                    ("to_hallway", 3041): ("41", "true", "true")}
+    # random moves the loose obstacles only
+    assert "clutter_full" not in moved[1].extra and "clutter_doors" not in moved[1].extra

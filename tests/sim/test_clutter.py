@@ -63,9 +63,14 @@ def test_a_seed_gives_one_arrangement_and_only_the_loose_obstacles_go_elsewhere(
     furniture = _furniture(spec)
     assert a.obstacles[:len(furniture)] == tuple(furniture)  # first, in the floor's order, unmoved
     moved = a.obstacles[len(furniture):]
-    full = rearranged(spec, 4, full=True)  # the closed doors and the furniture move too
+    full = rearranged(spec, 4, doors=True, furniture=True)  # the closed doors and the furniture move too
     assert set(spec.walls) - set(full.walls) == set(_closed_doors(spec))
     assert full.obstacles[:len(furniture)] != tuple(furniture)
+    doors = rearranged(spec, 4, doors=True)  # the closed doors move, the furniture stays
+    assert set(spec.walls) - set(doors.walls) == set(_closed_doors(spec))
+    assert doors.obstacles[:len(furniture)] == tuple(furniture)
+    kinds = {k: clutter.Arrangement.of_kind(4, k).apply(spec) for k in clutter.KINDS}
+    assert (kinds["random"], kinds["doors"], kinds["full"]) == (a, doors, full)
     assert sorted((o.material, _region(a, o)) for o in moved) == \
         sorted((o.material, _region(spec, o)) for o in before)  # each in its own room
     assert {o.center for o in moved}.isdisjoint({o.center for o in before})
@@ -79,7 +84,7 @@ def test_a_classrooms_desks_and_chairs_move_together_and_stay_in_it():
     assert len(rooms) == 4 and all(_walls(spec).region_at(*o.center).kind == "classroom" for o in furniture)
     shifted = 0
     for seed in range(3):
-        floor = rearranged(spec, seed, check=False, full=True)
+        floor = rearranged(spec, seed, check=False, doors=True, furniture=True)
         after = floor.obstacles[:len(furniture)]
         assert [(o.material, _region(spec, o)) for o in furniture] == \
             [(o.material, _region(floor, o)) for o in after]
@@ -98,7 +103,7 @@ def test_every_arrangement_keeps_doors_starts_and_a_way_past_clear(spec):
     doors = [r.door.center for r in spec.regions if r.door is not None]
     starts = [p[:2] for poses in spec.starts.values() for p in poses]
     for seed in range(3):
-        floor = rearranged(spec, seed, check=False, full=True)
+        floor = rearranged(spec, seed, check=False, doors=True, furniture=True)
         assert floor != spec
         moved = floor.obstacles[len(_furniture(spec)):]
         for o in moved:
@@ -121,7 +126,7 @@ def test_closed_doors_move_to_either_side_of_the_hallway_clear_of_the_doorways()
     doorways = [r.door.center for r in spec.regions if r.door is not None]
     left = 0
     for seed in range(4):
-        floor = rearranged(spec, seed, check=False, full=True)
+        floor = rearranged(spec, seed, check=False, doors=True, furniture=True)
         after = [w for w in floor.walls if w not in fixed]
         assert [w for w in floor.walls if w in fixed] == fixed  # the walls stay the walls
         assert set(after).isdisjoint(before)
@@ -139,7 +144,7 @@ def test_closed_doors_move_to_either_side_of_the_hallway_clear_of_the_doorways()
 
 
 def test_the_expert_drives_every_task_on_a_rearranged_floor():
-    world = World(rearranged(load_map("floor3"), 11, full=True))
+    world = World(rearranged(load_map("floor3"), 11, doors=True, furniture=True))
     for task in TASKS:
         results = run_expert_trials(world, task, 4, seed=300)
         assert all(r.success for r in results), (task, [r.failure_reason for r in results])
