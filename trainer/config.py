@@ -14,6 +14,7 @@ from sim.tasks import TASKS
 # whose mirror images are as valid as the originals, are flipped by default.
 DEFAULT_FLIP_TASKS = ("traverse_hallway", "traverse_classroom")
 MAX_MEMBERS = 16  # networks in an ensemble (each a full training)
+MIN_INPUT, MAX_INPUT = 16, 1024  # pixels each way of the network's input
 
 
 class ConfigError(SmilError, ValueError):
@@ -124,6 +125,9 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
     if not 0.0 <= cfg.ema < 1.0:
         raise ConfigError(f"ema is a decay per step in [0, 1), got {cfg.ema}")
+    if not all(MIN_INPUT <= v <= MAX_INPUT for v in cfg.input_size):
+        raise ConfigError(f"input_size must be {MIN_INPUT} to {MAX_INPUT} pixels each way, "
+                          f"got {cfg.input_size[0]}x{cfg.input_size[1]}")
     if not 1 <= cfg.members <= MAX_MEMBERS:
         raise ConfigError(f"members must be 1 to {MAX_MEMBERS}, got {cfg.members}")
     if not 0.0 <= cfg.steer_balance <= 2.0:

@@ -10,7 +10,15 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from app.commands.common import FLIP_HELP, add_data_arg, flip_list, int_list, positive_int, task_list
+from app.commands.common import (
+    FLIP_HELP,
+    add_data_arg,
+    flip_list,
+    image_size,
+    int_list,
+    positive_int,
+    task_list,
+)
 from errors import UsageError
 from sim.tasks import ENVIRONMENTS, TASKS
 
@@ -33,6 +41,9 @@ def register(sub) -> None:
                         "generated:A-B (as smil collect --floors)")
     p.add_argument("--pretrained", help="'imagenet' or a ResNet-18 weights file (resnet18 only)")
     p.add_argument("--backbone", choices=("compact", "resnet18"))
+    p.add_argument("--input-size", type=image_size, metavar="WxH",
+                   help="the network's input image (default: the preset's, 80x60 for cpu-quick); "
+                        "frames are resized to it once, in the training view")
     p.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)
     p.add_argument("--no-colour", action="store_true",
                    help="no colour augmentation (channel permutation and gains, on by default)")
@@ -133,6 +144,7 @@ def train(args) -> int:
 
     cfg = make_config(args.variant, args.preset, epochs=args.epochs, batch_size=args.batch_size,
                       pretrained=args.pretrained, backbone=args.backbone, seed=args.seed,
+                      input_size=args.input_size,
                       flip_tasks=args.flip_tasks, steer_balance=args.steer_balance,
                       correction_weight=args.correction_weight, ema=args.ema,
                       members=args.members,

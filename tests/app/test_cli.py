@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 from PIL import Image
 
@@ -76,10 +77,11 @@ def test_bench_reports_ratios_against_a_baseline():
         assert r["value"] > 0 and r["baseline"] > 0 and r["ratio"] > 0 and r["baseline_name"]
 
 
-def test_train_takes_the_flip_colour_and_ensemble_settings_into_the_checkpoint(tmp_path):
+def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpoint(tmp_path):
     from storage.datadir import DataDir
     from tests.storage.helpers import TASKS, record
     from trainer.checkpoint import load_checkpoint
+    from trainer.runtime import PolicyRuntime
 
     data = tmp_path / "data"
     for task in TASKS:  # a short episode of each task (what is recorded is not the point here)
@@ -87,10 +89,17 @@ def test_train_takes_the_flip_colour_and_ensemble_settings_into_the_checkpoint(t
     smil("train", "--data", str(data), "--max-steps", "1", "--flip-tasks", "all", "--no-colour",
          "--out", str(tmp_path / "a.ckpt"))
     smil("train", "--data", str(data), "--max-steps", "1", "--flip-tasks", "none",
-         "--out", str(tmp_path / "b.ckpt"))
+         "--input-size", "48x36", "--out", str(tmp_path / "b.ckpt"))
     a, b = (load_checkpoint(tmp_path / n).config for n in ("a.ckpt", "b.ckpt"))
     assert len(a.flip_tasks) == 4 and a.channel_shuffle == a.channel_gain == 0.0
     assert b.flip_tasks == () and b.channel_shuffle > 0 and b.channel_gain > 0  # the default
+    assert a.input_size == (80, 60) and b.input_size == (48, 36)  # the preset's, and the asked
+    rt = PolicyRuntime.load(tmp_path / "b.ckpt")  # drives from a camera frame of any size
+    assert (rt.width, rt.height) == (48, 36)
+    assert -1 <= rt.act(0, rgb=np.zeros((120, 160, 3), np.uint8)).steering <= 1
+    small = smil("train", "--data", str(data), "--input-size", "8x8", "--out", str(tmp_path / "c"),
+                 check=False)
+    assert small.returncode == 2 and "input_size must be 16 to 1024" in small.stderr
     bad = smil("train", "--data", str(data), "--flip-tasks", "fly", "--out", str(tmp_path / "c"),
                check=False)
     assert bad.returncode == 2 and "unknown task" in bad.stderr and "fly" in bad.stderr
