@@ -33,13 +33,13 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from errors import UsageError
 from sim.tasks import TASKS
 from sim.trials import cluster_interval, wilson
-from trainer.config import MAX_MEMBERS, TrainConfig
+from trainer.config import MAX_INPUT, MAX_MEMBERS, MIN_INPUT, TrainConfig
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -78,6 +78,7 @@ class Plan:
     steer_balance: float = TrainConfig.steer_balance  # turns drawn more often (trainer/sampler.py)
     ema: float = TrainConfig.ema  # weights' moving average, decay per step (0: off)
     members: int = TrainConfig.members  # networks averaged per training (trainer/ensemble.py)
+    input_size: tuple[int, int] | None = None  # the networks' input (width, height); None: the preset's
     tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
     size: tuple[int, int] = (320, 240)
 
@@ -86,6 +87,9 @@ class Plan:
             raise UsageError(f"--ema is a decay per step in [0, 1), got {self.ema}")
         if not 1 <= self.members <= MAX_MEMBERS:
             raise UsageError(f"--members must be 1 to {MAX_MEMBERS}, got {self.members}")
+        if self.input_size and not all(MIN_INPUT <= v <= MAX_INPUT for v in self.input_size):
+            raise UsageError(f"--input-size must be {MIN_INPUT} to {MAX_INPUT} pixels each way, "
+                             f"got {self.input_size[0]}x{self.input_size[1]}")
         if self.dart_iterations and self.episodes < self.dart_iterations + 1:
             raise UsageError(f"{self.dart_iterations} DART iterations need at least "
                              f"{self.dart_iterations + 1} episodes per task (two in the first, "
@@ -95,6 +99,14 @@ class Plan:
     def floors(self) -> tuple[str, str]:
         train, test = PROTOCOLS[self.protocol]
         return self.train_floors or train, self.test_floors or test
+
+    @property
+    def training_kind(self) -> str:
+        """What the names of this plan's trainings and evaluations end with: other input
+        sizes and ensembles have steps of their own, so one out folder compares them on one
+        collection ("-160x120-x3": ensembles of three at 160 x 120; "": the preset's network)."""
+        size = f"-{self.input_size[0]}x{self.input_size[1]}" if self.input_size else ""
+        return size + (f"-x{self.members}" if self.members > 1 else "")
 
     def seeds_of(self, variant: str) -> list[int]:
         return list(range(self.train_seeds if variant in HEADLINE else 1))
@@ -150,7 +162,7 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
         steps.run(name, fn)
     trials: list[dict] = []
     # an ensemble's steps are its own: one out folder compares one network and K on one collection
-    kind = f"-x{plan.members}" if plan.members > 1 else ""
+    kind = plan.training_kind
     for variant, seed in runs:
         ckpt = out / "checkpoints" / f"{variant}-{seed}{kind}.safetensors"
         steps.run(f"train-{variant}-{seed}{kind}",
@@ -175,10 +187,11 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     return table
 
 
-SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members")  # each training has steps of its own
+# each training has steps of its own (Plan.training_kind)
+SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size")
 # Fields a plan file written before they existed lacks, with what such a run did then.
 BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed",
-                       "ema": 0.0, "starts": "table1", "members": 1}
+                       "ema": 0.0, "starts": "table1", "members": 1, "input_size": None}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -266,9 +279,11 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     checkpoint_id = new_id(f"table2-dagger{k}")
     path = checkpoint_path(data, checkpoint_id)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # one network whatever --members says: the collection, and so every variant's and
-    # ensemble's demonstrations, stay those of the plan without it
-    metrics = _train(plan, data_dir, spec, "smil", 0, path, members=1)["metrics"]
+    # one network at the preset's size whatever --members and --input-size say: the
+    # collection, and so every variant's and ensemble's demonstrations, stay those of the
+    # plan without them
+    metrics = _train(replace(plan, input_size=None), data_dir, spec, "smil", 0, path,
+                     members=1)["metrics"]
     register_checkpoint(data, path, "trained", checkpoint_id)
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1, episodes=plan.dagger_runs,
                         preset=plan.preset, size=plan.size, appearance=plan.appearance,
@@ -297,7 +312,8 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
     from trainer.ensemble import train_members
 
     cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed, flip_tasks=plan.flip_tasks,
-                      steer_balance=plan.steer_balance, ema=plan.ema, members=members)
+                      steer_balance=plan.steer_balance, ema=plan.ema, members=members,
+                      input_size=plan.input_size)
     data = DataDir(data_dir)
     selection = Selection(maps=floor_names(spec))
     result = train_members(lambda s: training_view(data, selection, cfg.input_size, ENVIRONMENTS,
@@ -385,6 +401,8 @@ def table_markdown(table: dict) -> str:
             f"floor, training seeds: {table['train_seeds']} for smil, multihead and plain"
             + (f", each training an ensemble of {members} networks trained apart, their commands "
                f"averaged" if (members := table.get("plan", {}).get("members", 1)) > 1 else "")
+            + (f", the networks' input {size[0]} × {size[1]}"
+               if (size := table.get("plan", {}).get("input_size")) else "")
             + ".\n"
             "Success rate over trials and training seeds [95 % Wilson interval over trials] "
             "{95 % interval over floors and training seeds, a cluster bootstrap: the one to "

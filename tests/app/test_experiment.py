@@ -102,6 +102,17 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert load_checkpoint(out / "checkpoints" / "smil-0.safetensors").config.members == 1
     assert "each training an ensemble of 2 networks" in (out / "table2.md").read_text()
 
+    bigger = smil("experiment", "table2", *TINY, "--input-size", "48x36", "--data", str(data),
+                  "--out", str(out))  # another input size: the same collection, its own steps
+    assert bigger.returncode == 0, bigger.stderr
+    assert "collect" not in bigger.stderr.split("this run spent")[1]
+    assert load_checkpoint(out / "checkpoints" / "smil-0-48x36.safetensors").config.input_size == (48, 36)
+    assert (out / "steps" / "eval-smil-0-48x36-floor1.json").is_file()
+    assert "the networks' input 48 × 36" in (out / "table2.md").read_text()
+    tiny = smil("experiment", "table2", *TINY, "--input-size", "8x8", "--data", str(data),
+                "--out", str(out))
+    assert tiny.returncode == 2 and "--input-size must be 16 to 1024" in tiny.stderr
+
     other = smil("experiment", "table2", *TINY[:-6], "--trials", "2", "--data", str(data),
                  "--out", str(out))
     assert other.returncode == 2 and "another plan" in other.stderr and "trials" in other.stderr
