@@ -39,7 +39,7 @@ from pathlib import Path
 from errors import UsageError
 from sim.tasks import TASKS
 from sim.trials import cluster_interval, wilson
-from trainer.config import MAX_INPUT, MAX_MEMBERS, MIN_INPUT, TrainConfig
+from trainer.config import MAX_MEMBERS, TrainConfig, check_input_size
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -87,9 +87,8 @@ class Plan:
             raise UsageError(f"--ema is a decay per step in [0, 1), got {self.ema}")
         if not 1 <= self.members <= MAX_MEMBERS:
             raise UsageError(f"--members must be 1 to {MAX_MEMBERS}, got {self.members}")
-        if self.input_size and not all(MIN_INPUT <= v <= MAX_INPUT for v in self.input_size):
-            raise UsageError(f"--input-size must be {MIN_INPUT} to {MAX_INPUT} pixels each way, "
-                             f"got {self.input_size[0]}x{self.input_size[1]}")
+        if self.input_size:
+            check_input_size(self.input_size)
         if self.dart_iterations and self.episodes < self.dart_iterations + 1:
             raise UsageError(f"{self.dart_iterations} DART iterations need at least "
                              f"{self.dart_iterations + 1} episodes per task (two in the first, "

@@ -116,6 +116,13 @@ VARIANTS: dict[str, dict] = {
 }
 
 
+def check_input_size(size: tuple[int, int]) -> None:
+    """ConfigError unless a network's input size (width, height) is one the trainer takes."""
+    if not all(MIN_INPUT <= v <= MAX_INPUT for v in size):
+        raise ConfigError(f"input size must be {MIN_INPUT} to {MAX_INPUT} pixels each way, "
+                          f"got {size[0]}x{size[1]}")
+
+
 def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -> TrainConfig:
     if variant not in VARIANTS:
         raise ConfigError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
@@ -125,9 +132,7 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
     if not 0.0 <= cfg.ema < 1.0:
         raise ConfigError(f"ema is a decay per step in [0, 1), got {cfg.ema}")
-    if not all(MIN_INPUT <= v <= MAX_INPUT for v in cfg.input_size):
-        raise ConfigError(f"input_size must be {MIN_INPUT} to {MAX_INPUT} pixels each way, "
-                          f"got {cfg.input_size[0]}x{cfg.input_size[1]}")
+    check_input_size(cfg.input_size)
     if not 1 <= cfg.members <= MAX_MEMBERS:
         raise ConfigError(f"members must be 1 to {MAX_MEMBERS}, got {cfg.members}")
     if not 0.0 <= cfg.steer_balance <= 2.0:

@@ -99,7 +99,7 @@ def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpo
     assert -1 <= rt.act(0, rgb=np.zeros((120, 160, 3), np.uint8)).steering <= 1
     small = smil("train", "--data", str(data), "--input-size", "8x8", "--out", str(tmp_path / "c"),
                  check=False)
-    assert small.returncode == 2 and "input_size must be 16 to 1024" in small.stderr
+    assert small.returncode == 2 and "input size must be 16 to 1024" in small.stderr
     bad = smil("train", "--data", str(data), "--flip-tasks", "fly", "--out", str(tmp_path / "c"),
                check=False)
     assert bad.returncode == 2 and "unknown task" in bad.stderr and "fly" in bad.stderr

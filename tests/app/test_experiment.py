@@ -111,7 +111,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert "the networks' input 48 × 36" in (out / "table2.md").read_text()
     tiny = smil("experiment", "table2", *TINY, "--input-size", "8x8", "--data", str(data),
                 "--out", str(out))
-    assert tiny.returncode == 2 and "--input-size must be 16 to 1024" in tiny.stderr
+    assert tiny.returncode == 2 and "input size must be 16 to 1024" in tiny.stderr
 
     other = smil("experiment", "table2", *TINY[:-6], "--trials", "2", "--data", str(data),
                  "--out", str(out))
