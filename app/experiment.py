@@ -160,13 +160,12 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     for name, fn in collect:
         steps.run(name, fn)
     trials: list[dict] = []
-    # an ensemble's steps are its own: one out folder compares one network and K on one collection
+    # other sizes' and ensembles' steps are their own: one out folder compares them on one collection
     kind = plan.training_kind
     for variant, seed in runs:
         ckpt = out / "checkpoints" / f"{variant}-{seed}{kind}.safetensors"
         steps.run(f"train-{variant}-{seed}{kind}",
-                  lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c,
-                                                           plan.members))
+                  lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c))
         for floor in test_floors:
             name = f"eval-{variant}-{seed}{kind}-{floor.name}"
             r = steps.run(name, lambda c=ckpt, f=floor: _evaluate(plan, data_dir, c, f, log))
@@ -281,8 +280,8 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     # one network at the preset's size whatever --members and --input-size say: the
     # collection, and so every variant's and ensemble's demonstrations, stay those of the
     # plan without them
-    metrics = _train(replace(plan, input_size=None), data_dir, spec, "smil", 0, path,
-                     members=1)["metrics"]
+    metrics = _train(replace(plan, input_size=None, members=1), data_dir, spec, "smil", 0,
+                     path)["metrics"]
     register_checkpoint(data, path, "trained", checkpoint_id)
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1, episodes=plan.dagger_runs,
                         preset=plan.preset, size=plan.size, appearance=plan.appearance,
@@ -301,8 +300,7 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     return summary | {"val_loss": metrics.get("val_loss"), "episode_ids": [e.id for e in episodes]}
 
 
-def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt: Path,
-           members: int) -> dict:
+def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt: Path) -> dict:
     from sim.floors import floor_names
     from sim.tasks import ENVIRONMENTS
     from storage.datadir import DataDir
@@ -311,7 +309,7 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
     from trainer.ensemble import train_members
 
     cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed, flip_tasks=plan.flip_tasks,
-                      steer_balance=plan.steer_balance, ema=plan.ema, members=members,
+                      steer_balance=plan.steer_balance, ema=plan.ema, members=plan.members,
                       input_size=plan.input_size)
     data = DataDir(data_dir)
     selection = Selection(maps=floor_names(spec))

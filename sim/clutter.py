@@ -37,6 +37,7 @@ import math
 import numpy as np
 
 from sim.mapfile import Cylinder, MapSpec, Obstacle, Wall
+from sim.tasks import CLUTTER
 from sim.world import World
 
 ATTEMPTS = 8  # arrangements drawn before the floor keeps its own
@@ -74,7 +75,9 @@ class Arrangement:
         return rearranged(spec, self.seed, check, self.doors, self.furniture)
 
 
+# what moves besides the loose obstacles, for each of collection's `--clutter` kinds
 KINDS = {"random": {}, "doors": {"doors": True}, "full": {"doors": True, "furniture": True}}
+assert set(KINDS) == set(CLUTTER) - {"fixed"}, "sim/tasks.Clutter and KINDS name the same kinds"
 
 
 def rearranged(spec: MapSpec, seed: int, check: bool = True, doors: bool = False,
