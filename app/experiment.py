@@ -313,8 +313,8 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
                       input_size=plan.input_size)
     data = DataDir(data_dir)
     selection = Selection(maps=floor_names(spec))
-    result = train_members(lambda s: training_view(data, selection, cfg.input_size, ENVIRONMENTS,
-                                                   cfg.val_fraction, s), cfg, ckpt)
+    view = training_view(data, selection, cfg.input_size, ENVIRONMENTS, cfg.val_fraction, seed)
+    result = train_members(view, cfg, ckpt)
     return {"checkpoint": str(result.checkpoint), "metrics": result.metrics}
 
 

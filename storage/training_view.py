@@ -16,7 +16,7 @@ import json
 import os
 import shutil
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +80,7 @@ class TrainingView:
     episode_ids: list[str]
     environments: list[str]
     built: bool  # False when it was loaded from the cache
+    episode_tasks: list[str] = field(default_factory=list)  # the catalog's, by episode_ids
     # whose corrections the view holds: the checkpoints that drove and the `smil dagger`
     # iterations of the episodes with corrections in it
     corrected: dict[str, list] = field(default_factory=dict)
@@ -94,6 +95,13 @@ class TrainingView:
     @property
     def val_indices(self) -> np.ndarray:
         return np.flatnonzero(self.is_val)
+
+    def split(self, val_fraction: float, seed: int) -> TrainingView:
+        """The same frames split into train and validation by `seed` (split_by_episode):
+        another seed's view without opening the cache again."""
+        val = split_by_episode(self.episode_ids, val_fraction, seed, self.episode_tasks)
+        return replace(self, is_val=np.isin(self.episode_index,
+                                            [i for i, e in enumerate(self.episode_ids) if e in val]))
 
 
 ARRAYS = ("actions", "executed", "task_index", "environment_index", "episode_index",
@@ -112,10 +120,10 @@ def training_view(data: DataDir, selection: Selection, size: tuple[int, int],
     built = not (path / "meta.json").exists()
     if built:
         _build(data, episodes, selection, path, size, list(environments), progress)
+    task_of = {e.id: e.task for e in episodes}
     view = _load(path, built)
-    val = split_by_episode([e.id for e in episodes], val_fraction, seed, [e.task for e in episodes])
-    view.is_val = np.isin(view.episode_index, [i for i, e in enumerate(view.episode_ids) if e in val])
-    return view
+    view.episode_tasks = [task_of[i] for i in view.episode_ids]
+    return view.split(val_fraction, seed)
 
 
 def selected_episodes(data: DataDir, selection: Selection) -> list[Episode]:

@@ -25,50 +25,41 @@ def member_seeds(seed: int, members: int) -> list[int]:
     return [seed * members + k for k in range(members)]
 
 
-def train_members(view_for: Callable[[int], TrainingView], config: TrainConfig, out: Path | str,
+def train_members(view: TrainingView, config: TrainConfig, out: Path | str,
                   device: str | None = None, on_event: Callable[[dict], None] | None = None,
                   events_path: Path | None = None, stop: threading.Event | None = None,
                   progress: bool = True, max_steps: int | None = None) -> TrainResult:
-    """Train `config` (one network, or its members) and save the checkpoint to `out`.
-    `view_for(seed)` is the training view split with that seed."""
+    """Train `config` (one network, or its members) on `view` and save the checkpoint to
+    `out`. Each member trains on the view split with its own seed (`view.split`), as the
+    single network of that seed would."""
     if config.members == 1:
-        return train(view_for(config.seed), config, out, device, on_event, events_path, stop,
-                     progress, max_steps)
-    out = Path(out)
+        return train(view, config, out, device, on_event, events_path, stop, progress, max_steps)
     emit = EventSink(on_event, events_path)
-
     results: list[TrainResult] = []
-    keys: list[str] = []  # each member's training view (one cache: the split differs)
-    try:
-        for k, seed in enumerate(member_seeds(config.seed, config.members)):
-            # one curve for the whole ensemble: steps count on from the members before,
-            # the members' own "done" (they are not saved) gives way to the ensemble's
-            before = sum(r.metrics["steps"] for r in results)
+    for k, seed in enumerate(member_seeds(config.seed, config.members)):
+        # one curve for the whole ensemble: steps count on from the members before,
+        # the members' own "done" (they are not saved) gives way to the ensemble's
+        before = sum(r.metrics["steps"] for r in results)
 
-            def member_event(ev: dict, k=k, before=before) -> None:
-                if ev["type"] == "done":
-                    return
-                ev = {**ev, "member": k, "members": config.members}
-                if "step" in ev:
-                    ev["step"] += before
-                if ev["type"] == "start":
-                    ev["steps"] = before + ev["steps"] * (config.members - k)
-                emit(ev)
+        def member_event(ev: dict, k=k, before=before) -> None:
+            if ev["type"] == "done":
+                return
+            ev = {**ev, "member": k, "members": config.members}
+            if "step" in ev:
+                ev["step"] += before
+            if ev["type"] == "start":
+                ev["steps"] = before + ev["steps"] * (config.members - k)
+            emit(ev)
 
-            member = dataclasses.replace(config, members=1, seed=seed)
-            view = view_for(seed)
-            keys.append(view.key)
-            results.append(train(view, member, None, device, member_event, None, stop, progress,
-                                 max_steps))
-        net = EnsembleNet(config)
-        for m, r in zip(net.members, results):
-            m.load_state_dict(r.model.state_dict())
-        metrics = _ensemble_metrics(results, config)
-        path = save_checkpoint(out, net.eval(), metrics, "+".join(dict.fromkeys(keys)),
-                               metrics["tasks"].split(","))
-        emit({"type": "done", "checkpoint": str(path), **metrics})
-    finally:
-        emit.close()
+        member = dataclasses.replace(config, members=1, seed=seed)
+        results.append(train(view.split(config.val_fraction, seed), member, None, device,
+                             member_event, None, stop, progress, max_steps))
+    net = EnsembleNet(config)
+    for m, r in zip(net.members, results):
+        m.load_state_dict(r.model.state_dict())
+    metrics = _ensemble_metrics(results, config)
+    path = save_checkpoint(out, net.eval(), metrics, view.key, metrics["tasks"].split(","))
+    emit({"type": "done", "checkpoint": str(path), **metrics})
     return TrainResult(path, metrics, net)
 
 

@@ -45,22 +45,19 @@ class Cancelled(Exception):
 
 class EventSink:
     """Where a training's JSON events go: a callback, a JSON-lines file (appended), both
-    or neither."""
+    or neither. The file is opened for each event (a few a second at most), so nothing is
+    left open when a training fails or is cancelled."""
 
     def __init__(self, on_event: Callable[[dict], None] | None = None, path: Path | None = None):
         self.on_event = on_event
-        self.file = open(path, "a") if path else None  # noqa: SIM115
+        self.path = path
 
     def __call__(self, ev: dict) -> None:
         if self.on_event:
             self.on_event(ev)
-        if self.file:
-            self.file.write(json.dumps(ev) + "\n")
-            self.file.flush()
-
-    def close(self) -> None:
-        if self.file:
-            self.file.close()
+        if self.path:
+            with open(self.path, "a") as f:
+                f.write(json.dumps(ev) + "\n")
 
 
 def pick_device(name: str | None = None) -> torch.device:
@@ -244,5 +241,4 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str | None, devic
     if ranks:
         distributed.barrier()
     emit({"type": "done", "checkpoint": None if path is None else str(path), **metrics})
-    emit.close()
     return TrainResult(path, metrics, net)

@@ -167,8 +167,8 @@ def train(args) -> int:
                           policy_frames=args.policy_frames)
     data = DataDir(args.data)
 
-    def view_for(seed: int):
-        """The training view split with this seed (built and cached on first use)."""
+    def open_view():
+        """The training view split with the config's seed (built and cached on first use)."""
         bar = tqdm(desc="training view", unit="frame", file=sys.stderr, disable=None)
 
         def progress(done, total):
@@ -177,7 +177,7 @@ def train(args) -> int:
             bar.refresh()
 
         view = training_view(data, selection, cfg.input_size, ENVIRONMENTS, cfg.val_fraction,
-                             seed, progress=progress)
+                             cfg.seed, progress=progress)
         bar.close()
         print(f"training view {view.key}: {len(view)} frames ({len(view.train_indices)} train, "
               f"{len(view.val_indices)} validation) from {len(view.episode_ids)} episodes"
@@ -188,14 +188,14 @@ def train(args) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
         if cfg.members > 1:
-            result = train_members(view_for, cfg, args.out, device=args.device,
+            result = train_members(open_view(), cfg, args.out, device=args.device,
                                    events_path=args.events, stop=stop, max_steps=args.max_steps)
         else:
             if ranks is not None:  # rank 0 builds the cache, then the others read it
                 distributed.init(ranks, args.device)
                 if not ranks.main:
                     distributed.barrier()
-            view = view_for(cfg.seed)
+            view = open_view()
             if ranks is not None and ranks.main:
                 distributed.barrier()
             result = run_training(view, cfg, args.out, device=args.device, events_path=args.events,

@@ -84,6 +84,8 @@ def test_views_of_other_seeds_share_one_cache_and_split_apart(data):
         ids = [v.episode_ids[i] for i in set(v.episode_index[v.is_val])]
         assert sorted(ids) == sorted(split_by_episode(v.episode_ids, 0.3, seed, ["traverse_hallway"] * 10))
         splits[seed] = set(v.episode_index[v.is_val])
+        # an open view split again (an ensemble's members) is the view opened with that seed
+        assert np.array_equal(first.split(0.3, seed).is_val, v.is_val)
     assert len({frozenset(s) for s in splits.values()}) > 1  # the seed draws the split
     again = training_view(data, Selection(), (16, 12), ENVS, val_fraction=0.3, seed=0)
     assert set(again.episode_index[again.is_val]) == splits[0]

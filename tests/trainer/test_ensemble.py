@@ -15,14 +15,15 @@ from trainer.runtime import PolicyRuntime, export_onnx
 from trainer.train import train
 
 
-def views(data):
-    return lambda seed: training_view(data, Selection(), SIZE, ENVIRONMENTS, 0.25, seed)
+def view(data, seed):
+    """The view `smil train --seed SEED` opens (the config's validation share)."""
+    return training_view(data, Selection(), SIZE, ENVIRONMENTS, tiny_config().val_fraction, seed)
 
 
 @pytest.fixture(scope="module")
 def ensemble(tiny_data, tmp_path_factory):
     path = tmp_path_factory.mktemp("ensemble") / "policy.ckpt"
-    train_members(views(tiny_data), tiny_config(members=2, seed=1), path, progress=False)
+    train_members(view(tiny_data, 1), tiny_config(members=2, seed=1), path, progress=False)
     return path
 
 
@@ -35,10 +36,10 @@ def test_members_are_the_single_networks_of_their_seeds(ensemble, tiny_data, tmp
     assert c.metrics["val_loss"] == pytest.approx(np.mean(c.metrics["member_val_losses"]))
     assert list(ensemble.parent.iterdir()) == [ensemble]  # no file of a member's own
     # the members' views are one cache (the frames decoded once), split by their seeds
-    assert c.dataset_hash == views(tiny_data)(2).key == views(tiny_data)(3).key
+    assert c.dataset_hash == view(tiny_data, 2).key == view(tiny_data, 3).key
     for k, seed in enumerate([2, 3]):
         single = tmp_path / f"single{seed}.ckpt"
-        train(views(tiny_data)(seed), tiny_config(seed=seed), single, progress=False)
+        train(view(tiny_data, seed), tiny_config(seed=seed), single, progress=False)
         weights = load_checkpoint(single).state_dict
         for name, w in weights.items():
             assert torch.equal(c.state_dict[f"members.{k}.{name}"], w), name
