@@ -17,12 +17,19 @@ from sim.mapfile import load_map
 from sim.tasks import ENVIRONMENTS, TASK_INDEX, TASKS
 from storage.training_view import Selection, training_view
 from trainer.config import make_config
-from trainer.evaluate import policy_view
+from trainer.evaluate import RECORDED_CAMERA, policy_view
 from trainer.runtime import PolicyRuntime
 from trainer.train import train
 
 ROBOTS = 200  # the experiment's four tasks of 50 trials
 STEPS = 60
+
+
+# (input, camera rendered, exact): the preset's network from the default 320 x 240 camera
+# (fast and exact paths), and the 160 x 120 network of a 160 x 120 collection (docs/results.md,
+# "The network's input at 160 x 120"), rendered at its own size as the experiment drives it
+CASES = [(None, RECORDED_CAMERA, False), (None, RECORDED_CAMERA, True),
+         ((160, 120), (160, 120), False)]
 
 
 def bench_eval() -> list[Result]:
@@ -31,31 +38,33 @@ def bench_eval() -> list[Result]:
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         data = _data(Path(tmp), per_task=64)
-        cfg = make_config("smil", "cpu-quick", epochs=1)
-        view = training_view(data, Selection(), cfg.input_size, ENVIRONMENTS, 0.15, 0)
-        ckpt = train(view, cfg, Path(tmp) / "p.ckpt", progress=False, max_steps=1).checkpoint
-        rt = PolicyRuntime.load(ckpt)
-        world = as_world(load_map("floor1"))
-        for exact in (False, True):
-            step_s, forward_s = _rates(rt, world, exact)
+        for size, camera, exact in CASES:
+            cfg = make_config("smil", "cpu-quick", epochs=1, input_size=size)
+            view = training_view(data, Selection(), cfg.input_size, ENVIRONMENTS, 0.15, 0)
+            ckpt = train(view, cfg, Path(tmp) / "p.ckpt", progress=False, max_steps=1).checkpoint
+            rt = PolicyRuntime.load(ckpt)
+            world = as_world(load_map("floor1"))
+            step_s, forward_s = _rates(rt, world, camera, exact)
+            w, h = cfg.input_size
             out.append(Result(f"trainer.eval step of {ROBOTS} robots ({'exact' if exact else 'fast'} "
-                              "camera)", ROBOTS / step_s, ROBOTS / forward_s, "robot-steps/s",
+                              f"camera{'' if size is None else f', input {w}x{h}'})",
+                              ROBOTS / step_s, ROBOTS / forward_s, "robot-steps/s",
                               "the batched forward alone on a ready batch",
                               target=">= 0.8" if not exact else None,
                               details={"step_ms": round(1e3 * step_s, 2),
                                        "forward_ms": round(1e3 * forward_s, 2),
                                        "threads": torch.get_num_threads(),
-                                       "input": [rt.width, rt.height]}))
+                                       "input": [w, h], "camera": list(camera)}))
     return out
 
 
-def _rates(rt: PolicyRuntime, world, exact: bool) -> tuple[float, float]:
+def _rates(rt: PolicyRuntime, world, camera: tuple[int, int], exact: bool) -> tuple[float, float]:
     """Seconds per control step of ROBOTS robots kept driving (a finished one starts its
     next trial), and per forward of the same batch; interleaved, medians of five blocks."""
-    camera, see = policy_view(rt, exact=exact)
+    render_at, see = policy_view(rt, camera, exact)
     tasks = [TASKS[i % len(TASKS)] for i in range(ROBOTS)]
     task_idx = np.array([TASK_INDEX[t] for t in tasks])
-    env = VecEnv(world, ROBOTS, *camera)
+    env = VecEnv(world, ROBOTS, *render_at)
     obs = env.reset(tasks, list(range(ROBOTS)))
     ready = see(obs).copy()
     restarts = ROBOTS
