@@ -16,6 +16,12 @@ def resize(rgb: np.ndarray, w: int, h: int) -> np.ndarray:
     return np.asarray(Image.fromarray(rgb).resize((w, h), Image.BILINEAR))
 
 
+def jpeg_size(jpeg: bytes) -> tuple[int, int]:
+    """(width, height) from the JPEG's header, without decoding it."""
+    h, w, *_ = simplejpeg.decode_jpeg_header(jpeg)
+    return w, h
+
+
 def decode_resize(jpeg: bytes, w: int, h: int) -> np.ndarray:
     """JPEG to (h, w, 3) uint8, exactly as the training views store it."""
     # libjpeg-turbo scales by 1/2, 1/4, 1/8 while decoding; the rest is a bilinear resize

@@ -24,10 +24,10 @@ import numpy as np
 from errors import SmilError
 from storage.datadir import DataDir
 from storage.edits import Edits
-from storage.images import decode_resize
+from storage.images import decode_resize, jpeg_size
 from storage.models import Episode
 
-CACHE_VERSION = 3  # 3: the split is drawn on opening, not stored
+CACHE_VERSION = 4  # 3: the split is drawn on opening, not stored; 4: the cameras recorded
 AUTONOMY_FIELDS = ("corrections", "correction_window", "policy_frames")
 
 
@@ -80,6 +80,9 @@ class TrainingView:
     episode_ids: list[str]
     environments: list[str]
     built: bool  # False when it was loaded from the cache
+    # the (width, height) the frames were recorded at, each size once: what evaluation
+    # should render for a network trained on them (trainer/evaluate.py)
+    cameras: list[tuple[int, int]] = field(default_factory=list)
     episode_tasks: list[str] = field(default_factory=list)  # the catalog's, by episode_ids
     # whose corrections the view holds: the checkpoints that drove and the `smil dagger`
     # iterations of the episodes with corrections in it
@@ -268,6 +271,7 @@ def _build(data, episodes, selection, path, size, environments, progress) -> Non
               "correction": np.zeros(n, bool)}
     env_index = {name: i for i, name in enumerate(environments)}
     corrected: dict[str, set] = {"checkpoints": set(), "dagger_iterations": set()}
+    cameras: set[tuple[int, int]] = set()
     k = 0
     for ei, ep in enumerate(episodes):
         plan = frame_plan(ep, selection)
@@ -285,6 +289,8 @@ def _build(data, episodes, selection, path, size, environments, progress) -> Non
                 if not (plan.used[f.index] and selection.wants_task(f.task)):
                     continue
                 label = borrowed.get(int(plan.label_from[f.index]), f.label)
+                if k == 0 or arrays["episode_index"][k - 1] != ei:  # an episode's first frame
+                    cameras.add(jpeg_size(f.jpeg))
                 images[k] = decode_resize(f.jpeg, w, h)
                 arrays["actions"][k] = (label.steering, label.throttle)
                 arrays["executed"][k] = (f.executed.steering, f.executed.throttle)
@@ -305,6 +311,7 @@ def _build(data, episodes, selection, path, size, environments, progress) -> Non
     (tmp / "meta.json").write_text(json.dumps({"key": path.name, "frames": n, "size": [w, h],
                                                "episode_ids": [e.id for e in episodes],
                                                "environments": environments,
+                                               "cameras": sorted(cameras),
                                                "corrected": {k: sorted(v) for k, v in corrected.items()}}))
     try:
         tmp.rename(path)
@@ -323,4 +330,5 @@ def _load(path: Path, built: bool) -> TrainingView:
                         images=np.load(path / "images.npy", mmap_mode="r"),
                         is_val=np.zeros(meta["frames"], bool),  # the opener draws the split
                         episode_ids=meta["episode_ids"], environments=meta["environments"],
-                        built=built, corrected=meta.get("corrected", {}), **arrays)
+                        built=built, corrected=meta.get("corrected", {}),
+                        cameras=[tuple(c) for c in meta["cameras"]], **arrays)

@@ -31,15 +31,24 @@ from sim.world import World
 from storage.images import resize
 from trainer.runtime import PolicyRuntime
 
-RECORDED_CAMERA = (320, 240)
+RECORDED_CAMERA = (320, 240)  # smil collect's and the robot's default
 
 Preprocess = Callable[[np.ndarray], np.ndarray]  # (N, H, W, 3) camera -> (N, h, w, 3) input
 
 
-def policy_view(runtime: PolicyRuntime, camera: tuple[int, int] = RECORDED_CAMERA,
+def recorded_camera(runtime: PolicyRuntime) -> tuple[int, int]:
+    """The camera the network's training frames were recorded at, where they were all one
+    size (the checkpoint says so since the training views' version 4); else 320 x 240."""
+    cameras = runtime.ckpt.metrics.get("cameras") or []
+    return tuple(cameras[0]) if len(cameras) == 1 else RECORDED_CAMERA
+
+
+def policy_view(runtime: PolicyRuntime, camera: tuple[int, int] | None = None,
                 exact: bool = False) -> tuple[tuple[int, int], Preprocess]:
-    """The camera size to render and how its frames become the policy's input."""
+    """The camera size to render and how its frames become the policy's input; `camera`:
+    the recorded camera to stand for (default: the one the network was trained from)."""
     w, h = runtime.width, runtime.height
+    camera = camera or recorded_camera(runtime)
     if exact:  # the runtime's own path: the recorder's JPEG, then the cache's decode
         return camera, lambda obs: np.stack([runtime.preprocess(rgb=o) for o in obs])
     cw, ch = camera
@@ -74,7 +83,7 @@ def _trial_plan(tasks, trials: int, seed: int) -> tuple[list[str], list[int], np
 
 
 def evaluate(runtime: PolicyRuntime, world: World, trials: int, seed: int = 0,
-             tasks: tuple[str, ...] = TASKS, camera: tuple[int, int] = RECORDED_CAMERA,
+             tasks: tuple[str, ...] = TASKS, camera: tuple[int, int] | None = None,
              on_done: Callable[[TrialResult], None] | None = None,
              exact: bool = False) -> list[TrialResult]:
     """`trials` seeded starts per task (seeds seed, seed + 1, ...), all driven at once;
@@ -105,7 +114,7 @@ class SafetyRecord:
 
 def evaluate_with_safety_driver(runtime: PolicyRuntime, world: World, trials: int, seed: int = 0,
                                 tasks: tuple[str, ...] = TASKS,
-                                camera: tuple[int, int] = RECORDED_CAMERA,
+                                camera: tuple[int, int] | None = None,
                                 on_done: Callable[[TrialResult], None] | None = None,
                                 settings: SafetySettings | None = None,
                                 ) -> tuple[list[TrialResult], list[SafetyRecord]]:

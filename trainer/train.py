@@ -228,6 +228,7 @@ def train(view: TrainingView, config: TrainConfig, out: Path | str | None, devic
                     "correction_frames": int(view.correction[train_idx].sum()),
                     "corrected_checkpoints": view.corrected.get("checkpoints", []),
                     "correction_iterations": view.corrected.get("dagger_iterations", []),
+                    "cameras": [list(c) for c in view.cameras],  # evaluation renders these
                     "tasks": ",".join(trained_tasks)})
     if ranks:
         metrics["processes"] = ranks.world

@@ -96,11 +96,12 @@ def register(sub) -> None:
     e.add_argument("--events", type=Path, help="append a JSON line per finished trial (progress)")
     e.add_argument("--backend", choices=("eager", "torchscript", "onnx"), default="eager")
     e.add_argument("--export", type=Path, help="the exported file for torchscript or onnx")
-    e.add_argument("--camera", type=image_size, default=(320, 240), metavar="WxH",
+    e.add_argument("--camera", type=image_size, metavar="WxH",
                    help="the camera the demonstrations were recorded at (smil collect --size; "
-                        "default 320x240): where it is an exact multiple of the policy's "
-                        "input, twice the input is rendered and averaged down, else this size "
-                        "is rendered and resized as the training view resized the recordings")
+                        "default: the one the checkpoint was trained from, else 320x240): "
+                        "where it is an exact multiple of the policy's input, twice the input "
+                        "is rendered and averaged down, else this size is rendered and "
+                        "resized as the training view resized the recordings")
     e.add_argument("--exact-camera", action="store_true",
                    help="render the recorded camera (--camera) and pass every frame through "
                         "its JPEG, as on the robot (slower; the default renders at the "
@@ -222,12 +223,18 @@ def evaluate(args) -> int:
     from sim.floors import Floor, load_floors, parse_floor_spec
     from sim.trials import summarize
     from trainer.evaluate import evaluate as run_eval
-    from trainer.evaluate import evaluate_with_safety_driver, policy_view, safety_summary
+    from trainer.evaluate import (
+        evaluate_with_safety_driver,
+        policy_view,
+        recorded_camera,
+        safety_summary,
+    )
     from trainer.runtime import PolicyRuntime
 
     floors = parse_floor_spec(args.floors) if args.floors else [Floor(source=args.map)]
     specs = load_floors(floors, Path(args.data) / "maps")
     rt = PolicyRuntime.load(args.checkpoint, args.backend, args.export)
+    camera = args.camera or recorded_camera(rt)  # what the demonstrations were recorded at
     trained = rt.ckpt.trained_tasks
     tasks = args.tasks or tuple(t for t in TASKS if t in trained)
     untrained = [t for t in tasks if t not in trained]
@@ -256,21 +263,21 @@ def evaluate(args) -> int:
                                         "failure": r.failure_reason})
                 if args.safety_driver:
                     rs, records = evaluate_with_safety_driver(rt, as_world(spec), args.trials,
-                                                              args.seed, tasks, args.camera,
+                                                              args.seed, tasks, camera,
                                                               on_done=done)
                     safety_per_floor[floor.label] = safety_summary(records)
                     safety += records
                 else:
                     rs = run_eval(rt, as_world(spec), args.trials, args.seed, tasks,
-                                  camera=args.camera, on_done=done, exact=args.exact_camera)
+                                  camera=camera, on_done=done, exact=args.exact_camera)
                 per_floor[floor.label] = summarize(rs)
                 results += rs
     finally:
         if events:
             events.close()
-    rendered, _ = policy_view(rt, args.camera, args.exact_camera)
+    rendered, _ = policy_view(rt, camera, args.exact_camera)
     summary = {"map": ",".join(per_floor), "checkpoint": str(args.checkpoint),
-               "seed": args.seed, "camera": list(args.camera), "rendered": list(rendered),
+               "seed": args.seed, "camera": list(camera), "rendered": list(rendered),
                "input": [rt.width, rt.height], "tasks": summarize(results), "floors": per_floor}
     if args.safety_driver:  # the rates above are then those of the policy with its driver
         summary["safety_driver"] = {"driver": args.safety_driver, **safety_summary(safety),
@@ -278,7 +285,7 @@ def evaluate(args) -> int:
     if args.json:
         print(json.dumps(summary))
         return 0
-    print(f"camera {args.camera[0]}x{args.camera[1]}: rendered at {rendered[0]}x{rendered[1]} for "
+    print(f"camera {camera[0]}x{camera[1]}: rendered at {rendered[0]}x{rendered[1]} for "
           f"the policy's {rt.width}x{rt.height} input")
     for name, table in ({**per_floor, "pooled": summary["tasks"]} if len(floors) > 1
                         else {summary["map"]: summary["tasks"]}).items():

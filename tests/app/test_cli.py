@@ -97,14 +97,18 @@ def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpo
     rt = PolicyRuntime.load(tmp_path / "b.ckpt")  # drives from a camera frame of any size
     assert (rt.width, rt.height) == (48, 36)
     assert -1 <= rt.act(0, rgb=np.zeros((120, 160, 3), np.uint8)).steering <= 1
-    # evaluation renders the camera the demonstrations were recorded at (--camera), or twice
-    # the input where that camera is an exact multiple of it
-    for camera, rendered in ((None, [320, 240]), ("192x144", [96, 72]), ("48x36", [48, 36])):
+    # evaluation renders the camera the demonstrations were recorded at (the checkpoint
+    # knows it: 64 x 48 here; --camera says another), or twice the input where that camera
+    # is an exact multiple of it
+    assert load_checkpoint(tmp_path / "b.ckpt").metrics["cameras"] == [[64, 48]]
+    for camera, shows, rendered in ((None, [64, 48], [64, 48]), ("192x144", [192, 144], [96, 72]),
+                                    ("48x36", [48, 36], [48, 36])):
         run = smil("eval", "--checkpoint", str(tmp_path / "b.ckpt"), "--map", "floor1",
                    "--trials", "1", "--tasks", "traverse_hallway", "--json",
                    *(("--camera", camera) if camera else ()))
         shown = json.loads(run.stdout)
-        assert shown["rendered"] == rendered and shown["input"] == [48, 36]
+        assert shown["camera"] == shows and shown["rendered"] == rendered
+        assert shown["input"] == [48, 36]
         assert shown["tasks"]["traverse_hallway"]["trials"] == 1
     small = smil("train", "--data", str(data), "--input-size", "8x8", "--out", str(tmp_path / "c"),
                  check=False)

@@ -22,6 +22,7 @@ def test_view_holds_the_used_frames_decoded_and_resized(data):
     data.edit(a.id, Trim(5, 35))
     v = training_view(data, Selection(), (32, 24), ENVS)
     assert len(v) == 30 + 20 and v.images.shape == (50, 24, 32, 3) and v.images.dtype == np.uint8
+    assert v.cameras == [(64, 48)]  # the size the frames were recorded at, for evaluation
     rows = np.flatnonzero(v.episode_index == v.episode_ids.index(a.id))
     assert v.frame_index[rows].tolist() == list(range(5, 35))
     first = rows[0]
