@@ -26,8 +26,9 @@ class Open(BaseModel):
 
 class TrainResult(Open):
     checkpoint_id: str
-    # numbers and names; lists: whose corrections it trained on (checkpoints, iterations)
-    metrics: dict[str, float | int | str | list[str] | list[int] | list[float] | None]
+    # numbers and names; lists: whose corrections it trained on (checkpoints, iterations),
+    # the cameras its frames were recorded at ([[w, h], ...])
+    metrics: dict[str, float | int | str | list[str] | list[int] | list[float] | list[list[int]] | None]
     deployed: bool | None = None  # "train and deploy" only
     deploy_error: str | None = None
 
