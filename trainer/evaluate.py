@@ -4,13 +4,15 @@ Every trial of every task runs at once in one vectorised environment, and each c
 step is one batched forward over the robots still driving, so the network, not the
 simulator, is what evaluation costs (`smil bench --only trainer.eval`).
 
-What the policy sees. Training images are the recorded 320x240 JPEGs decoded at the
+What the policy sees. Training images are the recorded JPEGs (320x240 by default; the
+checkpoint keeps the size its frames were recorded at, `recorded_camera`) decoded at the
 policy's size (`decode_resize`: libjpeg's 1/2, 1/4, 1/8 scaling, a Pillow resize for the
 rest). By default evaluation renders a camera twice the policy's size and averages 2x2
 blocks where the recorded camera is an exact multiple of the input (cpu-quick's 80x60 is a
-quarter), or renders the recorded camera and resizes as the cache does: no JPEG round trip.
-The actions differ from the exact path's by about 0.001 in steering
-(tests/trainer/test_evaluate.py); `exact=True` renders 320x240 and goes through the JPEG.
+quarter of 320x240), or renders the recorded camera and resizes as the cache does: no JPEG
+round trip. The actions differ from the exact path's by about 0.001 in steering
+(tests/trainer/test_evaluate.py); `exact=True` renders the recorded camera and goes
+through the JPEG.
 """
 
 from __future__ import annotations
