@@ -38,14 +38,18 @@ def bench_eval() -> list[Result]:
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         data = _data(Path(tmp), per_task=64)
+        world = as_world(load_map("floor1"))
+        runtimes: dict = {}  # one network per input size, whichever camera drives it
         for size, camera, exact in CASES:
-            cfg = make_config("smil", "cpu-quick", epochs=1, input_size=size)
-            view = training_view(data, Selection(), cfg.input_size, ENVIRONMENTS, 0.15, 0)
-            ckpt = train(view, cfg, Path(tmp) / "p.ckpt", progress=False, max_steps=1).checkpoint
-            rt = PolicyRuntime.load(ckpt)
-            world = as_world(load_map("floor1"))
+            if size not in runtimes:
+                cfg = make_config("smil", "cpu-quick", epochs=1, input_size=size)
+                view = training_view(data, Selection(), cfg.input_size, ENVIRONMENTS, 0.15, 0)
+                ckpt = train(view, cfg, Path(tmp) / f"p{len(runtimes)}.ckpt", progress=False,
+                             max_steps=1).checkpoint
+                runtimes[size] = PolicyRuntime.load(ckpt)
+            rt = runtimes[size]
             step_s, forward_s = _rates(rt, world, camera, exact)
-            w, h = cfg.input_size
+            w, h = rt.width, rt.height
             out.append(Result(f"trainer.eval step of {ROBOTS} robots ({'exact' if exact else 'fast'} "
                               f"camera{'' if size is None else f', input {w}x{h}'})",
                               ROBOTS / step_s, ROBOTS / forward_s, "robot-steps/s",
