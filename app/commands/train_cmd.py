@@ -230,6 +230,7 @@ def evaluate(args) -> int:
         safety_summary,
     )
     from trainer.runtime import PolicyRuntime
+    from trainer.train import EventSink
 
     floors = parse_floor_spec(args.floors) if args.floors else [Floor(source=args.map)]
     specs = load_floors(floors, Path(args.data) / "maps")
@@ -246,35 +247,28 @@ def evaluate(args) -> int:
                          "leave out --exact-camera and --backend")
     results, per_floor, safety, safety_per_floor = [], {}, [], {}
     total = args.trials * len(tasks) * len(floors)
-    events = open(args.events, "a") if args.events else None  # noqa: SIM115 - closed below
-    try:
-        with tqdm(total=total, desc="eval", unit="trial", file=sys.stderr, disable=None) as bar:
-            if events:
-                _event(events, {"type": "start", "trials": total, "tasks": list(tasks),
-                                "floors": [f.label for f in floors]})
-            finished = [0]  # a count of our own: a disabled bar (no terminal) counts nothing
-            for floor, spec in zip(floors, specs):
-                def done(r, floor=floor):
-                    bar.update()
-                    finished[0] += 1
-                    if events:
-                        _event(events, {"type": "trial", "done": finished[0], "total": total,
-                                        "floor": floor.label, "task": r.task, "success": r.success,
-                                        "failure": r.failure_reason})
-                if args.safety_driver:
-                    rs, records = evaluate_with_safety_driver(rt, as_world(spec), args.trials,
-                                                              args.seed, tasks, camera,
-                                                              on_done=done)
-                    safety_per_floor[floor.label] = safety_summary(records)
-                    safety += records
-                else:
-                    rs = run_eval(rt, as_world(spec), args.trials, args.seed, tasks,
-                                  camera=camera, on_done=done, exact=args.exact_camera)
-                per_floor[floor.label] = summarize(rs)
-                results += rs
-    finally:
-        if events:
-            events.close()
+    emit = EventSink(None, args.events)  # a JSON line per trial, when asked (progress)
+    with tqdm(total=total, desc="eval", unit="trial", file=sys.stderr, disable=None) as bar:
+        emit({"type": "start", "trials": total, "tasks": list(tasks),
+              "floors": [f.label for f in floors]})
+        finished = [0]  # a count of our own: a disabled bar (no terminal) counts nothing
+        for floor, spec in zip(floors, specs):
+            def done(r, floor=floor):
+                bar.update()
+                finished[0] += 1
+                emit({"type": "trial", "done": finished[0], "total": total,
+                      "floor": floor.label, "task": r.task, "success": r.success,
+                      "failure": r.failure_reason})
+            if args.safety_driver:
+                rs, records = evaluate_with_safety_driver(rt, as_world(spec), args.trials,
+                                                          args.seed, tasks, camera, on_done=done)
+                safety_per_floor[floor.label] = safety_summary(records)
+                safety += records
+            else:
+                rs = run_eval(rt, as_world(spec), args.trials, args.seed, tasks,
+                              camera=camera, on_done=done, exact=args.exact_camera)
+            per_floor[floor.label] = summarize(rs)
+            results += rs
     rendered, _ = policy_view(rt, camera, args.exact_camera)
     summary = {"map": ",".join(per_floor), "checkpoint": str(args.checkpoint),
                "seed": args.seed, "camera": list(camera), "rendered": list(rendered),
@@ -301,11 +295,6 @@ def evaluate(args) -> int:
               f"and {d['mean_distance_between_m']:.1f} m; the policy drove {d['autonomy']:.0%} of the steps "
               "(success rates above are with the driver)")
     return 0
-
-
-def _event(f, ev: dict) -> None:
-    f.write(json.dumps(ev) + "\n")
-    f.flush()
 
 
 def export(args) -> int:
