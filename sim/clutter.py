@@ -7,9 +7,11 @@ place and learns the places rather than the avoiding: on floor 1, traverse_hallw
 a bin and a person standing where floor 3 has none, and to_hallway on a pillar by a
 classroom's wall, which floor 3's classrooms do not have.
 
-Two more kinds move more (collection's `--clutter doors|full`; not the default `random`,
-docs/results.md says how they drove): `doors` moves the closed doors too, `full` the closed
-doors and the classrooms' furniture. A classroom's free-standing furniture (desks, chairs)
+Three more kinds change more (collection's `--clutter doors|full|pillars`; not the default
+`random`, docs/results.md says how they drove): `doors` moves the closed doors too, `full`
+the closed doors and the classrooms' furniture, `pillars` adds a pillar against a wall of
+every classroom (floor 1 has one in each of its classrooms, floor 3 none: a policy trained
+there drove into them on to_hallway). A classroom's free-standing furniture (desks, chairs)
 moves as one, up to 0.6 m each way, each piece jittered by up to 0.1 m and 0.15 rad: floor
 3's four classrooms are laid out alike, and the aisles a policy learns to drive there are
 not where floor 1's are.
@@ -36,7 +38,7 @@ import math
 
 import numpy as np
 
-from sim.mapfile import Cylinder, MapSpec, Obstacle, Wall
+from sim.mapfile import Box, Cylinder, MapSpec, Obstacle, Wall
 from sim.tasks import CLUTTER
 from sim.world import World
 
@@ -56,15 +58,21 @@ FURNITURE_SHIFT = 0.6  # m each way at most: a classroom's desks and chairs move
 FURNITURE_JITTER = 0.1  # m each way, and FURNITURE_TURN rad, each piece on its own
 FURNITURE_TURN = 0.15
 FURNITURE_WALL_GAP = 0.5  # m from a piece's edge to a wall (or as near as it stood, if nearer)
+PILLAR_SIDE = 0.5  # m: the square pillar `pillars` adds to each classroom (floor 1's)
+PILLAR_GAP = 0.02  # m between the added pillar and its wall
+PILLAR_APART = 0.6  # m from an added pillar to another obstacle: it may stand beside a desk
+# row, as floor 1's do (APART would keep it to the rooms' back walls, behind the desks)
 
 
 @dataclasses.dataclass(frozen=True)
 class Arrangement:
     """Which arrangement a run drives among: its seed, and what moves besides the loose
-    obstacles: the closed doors (`doors`), the classrooms' furniture (`furniture`)."""
+    obstacles: the closed doors (`doors`), the classrooms' furniture (`furniture`); and
+    whether a pillar is added against a wall of every classroom (`pillars`)."""
     seed: int
     doors: bool = False
     furniture: bool = False
+    pillars: bool = False
 
     @classmethod
     def of_kind(cls, seed: int, kind: str) -> Arrangement:
@@ -72,20 +80,34 @@ class Arrangement:
         return cls(seed, **KINDS[kind])
 
     def apply(self, spec: MapSpec, check: bool = True) -> MapSpec:
-        return rearranged(spec, self.seed, check, self.doors, self.furniture)
+        return rearranged(spec, self.seed, check, self.doors, self.furniture, self.pillars)
 
 
-# what moves besides the loose obstacles, for each of collection's `--clutter` kinds
-KINDS = {"random": {}, "doors": {"doors": True}, "full": {"doors": True, "furniture": True}}
+# what moves (or is added) besides the loose obstacles, for each of collection's `--clutter` kinds
+KINDS = {"random": {}, "doors": {"doors": True}, "full": {"doors": True, "furniture": True},
+         "pillars": {"pillars": True}}
 assert set(KINDS) == set(CLUTTER) - {"fixed"}, "sim/tasks.Clutter and KINDS name the same kinds"
 
 
+@dataclasses.dataclass(frozen=True)
+class _Loose:
+    """An obstacle to place in its region: against a wall, `hug` m from its centre to the
+    wall (None: free-standing), turned as the wall it stood by (`along`) turns into the new,
+    at least `apart` m from any other obstacle."""
+    ob: Obstacle
+    region: int
+    hug: float | None
+    along: np.ndarray
+    apart: float = APART
+
+
 def rearranged(spec: MapSpec, seed: int, check: bool = True, doors: bool = False,
-               furniture: bool = False) -> MapSpec:
+               furniture: bool = False, pillars: bool = False) -> MapSpec:
     """The floor with its loose obstacles arranged anew from `seed` (the same seed, the same
     arrangement), with `doors` its closed doors too, with `furniture` its classrooms'
-    furniture: its obstacles are the furniture first, in the floor's order, then the loose
-    ones. The floor itself if no arrangement passes (or it has nothing to move)."""
+    furniture, with `pillars` a pillar more against a wall of each classroom: its obstacles
+    are the furniture first, in the floor's order, then the loose ones, then the added
+    pillars. The floor itself if no arrangement passes (or it has nothing to move)."""
     walls = World(dataclasses.replace(spec, obstacles=()))
     panels = _panels(spec, walls) if doors else set()
     fixed_walls = tuple(w for i, w in enumerate(spec.walls) if i not in panels)
@@ -93,7 +115,9 @@ def rearranged(spec: MapSpec, seed: int, check: bool = True, doors: bool = False
                  for o in spec.obstacles]
     loose = [r >= 0 and (spec.regions[r].kind == "hallway" or _against_wall(walls, o))
              for o, r in zip(spec.obstacles, region_of)]
-    movable = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if m]
+    movable = [_as_loose(walls, o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if m]
+    if pillars:
+        movable += _added_pillars(spec)
     fixed = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if not m]
     if not (movable or panels or (furniture and any(r >= 0 for _, r in fixed))):
         return spec
@@ -111,6 +135,22 @@ def rearranged(spec: MapSpec, seed: int, check: bool = True, doors: bool = False
     return spec
 
 
+def _as_loose(walls: World, ob: Obstacle, region: int) -> _Loose:
+    d_wall, _, along = _nearest_wall(walls.segments, *ob.center)
+    return _Loose(ob, region, d_wall if _against_wall(walls, ob) else None, along)
+
+
+def _added_pillars(spec: MapSpec) -> list[_Loose]:
+    """One square pillar, the floor's own pillars' material, to stand against a wall of each
+    classroom (where it stands is drawn with the loose obstacles)."""
+    own = [o for o in spec.obstacles if isinstance(o, Box) and max(o.size) <= 0.6
+           and o.height >= spec.wall_height - 0.05]
+    material = own[0].material if own else spec.walls[0].material
+    pillar = Box((0.0, 0.0), (PILLAR_SIDE, PILLAR_SIDE), 0.0, spec.wall_height, material)
+    return [_Loose(pillar, i, PILLAR_SIDE / 2 + PILLAR_GAP, np.array([1.0, 0.0]), PILLAR_APART)
+            for i, r in enumerate(spec.regions) if r.kind == "classroom"]
+
+
 def _against_wall(walls: World, ob: Obstacle) -> bool:
     d, _, along = _nearest_wall(walls.segments, *ob.center)
     return d - _half_depth(ob, along) <= AGAINST_WALL
@@ -121,18 +161,18 @@ def extent(ob: Obstacle) -> float:
     return ob.radius if isinstance(ob, Cylinder) else math.hypot(*ob.size) / 2
 
 
-def _draw(spec: MapSpec, walls: World, movable: list[tuple[Obstacle, int]], kept: tuple[Obstacle, ...],
+def _draw(spec: MapSpec, walls: World, movable: list[_Loose], kept: tuple[Obstacle, ...],
           rng: np.random.Generator, tries: int = 200) -> list[Obstacle] | None:
     """Every movable obstacle at a new place in its own region obeying the rules, or None if
     one finds none."""
     doors, starts = _doors(spec), _starts(spec)
     placed: list[Obstacle] = []
-    for ob, region in movable:
+    for item in movable:
+        ob, region, d_wall, along = item.ob, item.region, item.hug, item.along
+        hugs = d_wall is not None
         e = extent(ob)
         polygon = np.asarray(spec.regions[region].polygon)
         lo, hi = polygon.min(axis=0), polygon.max(axis=0)
-        d_wall, _, along = _nearest_wall(walls.segments, *ob.center)
-        hugs = _against_wall(walls, ob)
         for _ in range(tries):
             x, y = rng.uniform(lo, hi)
             if int(walls.region_index(np.array([x]), np.array([y]))[0]) != region:
@@ -151,7 +191,7 @@ def _draw(spec: MapSpec, walls: World, movable: list[tuple[Obstacle, int]], kept
                 continue
             if any(math.dist((x, y), p) < e + DOOR_CLEAR for p in doors) or \
                     any(math.dist((x, y), p) < e + START_CLEAR for p in starts) or \
-                    any(math.dist((x, y), o.center) < e + extent(o) + APART for o in (*placed, *kept)):
+                    any(math.dist((x, y), o.center) < e + extent(o) + item.apart for o in (*placed, *kept)):
                 continue
             placed.append(_moved(ob, (float(x), float(y)), along, direction))
             break

@@ -36,8 +36,9 @@ STARTS: tuple[str, ...] = typing.get_args(Starts)
 
 # Where collection finds the loose obstacles: where the map puts them, rearranged for each
 # group of episodes (sim/clutter.py), rearranged with the closed doors too (doors), or with
-# the closed doors and the classrooms' furniture too (full); evaluation always uses the map's.
-Clutter = Literal["fixed", "random", "doors", "full"]
+# the closed doors and the classrooms' furniture too (full), or with a pillar added against a
+# wall of each classroom (pillars); evaluation always uses the map's.
+Clutter = Literal["fixed", "random", "doors", "full", "pillars"]
 CLUTTER: tuple[str, ...] = typing.get_args(Clutter)
 
 

@@ -19,12 +19,12 @@ def add_data_arg(p: argparse.ArgumentParser) -> None:
 CLUTTER_HELP = ("random: the loose obstacles (all in a hallway, what stands against a classroom's wall) "
                 "stand elsewhere for each group of episodes, the floor otherwise the same; doors: "
                 "the closed doors move too; full: the closed doors and the classrooms' furniture "
-                "move too (sim/clutter.py); "
+                "move too; pillars: a pillar is added against a wall of each classroom (sim/clutter.py); "
                 "evaluation never moves them")
 
 
 def add_clutter_arg(p: argparse.ArgumentParser, help: str = CLUTTER_HELP) -> None:
-    """`--clutter fixed|random|full`, as every command that collects takes it."""
+    """`--clutter fixed|random|doors|full|pillars`, as every command that collects takes it."""
     from sim.tasks import CLUTTER
 
     p.add_argument("--clutter", choices=CLUTTER, default="fixed", help=help)

@@ -35,8 +35,9 @@ def register(sub) -> None:
                    help="the floor with its clutter rearranged as collection's arrangement SEED "
                         "does (sim/clutter.py)")
     r.add_argument("--clutter-kind", choices=tuple(KINDS), default="random",
-                   help="with --clutter: the loose obstacles only, the closed doors too, or the "
-                        "closed doors and the classrooms' furniture too (as smil collect --clutter)")
+                   help="with --clutter: the loose obstacles only, the closed doors too, the "
+                        "closed doors and the classrooms' furniture too, or the loose obstacles "
+                        "and a pillar added to each classroom (as smil collect --clutter)")
     r.set_defaults(run=render)
 
     e = s.add_parser("expert", help="run the scripted expert for seeded trials")

@@ -96,3 +96,5 @@ def test_a_demonstration_with_a_clutter_seed_drives_among_the_rearranged_clutter
                     ("to_hallway", 3041): ("41", "true", "true")}
     # random moves the loose obstacles only
     assert "clutter_full" not in moved[1].extra and "clutter_doors" not in moved[1].extra
+    assert Demo("to_hallway", 1, clutter=Arrangement.of_kind(3, "pillars")).extra() == \
+        {"seed": "1", "clutter": "3", "clutter_pillars": "true"}  # added pillars are said too

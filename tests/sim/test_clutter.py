@@ -154,3 +154,34 @@ def test_a_floor_no_arrangement_fits_keeps_its_own_clutter(monkeypatch):
     spec = load_map("floor3")
     monkeypatch.setattr(clutter, "PASSAGE", 50.0)  # no hallway leaves 50 m to pass
     assert rearranged(spec, 1) == spec
+
+
+def test_pillars_adds_one_against_a_wall_of_every_classroom_and_the_expert_still_drives():
+    spec = load_map("floor3")  # its classrooms have no pillar; floor 1's have one each
+    random = clutter.Arrangement.of_kind(4, "random").apply(spec)
+    floor = clutter.Arrangement.of_kind(4, "pillars").apply(spec)
+    assert floor == clutter.Arrangement.of_kind(4, "pillars").apply(spec) != random
+    assert floor.walls == spec.walls and floor.starts == spec.starts
+    added = floor.obstacles[len(spec.obstacles):]
+    classrooms = [r.id for r in spec.regions if r.kind == "classroom"]
+    assert sorted(_region(spec, o) for o in added) == sorted(classrooms)  # one in each
+    walls = _walls(spec)
+    doors = [r.door.center for r in spec.regions if r.door is not None]
+    starts = [p[:2] for poses in spec.starts.values() for p in poses]
+    for o in added:
+        assert o.size == (clutter.PILLAR_SIDE, clutter.PILLAR_SIDE) and o.height == spec.wall_height
+        assert o.material == "concrete"  # the floor's own pillars' material
+        hug = clutter.PILLAR_SIDE / 2 + clutter.PILLAR_GAP
+        assert walls.clearance_at(*o.center) == pytest.approx(hug, abs=0.01)  # against a wall
+        assert min(math.dist(o.center, d) for d in doors) >= extent(o) + clutter.DOOR_CLEAR
+        assert min(math.dist(o.center, s) for s in starts) >= extent(o) + clutter.START_CLEAR
+        assert all(math.dist(o.center, p.center) >= extent(o) + extent(p) + clutter.PILLAR_APART
+                   for p in floor.obstacles if p != o)
+    # across arrangements they stand by every kind of wall, the side walls between the desk rows too
+    sides = {round(abs(math.sin(o.yaw))) for s in range(4)
+             for o in clutter.Arrangement.of_kind(s, "pillars").apply(spec).obstacles[len(spec.obstacles):]}
+    assert sides == {0, 1}
+    world = World(floor)
+    for task in TASKS:
+        results = run_expert_trials(world, task, 3, seed=500)
+        assert all(r.success for r in results), (task, [r.failure_reason for r in results])
