@@ -12,6 +12,8 @@ from sim.world import ROBOT_RADIUS
 
 MARGIN = 0.5  # m around the map's bounds
 PATH_COLOR = (255, 80, 60)
+REACHED_COLOR = (60, 220, 90)
+FAILED_COLOR = (240, 50, 50)
 BACKGROUND = (28, 28, 32)
 
 
@@ -54,6 +56,30 @@ def draw_topdown(spec: MapSpec, pose=None, path=None, scale: float = 20.0,
         d.line(pts, fill=PATH_COLOR, width=max(1, int(0.06 * scale)))
     if pose is not None:
         _robot(d, px, pose, scale, (255, 255, 255))
+    return img
+
+
+def draw_trials(spec: MapSpec, trials, scale: float = 20.0) -> Image.Image:
+    """The map with every trial's path (`sim.trials.TrialResult`s with a path), green where
+    it reached its goal, red where it failed, with a cross where a failed one ended: where
+    the failures of a task cluster on a floor, from which starts, against what."""
+    img = draw_topdown(spec, scale=scale)
+    xmin, _, _, ymax = spec.bounds()
+
+    def px(p):
+        return ((p[0] - xmin + MARGIN) * scale, (ymax + MARGIN - p[1]) * scale)
+
+    d = ImageDraw.Draw(img)
+    for r in sorted(trials, key=lambda r: r.success):  # the reached ones on top
+        if len(r.path) < 2:
+            continue
+        color = REACHED_COLOR if r.success else FAILED_COLOR
+        d.line([px(p) for p in r.path[:, :2]], fill=color, width=max(1, int(0.05 * scale)))
+        _robot(d, px, r.path[0], scale, (250, 200, 60))
+        if not r.success:
+            (cx, cy), k = px(r.path[-1]), 0.25 * scale
+            d.line([(cx - k, cy - k), (cx + k, cy + k)], fill=FAILED_COLOR, width=max(1, int(0.08 * scale)))
+            d.line([(cx - k, cy + k), (cx + k, cy - k)], fill=FAILED_COLOR, width=max(1, int(0.08 * scale)))
     return img
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -26,6 +26,8 @@ class TrialResult:
     failure_reason: str | None
     duration_s: float
     collisions: int
+    # the poses it drove through, (N, 3) x, y, yaw (empty where not kept): `smil eval --trace`
+    path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), compare=False, repr=False)
 
 
 def run_trials(world: World, task: str | list[str], seeds: list[int],
@@ -43,7 +45,7 @@ def run_trials(world: World, task: str | list[str], seeds: list[int],
         for i, info in enumerate(infos):
             if info.done and i not in finished:
                 finished[i] = TrialResult(tasks[i], seeds[i], info.success, info.failure_reason,
-                                          info.t, info.collisions)
+                                          info.t, info.collisions, env.trail(i))
                 if on_done:
                     on_done(finished[i])
     return [finished[i] for i in range(len(seeds))]

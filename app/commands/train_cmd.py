@@ -110,6 +110,9 @@ def register(sub) -> None:
                    help="expert: the scripted expert watches and takes over where the policy "
                         "goes wrong (sim/safety_driver.py); adds interventions per minute and "
                         "the mean time and distance between them")
+    e.add_argument("--trace", type=Path, metavar="DIR",
+                   help="write DIR/trace-FLOOR-TASK.png: the floor from above with every trial's "
+                        "path, green reached, red failed (a cross where it ended)")
     e.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     e.set_defaults(run=evaluate)
 
@@ -269,6 +272,8 @@ def evaluate(args) -> int:
                               camera=camera, on_done=done, exact=args.exact_camera)
             per_floor[floor.label] = summarize(rs)
             results += rs
+            if args.trace:
+                _write_traces(args.trace, floor.label, spec, rs)
     rendered, _ = policy_view(rt, camera, args.exact_camera)
     summary = {"map": ",".join(per_floor), "checkpoint": str(args.checkpoint),
                "seed": args.seed, "camera": list(camera), "rendered": list(rendered),
@@ -295,6 +300,18 @@ def evaluate(args) -> int:
               f"and {d['mean_distance_between_m']:.1f} m; the policy drove {d['autonomy']:.0%} of the steps "
               "(success rates above are with the driver)")
     return 0
+
+
+def _write_traces(folder: Path, floor: str, spec, results) -> None:
+    """One top-down picture per task of the trials on this floor (`smil eval --trace`)."""
+    from sim.topdown import draw_trials
+
+    folder.mkdir(parents=True, exist_ok=True)
+    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in floor)
+    for task in dict.fromkeys(r.task for r in results):
+        out = folder / f"trace-{safe}-{task}.png"
+        draw_trials(spec, [r for r in results if r.task == task]).save(out)
+        print(f"wrote {out}", file=sys.stderr)
 
 
 def export(args) -> int:

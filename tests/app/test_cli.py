@@ -78,6 +78,8 @@ def test_bench_reports_ratios_against_a_baseline():
 
 
 def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpoint(tmp_path):
+    from sim.mapfile import load_map
+    from sim.topdown import draw_topdown
     from storage.datadir import DataDir
     from tests.storage.helpers import TASKS, record
     from trainer.checkpoint import load_checkpoint
@@ -105,11 +107,13 @@ def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpo
                                     ("48x36", [48, 36], [48, 36])):
         run = smil("eval", "--checkpoint", str(tmp_path / "b.ckpt"), "--map", "floor1",
                    "--trials", "1", "--tasks", "traverse_hallway", "--json",
-                   *(("--camera", camera) if camera else ()))
+                   *(("--camera", camera) if camera else ("--trace", str(tmp_path / "trace"))))
         shown = json.loads(run.stdout)
         assert shown["camera"] == shows and shown["rendered"] == rendered
         assert shown["input"] == [48, 36]
         assert shown["tasks"]["traverse_hallway"]["trials"] == 1
+    trace = Image.open(tmp_path / "trace" / "trace-floor1-traverse_hallway.png")  # --trace: its path
+    assert trace.size == draw_topdown(load_map("floor1")).size
     small = smil("train", "--data", str(data), "--input-size", "8x8", "--out", str(tmp_path / "c"),
                  check=False)
     assert small.returncode == 2 and "input size must be 16 to 1024" in small.stderr
