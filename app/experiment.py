@@ -168,7 +168,8 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
                   lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c))
         for floor in test_floors:
             name = f"eval-{variant}-{seed}{kind}-{floor.name}"
-            r = steps.run(name, lambda c=ckpt, f=floor: _evaluate(plan, data_dir, c, f, log))
+            r = steps.run(name, lambda c=ckpt, f=floor, n=name:
+                          _evaluate(plan, data_dir, c, f, log, out / "traces", n))
             trials += [t | {"variant": variant, "train_seed": seed, "floor": floor.label}
                        for t in r["trials"]]
     table = summarize_table(plan, train_spec, [f.label for f in test_floors], trials)
@@ -318,10 +319,12 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
     return {"checkpoint": str(result.checkpoint), "metrics": result.metrics}
 
 
-def _evaluate(plan: Plan, data_dir: Path, ckpt: Path, floor, log) -> dict:
+def _evaluate(plan: Plan, data_dir: Path, ckpt: Path, floor, log, traces: Path, name: str) -> dict:
+    """The checkpoint driven on one test floor; traces/NAME-TASK.png shows every trial's path."""
     from tqdm import tqdm
 
     from sim.env import as_world
+    from sim.topdown import save_traces
     from trainer.evaluate import evaluate
     from trainer.runtime import PolicyRuntime
 
@@ -330,6 +333,7 @@ def _evaluate(plan: Plan, data_dir: Path, ckpt: Path, floor, log) -> dict:
               file=log, disable=None) as bar:
         results = evaluate(PolicyRuntime.load(ckpt), world, plan.trials, EVAL_SEED, plan.tasks,
                            camera=plan.size, on_done=lambda _r: bar.update())
+    save_traces(world.spec, results, traces, name)
     return {"trials": [{"task": r.task, "seed": r.seed, "success": r.success,
                         "duration_s": round(r.duration_s, 3), "failure": r.failure_reason}
                        for r in results]}

@@ -83,6 +83,20 @@ def draw_trials(spec: MapSpec, trials, scale: float = 20.0) -> Image.Image:
     return img
 
 
+def save_traces(spec: MapSpec, trials, folder, stem: str) -> list:
+    """`draw_trials` of each task's trials on this floor, as folder/STEM-TASK.png."""
+    from pathlib import Path
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in stem)
+    out = []
+    for task in dict.fromkeys(r.task for r in trials):
+        out.append(folder / f"{stem}-{task}.png")
+        draw_trials(spec, [r for r in trials if r.task == task]).save(out[-1])
+    return out
+
+
 def draw_path(path, size: int = 360) -> Image.Image:
     """A path alone (no map: a real robot's odometry), fitted to a `size` square, y up."""
     img = Image.new("RGB", (size, size), BACKGROUND)

@@ -304,13 +304,9 @@ def evaluate(args) -> int:
 
 def _write_traces(folder: Path, floor: str, spec, results) -> None:
     """One top-down picture per task of the trials on this floor (`smil eval --trace`)."""
-    from sim.topdown import draw_trials
+    from sim.topdown import save_traces
 
-    folder.mkdir(parents=True, exist_ok=True)
-    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in floor)
-    for task in dict.fromkeys(r.task for r in results):
-        out = folder / f"trace-{safe}-{task}.png"
-        draw_trials(spec, [r for r in results if r.task == task]).save(out)
+    for out in save_traces(spec, results, folder, f"trace-{floor}"):
         print(f"wrote {out}", file=sys.stderr)
 
 

@@ -41,6 +41,8 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert table["per_train_seed"]["smil"]["0"]["to_hallway"] == cell["rate"]
     assert "| smil |" in (out / "table2.md").read_text()
     assert (out / "fig4-durations.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # each evaluated task's trials drawn on the floor from above, paths and ends
+    assert [p.name for p in (out / "traces").iterdir()] == ["eval-smil-0-floor1-to_hallway.png"]
 
     # DART: iteration 0 without noise, iteration 1 with the Σ_α estimated after it
     first, second, corrected = table["collection"]
