@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
@@ -26,9 +27,7 @@ def draw_topdown(spec: MapSpec, pose=None, path=None, scale: float = 20.0,
     w, h = int(math.ceil((xmax - xmin) * scale)), int(math.ceil((ymax - ymin) * scale))
     img = Image.new("RGB", (w, h), BACKGROUND)
     d = ImageDraw.Draw(img)
-
-    def px(p):
-        return ((p[0] - xmin) * scale, (ymax - p[1]) * scale)
+    px = _projection(spec, scale)
 
     for r in spec.regions:
         d.polygon([px(p) for p in r.polygon], fill=tuple(spec.materials[r.floor].color))
@@ -64,11 +63,7 @@ def draw_trials(spec: MapSpec, trials, scale: float = 20.0) -> Image.Image:
     it reached its goal, red where it failed, with a cross where a failed one ended: where
     the failures of a task cluster on a floor, from which starts, against what."""
     img = draw_topdown(spec, scale=scale)
-    xmin, _, _, ymax = spec.bounds()
-
-    def px(p):
-        return ((p[0] - xmin + MARGIN) * scale, (ymax + MARGIN - p[1]) * scale)
-
+    px = _projection(spec, scale)
     d = ImageDraw.Draw(img)
     for r in sorted(trials, key=lambda r: r.success):  # the reached ones on top
         if len(r.path) < 2:
@@ -78,15 +73,14 @@ def draw_trials(spec: MapSpec, trials, scale: float = 20.0) -> Image.Image:
         _robot(d, px, r.path[0], scale, (250, 200, 60))
         if not r.success:
             (cx, cy), k = px(r.path[-1]), 0.25 * scale
-            d.line([(cx - k, cy - k), (cx + k, cy + k)], fill=FAILED_COLOR, width=max(1, int(0.08 * scale)))
-            d.line([(cx - k, cy + k), (cx + k, cy - k)], fill=FAILED_COLOR, width=max(1, int(0.08 * scale)))
+            for sign in (1, -1):
+                d.line([(cx - k, cy - sign * k), (cx + k, cy + sign * k)], fill=FAILED_COLOR,
+                       width=max(1, int(0.08 * scale)))
     return img
 
 
-def save_traces(spec: MapSpec, trials, folder, stem: str) -> list:
+def save_traces(spec: MapSpec, trials, folder, stem: str) -> list[Path]:
     """`draw_trials` of each task's trials on this floor, as folder/STEM-TASK.png."""
-    from pathlib import Path
-
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in stem)
@@ -106,6 +100,15 @@ def draw_path(path, size: int = 360) -> Image.Image:
         pts = [(10 + (x - min(xs)) * k, size - 10 - (y - min(ys)) * k) for x, y, *_ in path]
         ImageDraw.Draw(img).line(pts, fill=PATH_COLOR, width=2)
     return img
+
+
+def _projection(spec: MapSpec, scale: float):
+    """Map metres to the picture's pixels: MARGIN around the bounds, y up."""
+    xmin, _, _, ymax = spec.bounds()
+
+    def px(p):
+        return ((p[0] - xmin + MARGIN) * scale, (ymax + MARGIN - p[1]) * scale)
+    return px
 
 
 def _robot(d: ImageDraw.ImageDraw, px, pose, scale, color) -> None:
