@@ -13,6 +13,13 @@ const META = api("GET", "/api/meta", undefined, { quiet: true });
 const titled = (name) => name.charAt(0).toUpperCase() + name.slice(1).replaceAll("_", " ");
 const fillSelect = (select, values) => { for (const v of values) select.add(new Option(v, v)); };
 const VIEW_CHANGED = "smil:view";
+// A view that asks the server again before the last answer came (two quick changes of a
+// form) can get the answers in either order. questions() makes an asker; each ask() returns
+// a check that stays true only while no newer question was asked: draw an answer only then.
+function questions() {
+  let asked = 0;
+  return () => { const mine = ++asked; return () => mine === asked; };
+}
 
 // An error's detail as a person reads it: our routes send a sentence; anything else (a
 // list of {loc, msg}, an object) is turned into one, never "[object Object]".

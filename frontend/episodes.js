@@ -33,14 +33,19 @@ async function showThumb(img, id) {
   if (url) img.src = url;
 }
 
+const askEpisodes = questions();
+
 async function loadEpisodes() {
+  const newest = askEpisodes();
   const q = new URLSearchParams();
   if ($("f-task").value) q.set("task", $("f-task").value);
   if ($("f-mode").value) q.set("mode", $("f-mode").value);
   if ($("f-iteration").value !== "") q.set("dart_iteration", $("f-iteration").value);
   if ($("f-interventions").value) q.set("interventions", $("f-interventions").value);
   if ($("f-deleted").checked) q.set("include_deleted", "true");
-  review.list = await api("GET", `/api/episodes?${q}`, undefined, { quiet: true }).catch(() => []);
+  const list = await api("GET", `/api/episodes?${q}`, undefined, { quiet: true }).catch(() => []);
+  if (!newest()) return;  // a newer filter asked again
+  review.list = list;
   drawEpisodes();
 }
 

@@ -40,7 +40,10 @@ function selectionQuery() {
   return { tasks, iterations, maps, corrections, correctionWindow };
 }
 
+const askSelection = questions();
+
 async function refreshSelection() {
+  const newest = askSelection();
   const { tasks, iterations, maps, corrections, correctionWindow } = selectionQuery();
   const show = (text, frames, problems = [], trainFrames = frames) => {
     $("t-selection").innerHTML = text;
@@ -57,6 +60,7 @@ async function refreshSelection() {
   q.set("corrections", corrections);
   q.set("correction_window", correctionWindow);
   const s = await api("GET", `/api/training/selection?${q}`, undefined, { quiet: true }).catch(() => null);
+  if (!newest()) return;  // a newer change asked again
   if (!s) { show("—", ""); return; }
   // frames per task in the training and the validation split, as the job will split them
   const rows = tasks.map((t) => {

@@ -101,3 +101,19 @@ def open_page(browser, live, view: str = ""):
     yield pg
     context.close()
     assert errors == [], f"JavaScript errors on the page: {errors}"
+
+
+def hold_the_first_answer(page, url_pattern: str) -> list:
+    """Holds back the answer to the first request matching the pattern (the list gets its
+    route; `route.continue_()` lets it through) and lets every later one through, so that
+    the first answer arrives after a newer one, as it can on a busy server."""
+    held: list = []
+
+    def route(r):
+        if held:
+            r.continue_()
+        else:
+            held.append(r)
+
+    page.route(url_pattern, route)
+    return held

@@ -9,7 +9,7 @@ import pytest
 from app.episode_ops import Delete
 from sim.tasks import ENVIRONMENTS
 from storage.training_view import Selection, training_view
-from tests.app.conftest import open_page, server_with_episodes
+from tests.app.conftest import hold_the_first_answer, open_page, server_with_episodes
 from tests.storage.helpers import frame, meta
 
 N = 40
@@ -120,6 +120,20 @@ def test_the_list_filters_and_sorts(page, server):
     first = page.locator("#episodes-table tbody tr").first.get_attribute("data-id")
     page.locator("#episodes-table th[data-key='task']").click()
     assert page.locator("#episodes-table tbody tr").first.get_attribute("data-id") != first
+
+
+def test_an_older_filters_answer_arriving_late_does_not_replace_the_newer_list(page):
+    page.wait_for_selector("#episodes-table tbody tr")
+    held = hold_the_first_answer(page, "**/api/episodes?*")
+    page.locator("#f-task").select_option("to_classroom")
+    page.locator("#f-task").select_option("traverse_hallway")
+    page.wait_for_function("document.querySelectorAll('#episodes-table tbody tr').length === 1")
+    assert len(held) == 1 and "hallway" in page.locator("#episodes-table tbody tr").inner_text()
+    with page.expect_response("**/api/episodes?*"):
+        held[0].continue_()
+    page.wait_for_timeout(500)  # time for the stale answer to be drawn, were it drawn
+    rows = page.locator("#episodes-table tbody tr").all_inner_texts()
+    assert len(rows) == 1 and "hallway" in rows[0].lower()
 
 
 def test_marking_an_episode_recorded_in_a_classroom_keeps_its_start_a_classroom(page, server):

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from tests.app.conftest import open_page, server_with_episodes
+from tests.app.conftest import hold_the_first_answer, open_page, server_with_episodes
 from tests.storage.helpers import TASKS
 
 
@@ -149,6 +149,19 @@ def test_the_form_selects_floors(page, server):
     page.wait_for_function("document.getElementById('t-selection').dataset.frames === '0'")
     page.locator("#t-floors input[value='floor3']").check()
     page.wait_for_function("document.getElementById('t-selection').dataset.frames === '480'")
+
+
+def test_an_older_answer_arriving_late_does_not_replace_the_newer_selection(page):
+    page.wait_for_function("document.getElementById('t-selection').dataset.frames === '480'")
+    held = hold_the_first_answer(page, "**/api/training/selection?*")
+    page.locator("#t-tasks input[value='to_classroom']").uncheck()
+    page.locator("#t-tasks input[value='to_hallway']").uncheck()
+    page.wait_for_function("document.querySelectorAll('#t-split tbody tr').length === 2")
+    assert len(held) == 1
+    with page.expect_response("**/api/training/selection?*"):
+        held[0].continue_()
+    page.wait_for_timeout(500)  # time for the stale answer to be drawn, were it drawn
+    assert page.locator("#t-split tbody tr").count() == 2
 
 
 def test_the_form_shows_each_split_and_trains_the_tasks_ticked(page, server):
