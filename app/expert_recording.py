@@ -48,18 +48,8 @@ class Demo:
 
     def extra(self) -> dict[str, str]:
         """What the episode's metadata says about the run: its seed, and its arrangement's
-        (`clutter`; `clutter_doors` where the closed doors moved too, `clutter_full` where
-        the classrooms' furniture did as well, `clutter_pillars` where pillars were added)."""
-        out = {"seed": str(self.seed)}
-        if self.clutter is not None:
-            out["clutter"] = str(self.clutter.seed)
-            if self.clutter.doors:
-                out["clutter_doors"] = "true"
-            if self.clutter.furniture:
-                out["clutter_full"] = "true"
-            if self.clutter.pillars:
-                out["clutter_pillars"] = "true"
-        return out
+        (Arrangement.metadata)."""
+        return {"seed": str(self.seed), **(self.clutter.metadata() if self.clutter else {})}
 
 
 @dataclass

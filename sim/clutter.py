@@ -80,7 +80,23 @@ class Arrangement:
         return cls(seed, **KINDS[kind])
 
     def apply(self, spec: MapSpec, check: bool = True) -> MapSpec:
-        return rearranged(spec, self.seed, check, self.doors, self.furniture, self.pillars)
+        """The floor with its loose obstacles arranged anew from the seed (the same seed, the
+        same arrangement), and what else this arrangement moves or adds: its obstacles are
+        the furniture first, in the floor's order, then the loose ones, then the added
+        pillars. The floor itself if no arrangement passes `check` (the expert drives every
+        task) or it has nothing to move."""
+        return _rearranged(spec, self, check)
+
+    def metadata(self) -> dict[str, str]:
+        """What an episode recorded among it says of it: `clutter` (the seed), and a key
+        per change made besides the loose obstacles (`clutter_doors`, `clutter_full` where
+        the classrooms' furniture moved, `clutter_pillars`)."""
+        return {"clutter": str(self.seed),
+                **{key: "true" for name, key in _METADATA_KEYS.items() if getattr(self, name)}}
+
+
+_METADATA_KEYS = {"doors": "clutter_doors", "furniture": "clutter_full", "pillars": "clutter_pillars"}
+assert set(_METADATA_KEYS) == {f.name for f in dataclasses.fields(Arrangement)} - {"seed"}
 
 
 # what moves (or is added) besides the loose obstacles, for each of collection's `--clutter` kinds
@@ -101,13 +117,8 @@ class _Loose:
     apart: float = APART
 
 
-def rearranged(spec: MapSpec, seed: int, check: bool = True, doors: bool = False,
-               furniture: bool = False, pillars: bool = False) -> MapSpec:
-    """The floor with its loose obstacles arranged anew from `seed` (the same seed, the same
-    arrangement), with `doors` its closed doors too, with `furniture` its classrooms'
-    furniture, with `pillars` a pillar more against a wall of each classroom: its obstacles
-    are the furniture first, in the floor's order, then the loose ones, then the added
-    pillars. The floor itself if no arrangement passes (or it has nothing to move)."""
+def _rearranged(spec: MapSpec, arrangement: Arrangement, check: bool) -> MapSpec:
+    doors, furniture = arrangement.doors, arrangement.furniture
     walls = World(dataclasses.replace(spec, obstacles=()))
     panels = _panels(spec, walls) if doors else set()
     fixed_walls = tuple(w for i, w in enumerate(spec.walls) if i not in panels)
@@ -116,12 +127,12 @@ def rearranged(spec: MapSpec, seed: int, check: bool = True, doors: bool = False
     loose = [r >= 0 and (spec.regions[r].kind == "hallway" or _against_wall(walls, o))
              for o, r in zip(spec.obstacles, region_of)]
     movable = [_as_loose(walls, o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if m]
-    if pillars:
+    if arrangement.pillars:
         movable += _added_pillars(spec)
     fixed = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if not m]
     if not (movable or panels or (furniture and any(r >= 0 for _, r in fixed))):
         return spec
-    rng = np.random.default_rng([seed, 0xC1077E4])
+    rng = np.random.default_rng([arrangement.seed, 0xC1077E4])
     for _ in range(ATTEMPTS):
         kept = _shift_furniture(spec, walls, fixed, rng) if furniture else tuple(o for o, _ in fixed)
         placed = _draw(spec, walls, movable, kept, rng)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sim import clutter
-from sim.clutter import extent, rearranged
+from sim.clutter import Arrangement, extent
 from sim.generate import floor_for_seed
 from sim.mapfile import load_map, parse_map
 from sim.tasks import TASKS
@@ -55,7 +55,7 @@ def _furniture(spec):
 
 def test_a_seed_gives_one_arrangement_and_only_the_loose_obstacles_go_elsewhere():
     spec = load_map("floor1")
-    a, b, c = rearranged(spec, 4), rearranged(spec, 4), rearranged(spec, 5)
+    a, b, c = Arrangement(4).apply(spec), Arrangement(4).apply(spec), Arrangement(5).apply(spec)
     assert a == b and a != c and a != spec
     assert (a.name, a.walls, a.regions, a.starts, a.materials) == \
         (spec.name, spec.walls, spec.regions, spec.starts, spec.materials)
@@ -63,13 +63,13 @@ def test_a_seed_gives_one_arrangement_and_only_the_loose_obstacles_go_elsewhere(
     furniture = _furniture(spec)
     assert a.obstacles[:len(furniture)] == tuple(furniture)  # first, in the floor's order, unmoved
     moved = a.obstacles[len(furniture):]
-    full = rearranged(spec, 4, doors=True, furniture=True)  # the closed doors and the furniture move too
+    full = Arrangement(4, doors=True, furniture=True).apply(spec)  # the closed doors, the furniture move too
     assert set(spec.walls) - set(full.walls) == set(_closed_doors(spec))
     assert full.obstacles[:len(furniture)] != tuple(furniture)
-    doors = rearranged(spec, 4, doors=True)  # the closed doors move, the furniture stays
+    doors = Arrangement(4, doors=True).apply(spec)  # the closed doors move, the furniture stays
     assert set(spec.walls) - set(doors.walls) == set(_closed_doors(spec))
     assert doors.obstacles[:len(furniture)] == tuple(furniture)
-    kinds = {k: clutter.Arrangement.of_kind(4, k).apply(spec) for k in clutter.KINDS}
+    kinds = {k: Arrangement.of_kind(4, k).apply(spec) for k in clutter.KINDS}
     assert (kinds["random"], kinds["doors"], kinds["full"]) == (a, doors, full)
     assert sorted((o.material, _region(a, o)) for o in moved) == \
         sorted((o.material, _region(spec, o)) for o in before)  # each in its own room
@@ -84,7 +84,7 @@ def test_a_classrooms_desks_and_chairs_move_together_and_stay_in_it():
     assert len(rooms) == 4 and all(_walls(spec).region_at(*o.center).kind == "classroom" for o in furniture)
     shifted = 0
     for seed in range(3):
-        floor = rearranged(spec, seed, check=False, doors=True, furniture=True)
+        floor = Arrangement(seed, doors=True, furniture=True).apply(spec, check=False)
         after = floor.obstacles[:len(furniture)]
         assert [(o.material, _region(spec, o)) for o in furniture] == \
             [(o.material, _region(floor, o)) for o in after]
@@ -103,7 +103,7 @@ def test_every_arrangement_keeps_doors_starts_and_a_way_past_clear(spec):
     doors = [r.door.center for r in spec.regions if r.door is not None]
     starts = [p[:2] for poses in spec.starts.values() for p in poses]
     for seed in range(3):
-        floor = rearranged(spec, seed, check=False, doors=True, furniture=True)
+        floor = Arrangement(seed, doors=True, furniture=True).apply(spec, check=False)
         assert floor != spec
         moved = floor.obstacles[len(_furniture(spec)):]
         for o in moved:
@@ -126,7 +126,7 @@ def test_closed_doors_move_to_either_side_of_the_hallway_clear_of_the_doorways()
     doorways = [r.door.center for r in spec.regions if r.door is not None]
     left = 0
     for seed in range(4):
-        floor = rearranged(spec, seed, check=False, doors=True, furniture=True)
+        floor = Arrangement(seed, doors=True, furniture=True).apply(spec, check=False)
         after = [w for w in floor.walls if w not in fixed]
         assert [w for w in floor.walls if w in fixed] == fixed  # the walls stay the walls
         assert set(after).isdisjoint(before)
@@ -144,7 +144,7 @@ def test_closed_doors_move_to_either_side_of_the_hallway_clear_of_the_doorways()
 
 
 def test_the_expert_drives_every_task_on_a_rearranged_floor():
-    world = World(rearranged(load_map("floor3"), 11, doors=True, furniture=True))
+    world = World(Arrangement(11, doors=True, furniture=True).apply(load_map("floor3")))
     for task in TASKS:
         results = run_expert_trials(world, task, 4, seed=300)
         assert all(r.success for r in results), (task, [r.failure_reason for r in results])
@@ -153,14 +153,14 @@ def test_the_expert_drives_every_task_on_a_rearranged_floor():
 def test_a_floor_no_arrangement_fits_keeps_its_own_clutter(monkeypatch):
     spec = load_map("floor3")
     monkeypatch.setattr(clutter, "PASSAGE", 50.0)  # no hallway leaves 50 m to pass
-    assert rearranged(spec, 1) == spec
+    assert Arrangement(1).apply(spec) == spec
 
 
 def test_pillars_adds_one_against_a_wall_of_every_classroom_and_the_expert_still_drives():
     spec = load_map("floor3")  # its classrooms have no pillar; floor 1's have one each
-    random = clutter.Arrangement.of_kind(4, "random").apply(spec)
-    floor = clutter.Arrangement.of_kind(4, "pillars").apply(spec)
-    assert floor == clutter.Arrangement.of_kind(4, "pillars").apply(spec) != random
+    random = Arrangement.of_kind(4, "random").apply(spec)
+    floor = Arrangement.of_kind(4, "pillars").apply(spec)
+    assert floor == Arrangement.of_kind(4, "pillars").apply(spec) != random
     assert floor.walls == spec.walls and floor.starts == spec.starts
     added = floor.obstacles[len(spec.obstacles):]
     classrooms = [r.id for r in spec.regions if r.kind == "classroom"]
@@ -179,7 +179,7 @@ def test_pillars_adds_one_against_a_wall_of_every_classroom_and_the_expert_still
                    for p in floor.obstacles if p != o)
     # across arrangements they stand by every kind of wall, the side walls between the desk rows too
     sides = {round(abs(math.sin(o.yaw))) for s in range(4)
-             for o in clutter.Arrangement.of_kind(s, "pillars").apply(spec).obstacles[len(spec.obstacles):]}
+             for o in Arrangement.of_kind(s, "pillars").apply(spec).obstacles[len(spec.obstacles):]}
     assert sides == {0, 1}
     world = World(floor)
     for task in TASKS:
