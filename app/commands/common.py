@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 
@@ -108,3 +109,12 @@ def noise_pair(text: str) -> tuple[float, float]:
     if len(parts) not in (1, 2) or any(p < 0 for p in parts):
         raise argparse.ArgumentTypeError(f"expected one or two non-negative numbers, got {text!r}")
     return (parts[0], parts[1] if len(parts) == 2 else 0.0)
+
+
+def write_traces(folder: Path, stem: str, spec, results) -> None:
+    """One top-down picture per task of these trials on this floor, FOLDER/STEM-TASK.png
+    (`smil eval --trace`, `smil sim expert --trace`), each written file said on stderr."""
+    from sim.topdown import save_traces
+
+    for out in save_traces(spec, results, folder, stem):
+        print(f"wrote {out}", file=sys.stderr)

@@ -9,7 +9,7 @@ from pathlib import Path
 from PIL import Image
 from tqdm import tqdm
 
-from app.commands.common import image_size, positive_int
+from app.commands.common import image_size, positive_int, write_traces
 from errors import UsageError
 from sim.clutter import KINDS, Arrangement
 from sim.env import SimEnv, as_world, start_pose
@@ -44,6 +44,9 @@ def register(sub) -> None:
     _map_task(e, allow_all=True)
     e.add_argument("--trials", type=positive_int, required=True)
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--trace", type=Path, metavar="DIR",
+                   help="write DIR/expert-FLOOR-TASK.png: the floor from above with every trial's "
+                        "path (as smil eval --trace draws the policy's)")
     e.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     e.set_defaults(run=expert)
 
@@ -95,6 +98,8 @@ def expert(args) -> int:
             results += run_expert_trials(world, task, args.trials, args.seed,
                                          on_done=lambda _: bar.update())
     summary = {"map": world.spec.name, "seed": args.seed, "tasks": summarize(results)}
+    if args.trace:
+        write_traces(args.trace, f"expert-{world.spec.name}", world.spec, results)
     if args.json:
         print(json.dumps(summary))
     else:

@@ -18,6 +18,7 @@ from app.commands.common import (
     int_list,
     positive_int,
     task_list,
+    write_traces,
 )
 from errors import UsageError
 from sim.tasks import ENVIRONMENTS, TASKS
@@ -273,7 +274,7 @@ def evaluate(args) -> int:
             per_floor[floor.label] = summarize(rs)
             results += rs
             if args.trace:
-                _write_traces(args.trace, floor.label, spec, rs)
+                write_traces(args.trace, f"trace-{floor.label}", spec, rs)
     rendered, _ = policy_view(rt, camera, args.exact_camera)
     summary = {"map": ",".join(per_floor), "checkpoint": str(args.checkpoint),
                "seed": args.seed, "camera": list(camera), "rendered": list(rendered),
@@ -300,14 +301,6 @@ def evaluate(args) -> int:
               f"and {d['mean_distance_between_m']:.1f} m; the policy drove {d['autonomy']:.0%} of the steps "
               "(success rates above are with the driver)")
     return 0
-
-
-def _write_traces(folder: Path, floor: str, spec, results) -> None:
-    """One top-down picture per task of the trials on this floor (`smil eval --trace`)."""
-    from sim.topdown import save_traces
-
-    for out in save_traces(spec, results, folder, f"trace-{floor}"):
-        print(f"wrote {out}", file=sys.stderr)
 
 
 def export(args) -> int:

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from sim.mapfile import load_map
+from sim.topdown import FAILED_COLOR, REACHED_COLOR, draw_topdown
 from tests.cli import smil
 
 
@@ -32,13 +34,18 @@ def test_sim_render_writes_a_png_of_the_requested_size(tmp_path):
     assert len({Image.open(p).tobytes() for p in (top, moved, full, doors)}) == 4
 
 
-def test_sim_expert_json_is_the_only_thing_on_stdout():
+def test_sim_expert_json_is_the_only_thing_on_stdout(tmp_path):
     p = smil("sim", "expert", "--map", "floor1", "--task", "to_classroom", "--trials", "3",
-             "--seed", "2", "--json")
+             "--seed", "2", "--json", "--trace", str(tmp_path / "trace"))
     doc = json.loads(p.stdout)
     s = doc["tasks"]["to_classroom"]
     assert set(s) >= {"trials", "success_rate", "mean_duration_s", "std_duration_s"}
     assert s["trials"] == 3 and s["success_rate"] == 1.0
+    # --trace: the expert's paths drawn on the floor, all three reached (green, no red)
+    trace = np.asarray(Image.open(tmp_path / "trace" / "expert-floor1-to_classroom.png").convert("RGB"))
+    drawn = {tuple(int(v) for v in c) for c in trace.reshape(-1, 3)}
+    assert trace.shape == np.asarray(draw_topdown(load_map("floor1")).convert("RGB")).shape
+    assert tuple(REACHED_COLOR) in drawn and tuple(FAILED_COLOR) not in drawn
 
 
 def test_bad_map_file_exits_2_with_the_path_and_no_traceback(tmp_path):
@@ -78,8 +85,6 @@ def test_bench_reports_ratios_against_a_baseline():
 
 
 def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpoint(tmp_path):
-    from sim.mapfile import load_map
-    from sim.topdown import draw_topdown
     from storage.datadir import DataDir
     from tests.storage.helpers import TASKS, record
     from trainer.checkpoint import load_checkpoint
