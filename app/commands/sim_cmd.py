@@ -31,19 +31,14 @@ def register(sub) -> None:
     r.add_argument("--out", type=Path, required=True, help="PNG file to write")
     r.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
     r.add_argument("--view", choices=("camera", "topdown"), default="camera")
-    r.add_argument("--clutter", type=int, metavar="SEED",
-                   help="the floor with its clutter rearranged as collection's arrangement SEED "
-                        "does (sim/clutter.py)")
-    r.add_argument("--clutter-kind", choices=tuple(KINDS), default="random",
-                   help="with --clutter: the loose obstacles only, the closed doors too, the "
-                        "closed doors and the classrooms' furniture too, or the loose obstacles "
-                        "and a pillar added to each classroom (as smil collect --clutter)")
+    _arrangement(r)
     r.set_defaults(run=render)
 
     e = s.add_parser("expert", help="run the scripted expert for seeded trials")
     _map_task(e, allow_all=True)
     e.add_argument("--trials", type=positive_int, required=True)
     e.add_argument("--seed", type=int, default=0)
+    _arrangement(e)
     e.add_argument("--trace", type=Path, metavar="DIR",
                    help="write DIR/expert-FLOOR-TASK.png: the floor from above with every trial's "
                         "path (as smil eval --trace draws the policy's)")
@@ -72,10 +67,25 @@ def _map_task(p, allow_all: bool = False) -> None:
     p.add_argument("--task", required=True, choices=choices)
 
 
-def render(args) -> int:
+def _arrangement(p) -> None:
+    p.add_argument("--clutter", type=int, metavar="SEED",
+                   help="the floor with its clutter rearranged as collection's arrangement SEED "
+                        "does (sim/clutter.py)")
+    p.add_argument("--clutter-kind", choices=tuple(KINDS), default="random",
+                   help="with --clutter: the loose obstacles only, the closed doors too, the "
+                        "closed doors and the classrooms' furniture too, or the loose obstacles "
+                        "and a pillar added to each classroom (as smil collect --clutter)")
+
+
+def _arranged_world(args):
+    """The map of --map, arranged as --clutter SEED --clutter-kind KIND say (if they do)."""
     spec = load_map(args.map)
-    world = as_world(spec if args.clutter is None else
-                     Arrangement.of_kind(args.clutter, args.clutter_kind).apply(spec))
+    return as_world(spec if args.clutter is None else
+                    Arrangement.of_kind(args.clutter, args.clutter_kind).apply(spec))
+
+
+def render(args) -> int:
+    world = _arranged_world(args)
     pose = start_pose(world, args.task, args.seed)
     if args.view == "camera":
         img = Image.fromarray(Renderer(world, *args.size).render(pose))
@@ -89,7 +99,7 @@ def render(args) -> int:
 
 
 def expert(args) -> int:
-    world = as_world(load_map(args.map))
+    world = _arranged_world(args)
     tasks = TASKS if args.task == "all" else (args.task,)
     results = []
     with tqdm(total=args.trials * len(tasks), desc="expert trials", unit="trial",

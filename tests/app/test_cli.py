@@ -46,6 +46,11 @@ def test_sim_expert_json_is_the_only_thing_on_stdout(tmp_path):
     drawn = {tuple(int(v) for v in c) for c in trace.reshape(-1, 3)}
     assert trace.shape == np.asarray(draw_topdown(load_map("floor1")).convert("RGB")).shape
     assert tuple(REACHED_COLOR) in drawn and tuple(FAILED_COLOR) not in drawn
+    # among a collection's arrangement (a pillar added to each classroom): another floor, drawn so
+    smil("sim", "expert", "--map", "floor1", "--task", "to_classroom", "--trials", "3", "--seed", "2",
+         "--clutter", "3", "--clutter-kind", "pillars", "--trace", str(tmp_path / "arranged"))
+    arranged = np.asarray(Image.open(tmp_path / "arranged" / "expert-floor1-to_classroom.png").convert("RGB"))
+    assert arranged.shape == trace.shape and (arranged != trace).any()
 
 
 def test_bad_map_file_exits_2_with_the_path_and_no_traceback(tmp_path):
