@@ -118,7 +118,7 @@ class _Loose:
 
 
 def _rearranged(spec: MapSpec, arrangement: Arrangement, check: bool) -> MapSpec:
-    doors, furniture = arrangement.doors, arrangement.furniture
+    doors, furniture, pillars = arrangement.doors, arrangement.furniture, arrangement.pillars
     walls = World(dataclasses.replace(spec, obstacles=()))
     panels = _panels(spec, walls) if doors else set()
     fixed_walls = tuple(w for i, w in enumerate(spec.walls) if i not in panels)
@@ -127,7 +127,7 @@ def _rearranged(spec: MapSpec, arrangement: Arrangement, check: bool) -> MapSpec
     loose = [r >= 0 and (spec.regions[r].kind == "hallway" or _against_wall(walls, o))
              for o, r in zip(spec.obstacles, region_of)]
     movable = [_as_loose(walls, o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if m]
-    if arrangement.pillars:
+    if pillars:
         movable += _added_pillars(spec)
     fixed = [(o, r) for o, r, m in zip(spec.obstacles, region_of, loose) if not m]
     if not (movable or panels or (furniture and any(r >= 0 for _, r in fixed))):

@@ -31,14 +31,14 @@ def register(sub) -> None:
     r.add_argument("--out", type=Path, required=True, help="PNG file to write")
     r.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
     r.add_argument("--view", choices=("camera", "topdown"), default="camera")
-    _arrangement(r)
+    _add_arrangement_args(r)
     r.set_defaults(run=render)
 
     e = s.add_parser("expert", help="run the scripted expert for seeded trials")
     _map_task(e, allow_all=True)
     e.add_argument("--trials", type=positive_int, required=True)
     e.add_argument("--seed", type=int, default=0)
-    _arrangement(e)
+    _add_arrangement_args(e)
     e.add_argument("--trace", type=Path, metavar="DIR",
                    help="write DIR/expert-FLOOR-TASK.png: the floor from above with every trial's "
                         "path (as smil eval --trace draws the policy's)")
@@ -67,7 +67,7 @@ def _map_task(p, allow_all: bool = False) -> None:
     p.add_argument("--task", required=True, choices=choices)
 
 
-def _arrangement(p) -> None:
+def _add_arrangement_args(p) -> None:
     p.add_argument("--clutter", type=int, metavar="SEED",
                    help="the floor with its clutter rearranged as collection's arrangement SEED "
                         "does (sim/clutter.py)")
