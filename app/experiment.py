@@ -39,7 +39,7 @@ from pathlib import Path
 from errors import UsageError
 from sim.tasks import TASKS
 from sim.trials import cluster_interval, wilson
-from trainer.config import MAX_MEMBERS, TrainConfig, check_input_size
+from trainer.config import BACKBONES, MAX_MEMBERS, TrainConfig, check_input_size
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -79,6 +79,7 @@ class Plan:
     ema: float = TrainConfig.ema  # weights' moving average, decay per step (0: off)
     members: int = TrainConfig.members  # networks averaged per training (trainer/ensemble.py)
     input_size: tuple[int, int] | None = None  # the networks' input (width, height); None: the preset's
+    backbone: str | None = None  # the networks' convolutions (trainer/config.BACKBONES); None: the preset's
     tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
     size: tuple[int, int] = (320, 240)
 
@@ -89,6 +90,8 @@ class Plan:
             raise UsageError(f"--members must be 1 to {MAX_MEMBERS}, got {self.members}")
         if self.input_size:
             check_input_size(self.input_size)
+        if self.backbone is not None and self.backbone not in BACKBONES:
+            raise UsageError(f"--backbone must be one of {', '.join(BACKBONES)}, got {self.backbone}")
         if self.dart_iterations and self.episodes < self.dart_iterations + 1:
             raise UsageError(f"{self.dart_iterations} DART iterations need at least "
                              f"{self.dart_iterations + 1} episodes per task (two in the first, "
@@ -101,11 +104,13 @@ class Plan:
 
     @property
     def training_kind(self) -> str:
-        """What the names of this plan's trainings and evaluations end with: other input
-        sizes and ensembles have steps of their own, so one out folder compares them on one
-        collection ("-160x120-x3": ensembles of three at 160 x 120; "": the preset's network)."""
+        """What the names of this plan's trainings and evaluations end with: other backbones,
+        input sizes and ensembles have steps of their own, so one out folder compares them on
+        one collection ("-lite-160x120-x3": ensembles of three lite networks at 160 x 120;
+        "": the preset's network)."""
+        backbone = f"-{self.backbone}" if self.backbone else ""
         size = f"-{self.input_size[0]}x{self.input_size[1]}" if self.input_size else ""
-        return size + (f"-x{self.members}" if self.members > 1 else "")
+        return backbone + size + (f"-x{self.members}" if self.members > 1 else "")
 
     def seeds_of(self, variant: str) -> list[int]:
         return list(range(self.train_seeds if variant in HEADLINE else 1))
@@ -187,10 +192,11 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
 
 
 # each training has steps of its own (Plan.training_kind)
-SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size")
+SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "backbone")
 # Fields a plan file written before they existed lacks, with what such a run did then.
 BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed",
-                       "ema": 0.0, "starts": "table1", "members": 1, "input_size": None}
+                       "ema": 0.0, "starts": "table1", "members": 1, "input_size": None,
+                       "backbone": None}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -278,11 +284,11 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     checkpoint_id = new_id(f"table2-dagger{k}")
     path = checkpoint_path(data, checkpoint_id)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # one network at the preset's size whatever --members and --input-size say: the
+    # one network of the preset's whatever --members, --input-size and --backbone say: the
     # collection, and so every variant's and ensemble's demonstrations, stay those of the
     # plan without them
-    metrics = _train(replace(plan, input_size=None, members=1), data_dir, spec, "smil", 0,
-                     path)["metrics"]
+    metrics = _train(replace(plan, input_size=None, members=1, backbone=None), data_dir, spec,
+                     "smil", 0, path)["metrics"]
     register_checkpoint(data, path, "trained", checkpoint_id)
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1, episodes=plan.dagger_runs,
                         preset=plan.preset, size=plan.size, appearance=plan.appearance,
@@ -311,7 +317,7 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
 
     cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed, flip_tasks=plan.flip_tasks,
                       steer_balance=plan.steer_balance, ema=plan.ema, members=plan.members,
-                      input_size=plan.input_size)
+                      input_size=plan.input_size, backbone=plan.backbone)
     data = DataDir(data_dir)
     selection = Selection(maps=floor_names(spec))
     view = training_view(data, selection, cfg.input_size, ENVIRONMENTS, cfg.val_fraction, seed)
@@ -404,6 +410,7 @@ def table_markdown(table: dict) -> str:
                f"averaged" if (members := table.get("plan", {}).get("members", 1)) > 1 else "")
             + (f", the networks' input {size[0]} × {size[1]}"
                if (size := table.get("plan", {}).get("input_size")) else "")
+            + (f", the {backbone} backbone" if (backbone := table.get("plan", {}).get("backbone")) else "")
             + ".\n"
             "Success rate over trials and training seeds [95 % Wilson interval over trials] "
             "{95 % interval over floors and training seeds, a cluster bootstrap: the one to "

@@ -13,6 +13,10 @@ from sim.tasks import TASKS
 # becomes a door on the right that the floor does not have), so only the traverse tasks,
 # whose mirror images are as valid as the originals, are flipped by default.
 DEFAULT_FLIP_TASKS = ("traverse_hallway", "traverse_classroom")
+# Backbones trainer/models.py builds. "lite" is "compact" at half the multiply-adds (16 and 32
+# channels in its first two convolutions, the second 3 x 3): about twice the images a second
+# on a 2-core CPU at 160 x 120, where "compact" trains an ensemble of three for half an hour.
+BACKBONES = ("compact", "lite", "resnet18")
 MAX_MEMBERS = 16  # networks in an ensemble (each a full training)
 MIN_INPUT, MAX_INPUT = 16, 1024  # pixels each way of the network's input
 
@@ -25,7 +29,7 @@ class ConfigError(SmilError, ValueError):
 class TrainConfig:
     variant: str = "smil"
     preset: str = "cpu-quick"
-    backbone: str = "compact"  # compact | resnet18
+    backbone: str = "compact"  # one of BACKBONES
     pretrained: str | None = None  # "imagenet" (torchvision's file, if cached) or a path
     input_size: tuple[int, int] = (80, 60)  # width, height
     epochs: int = 8
@@ -133,6 +137,8 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
     if not 0.0 <= cfg.ema < 1.0:
         raise ConfigError(f"ema is a decay per step in [0, 1), got {cfg.ema}")
     check_input_size(cfg.input_size)
+    if cfg.backbone not in BACKBONES:
+        raise ConfigError(f"unknown backbone {cfg.backbone!r}; expected one of {', '.join(BACKBONES)}")
     if not 1 <= cfg.members <= MAX_MEMBERS:
         raise ConfigError(f"members must be 1 to {MAX_MEMBERS}, got {cfg.members}")
     if not 0.0 <= cfg.steer_balance <= 2.0:

@@ -20,6 +20,7 @@ import torchvision
 
 from errors import UsageError
 from sim.tasks import ENVIRONMENTS, TASKS
+from trainer.config import BACKBONES as BACKBONE_NAMES
 from trainer.config import ConfigError, TrainConfig
 
 log = logging.getLogger(__name__)
@@ -29,18 +30,25 @@ MEAN = (0.485, 0.456, 0.406)
 STD = (0.229, 0.224, 0.225)
 
 
+# (out channels, kernel, stride) of each convolution of the compact backbones
+COMPACT_LAYERS = ((24, 5, 2), (36, 5, 2), (48, 3, 2), (32, 3, 1))
+LITE_LAYERS = ((16, 5, 2), (32, 3, 2), (48, 3, 2), (32, 3, 1))  # half compact's multiply-adds
+
+
 class CompactBackbone(nn.Module):
     """Four convolutions for CPUs; keeps a coarse spatial layout (where the obstacles are)."""
 
-    def __init__(self, feature_dim: int = 512, input_size: tuple[int, int] = (80, 60)):
+    def __init__(self, feature_dim: int = 512, input_size: tuple[int, int] = (80, 60),
+                 layers: tuple[tuple[int, int, int], ...] = COMPACT_LAYERS):
         super().__init__()
 
         def block(cin, cout, k, s):
             return nn.Sequential(nn.Conv2d(cin, cout, k, s, k // 2, bias=False),
                                  nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
 
-        self.convs = nn.Sequential(block(3, 24, 5, 2), block(24, 36, 5, 2), block(36, 48, 3, 2),
-                                   block(48, 32, 3, 1))
+        channels = [3] + [c for c, _, _ in layers]
+        self.convs = nn.Sequential(*(block(cin, cout, k, s) for cin, (cout, k, s)
+                                     in zip(channels, layers)))
         w, h = input_size
         with torch.no_grad():
             flat = self.convs(torch.zeros(1, 3, h, w)).numel()
@@ -94,7 +102,9 @@ def load_pretrained(net: nn.Module, pretrained: str | None) -> str:
 
 
 BACKBONES = {"compact": lambda c: CompactBackbone(c.feature_dim, c.input_size),
+             "lite": lambda c: CompactBackbone(c.feature_dim, c.input_size, LITE_LAYERS),
              "resnet18": lambda c: ResNet18Backbone(c.pretrained)}
+assert tuple(BACKBONES) == BACKBONE_NAMES, "trainer/config.py names the backbones built here"
 
 
 class SubPolicy(nn.Module):

@@ -21,7 +21,7 @@ from app.commands.common import (
 def register(sub) -> None:
     from app.experiment import PAPER, PROTOCOLS
     from sim.tasks import STARTS
-    from trainer.config import PRESETS, VARIANTS
+    from trainer.config import BACKBONES, PRESETS, VARIANTS
 
     p = sub.add_parser("experiment", help="the paper's experiments")
     s = p.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
@@ -72,6 +72,9 @@ def register(sub) -> None:
     t.add_argument("--input-size", type=image_size, metavar="WxH",
                    help="the networks' input (as smil train --input-size; default: the "
                         "preset's); the collection's own policies keep the preset's")
+    t.add_argument("--backbone", choices=BACKBONES,
+                   help="the networks' convolutions (as smil train --backbone; default: the "
+                        "preset's); the collection's own policies keep the preset's")
     t.add_argument("--tasks", type=task_list, default=None, help="tasks to evaluate: all (default), or some")
     t.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
     t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")
@@ -94,8 +97,8 @@ def run(args) -> int:
                 epochs=args.epochs, flip_tasks=args.flip_tasks,
                 **({} if args.steer_balance is None else {"steer_balance": args.steer_balance}),
                 **({} if args.ema is None else {"ema": args.ema}),
-                members=args.members, input_size=args.input_size, tasks=args.tasks or TASKS,
-                size=args.size)
+                members=args.members, input_size=args.input_size, backbone=args.backbone,
+                tasks=args.tasks or TASKS, size=args.size)
     table = run_table2(plan, args.data, args.out)
     if args.json:
         print(json.dumps(table))

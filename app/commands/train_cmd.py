@@ -25,7 +25,7 @@ from sim.tasks import ENVIRONMENTS, TASKS
 
 
 def register(sub) -> None:
-    from trainer.config import PRESETS, VARIANTS
+    from trainer.config import BACKBONES, PRESETS, VARIANTS
 
     p = sub.add_parser("train", help="train a policy (smil or a baseline) on recorded episodes")
     add_data_arg(p)
@@ -41,7 +41,9 @@ def register(sub) -> None:
                    help="only episodes recorded on these floors: map names, map files, "
                         "generated:A-B (as smil collect --floors)")
     p.add_argument("--pretrained", help="'imagenet' or a ResNet-18 weights file (resnet18 only)")
-    p.add_argument("--backbone", choices=("compact", "resnet18"))
+    p.add_argument("--backbone", choices=BACKBONES,
+                   help="the network's convolutions (default: the preset's; lite is compact at "
+                        "half the multiply-adds, for larger inputs on a CPU)")
     p.add_argument("--input-size", type=image_size, metavar="WxH",
                    help="the network's input image (default: the preset's, 80x60 for cpu-quick); "
                         "frames are resized to it once, in the training view")

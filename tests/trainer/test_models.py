@@ -71,3 +71,28 @@ def test_each_variant_builds_and_trains_a_step(variant, tiny_view, tmp_path):
 def test_resnet18_backbone_gives_512_features():
     net = build_model(tiny_config(backbone="resnet18", pretrained=None, input_size=(64, 48)))
     assert net.backbone(torch.rand(2, 3, 48, 64)).shape == (2, 512)
+
+
+def test_the_lite_backbone_costs_half_the_multiply_adds_of_compact_at_160x120():
+    """What makes it worth choosing on a CPU: the convolutions' multiply-adds, counted."""
+
+    def conv_macs(backbone: str) -> int:
+        net = build_model(tiny_config(backbone=backbone, input_size=(160, 120)))
+        total = 0
+
+        def count(module, _, out):
+            nonlocal total
+            k = module.kernel_size[0] * module.kernel_size[1] * module.in_channels
+            total += out[0].numel() * k
+
+        for m in net.backbone.modules():
+            if isinstance(m, torch.nn.Conv2d):
+                m.register_forward_hook(count)
+        features = net.backbone(torch.rand(1, 3, 120, 160))
+        assert features.shape == (1, 512)
+        return total
+
+    compact, lite = conv_macs("compact"), conv_macs("lite")
+    assert 0.4 < lite / compact < 0.5, (compact, lite)
+    with pytest.raises(ValueError, match="unknown backbone 'tiny'"):
+        tiny_config(backbone="tiny")
