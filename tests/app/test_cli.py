@@ -8,7 +8,7 @@ from PIL import Image
 
 from sim.mapfile import load_map
 from sim.topdown import FAILED_COLOR, REACHED_COLOR, draw_topdown
-from tests.cli import smil
+from tests.cli import smil, smil_here
 
 
 def test_sim_render_writes_a_png_of_the_requested_size(tmp_path):
@@ -16,21 +16,22 @@ def test_sim_render_writes_a_png_of_the_requested_size(tmp_path):
     smil("sim", "render", "--map", "floor3", "--task", "to_classroom", "--seed", "1",
          "--out", str(out), "--size", "160x120")
     assert Image.open(out).size == (160, 120)
+    # the others in this process: the same command, without importing the app again
     top = tmp_path / "map.png"
-    smil("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
-         "--out", str(top))
+    smil_here("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
+              "--out", str(top))
     assert Image.open(top).size[0] > 500
     moved = tmp_path / "moved.png"  # the same floor with collection's arrangement 3 of its clutter
-    smil("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
-         "--clutter", "3", "--out", str(moved))
+    smil_here("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
+              "--clutter", "3", "--out", str(moved))
     a, b = Image.open(top), Image.open(moved)
     assert a.size == b.size and a.tobytes() != b.tobytes()
     full = tmp_path / "full.png"  # the closed doors and the classrooms' furniture moved too
-    smil("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
-         "--clutter", "3", "--clutter-kind", "full", "--out", str(full))
+    smil_here("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
+              "--clutter", "3", "--clutter-kind", "full", "--out", str(full))
     doors = tmp_path / "doors.png"  # the closed doors moved, the furniture where it stood
-    smil("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
-         "--clutter", "3", "--clutter-kind", "doors", "--out", str(doors))
+    smil_here("sim", "render", "--map", "floor1", "--task", "to_hallway", "--view", "topdown",
+              "--clutter", "3", "--clutter-kind", "doors", "--out", str(doors))
     assert len({Image.open(p).tobytes() for p in (top, moved, full, doors)}) == 4
 
 
@@ -71,7 +72,7 @@ def test_bad_map_file_exits_2_with_the_path_and_no_traceback(tmp_path):
     (["sim", "render", "--map", "floor9", "--task", "to_hallway", "--out", "x.png"], "no such map"),
 ])
 def test_bad_arguments_exit_2_naming_the_value(args, words):
-    p = smil(*args, check=False)
+    p = smil_here(*args, check=False)
     assert p.returncode == 2 and words in p.stderr and "Traceback" not in p.stderr
 
 
@@ -93,49 +94,46 @@ def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpo
     from storage.datadir import DataDir
     from tests.storage.helpers import TASKS, record
     from trainer.checkpoint import load_checkpoint
+    from trainer.evaluate import policy_view
     from trainer.runtime import PolicyRuntime
 
     data = tmp_path / "data"
     for task in TASKS:  # a short episode of each task (what is recorded is not the point here)
         record(DataDir(data), n=30, task=task)
     smil("train", "--data", str(data), "--max-steps", "1", "--flip-tasks", "all", "--no-colour",
-         "--out", str(tmp_path / "a.ckpt"))
+         "--members", "2", "--seed", "1", "--out", str(tmp_path / "a.ckpt"))
     smil("train", "--data", str(data), "--max-steps", "1", "--flip-tasks", "none",
-         "--input-size", "48x36", "--out", str(tmp_path / "b.ckpt"))
-    a, b = (load_checkpoint(tmp_path / n).config for n in ("a.ckpt", "b.ckpt"))
-    assert len(a.flip_tasks) == 4 and a.channel_shuffle == a.channel_gain == 0.0
-    assert b.flip_tasks == () and b.channel_shuffle > 0 and b.channel_gain > 0  # the default
-    assert a.input_size == (80, 60) and b.input_size == (48, 36)  # the preset's, and the asked
+         "--input-size", "48x36", "--backbone", "lite", "--out", str(tmp_path / "b.ckpt"))
+    a, b = (load_checkpoint(tmp_path / n) for n in ("a.ckpt", "b.ckpt"))
+    assert len(a.config.flip_tasks) == 4 and a.config.channel_shuffle == a.config.channel_gain == 0.0
+    assert a.metrics["member_seeds"] == [2, 3]  # an ensemble of two, seed 1: seeds 2 and 3
+    assert b.config.flip_tasks == () and b.config.channel_shuffle > 0 and b.config.channel_gain > 0
+    assert a.config.input_size == (80, 60) and b.config.input_size == (48, 36)  # the preset's, the asked
+    assert (a.config.backbone, b.config.backbone) == ("compact", "lite")
     rt = PolicyRuntime.load(tmp_path / "b.ckpt")  # drives from a camera frame of any size
     assert (rt.width, rt.height) == (48, 36)
     assert -1 <= rt.act(0, rgb=np.zeros((120, 160, 3), np.uint8)).steering <= 1
     # evaluation renders the camera the demonstrations were recorded at (the checkpoint
     # knows it: 64 x 48 here; --camera says another), or twice the input where that camera
     # is an exact multiple of it
-    assert load_checkpoint(tmp_path / "b.ckpt").metrics["cameras"] == [[64, 48]]
-    for camera, shows, rendered in ((None, [64, 48], [64, 48]), ("192x144", [192, 144], [96, 72]),
-                                    ("48x36", [48, 36], [48, 36])):
-        run = smil("eval", "--checkpoint", str(tmp_path / "b.ckpt"), "--map", "floor1",
-                   "--trials", "1", "--tasks", "traverse_hallway", "--json",
-                   *(("--camera", camera) if camera else ("--trace", str(tmp_path / "trace"))))
-        shown = json.loads(run.stdout)
-        assert shown["camera"] == shows and shown["rendered"] == rendered
-        assert shown["input"] == [48, 36]
-        assert shown["tasks"]["traverse_hallway"]["trials"] == 1
+    assert b.metrics["cameras"] == [[64, 48]]
+    assert policy_view(rt)[0] == (64, 48) and policy_view(rt, (48, 36))[0] == (48, 36)
+    run = smil("eval", "--checkpoint", str(tmp_path / "b.ckpt"), "--map", "floor1", "--trials", "1",
+               "--tasks", "traverse_hallway", "--json", "--camera", "192x144",
+               "--trace", str(tmp_path / "trace"))
+    shown = json.loads(run.stdout)
+    assert shown["camera"] == [192, 144] and shown["rendered"] == [96, 72]
+    assert shown["input"] == [48, 36]
+    assert shown["tasks"]["traverse_hallway"]["trials"] == 1
     trace = Image.open(tmp_path / "trace" / "trace-floor1-traverse_hallway.png")  # --trace: its path
     assert trace.size == draw_topdown(load_map("floor1")).size
-    small = smil("train", "--data", str(data), "--input-size", "8x8", "--out", str(tmp_path / "c"),
-                 check=False)
-    assert small.returncode == 2 and "input size must be 16 to 1024" in small.stderr
-    bad = smil("train", "--data", str(data), "--flip-tasks", "fly", "--out", str(tmp_path / "c"),
-               check=False)
-    assert bad.returncode == 2 and "unknown task" in bad.stderr and "fly" in bad.stderr
-    smil("train", "--data", str(data), "--max-steps", "1", "--members", "2", "--seed", "1",
-         "--out", str(tmp_path / "d.ckpt"))  # an ensemble of two: seeds 2 and 3
-    assert load_checkpoint(tmp_path / "d.ckpt").metrics["member_seeds"] == [2, 3]
-    both = smil("train", "--data", str(data), "--members", "2", "--nproc", "2",
-                "--out", str(tmp_path / "e.ckpt"), check=False)
-    assert both.returncode == 2 and "leave out --nproc" in both.stderr
+    # what cannot be trained is said before anything is
+    for args, words in ((("--input-size", "8x8"), ["input size must be 16 to 1024"]),
+                        (("--flip-tasks", "fly"), ["unknown task", "fly"]),
+                        (("--backbone", "tiny"), ["invalid choice", "tiny"]),
+                        (("--members", "2", "--nproc", "2"), ["leave out --nproc"])):
+        bad = smil_here("train", "--data", str(data), *args, "--out", str(tmp_path / "c"), check=False)
+        assert bad.returncode == 2 and all(w in bad.stderr for w in words), bad.stderr
 
 
 def test_our_errors_are_one_line_and_a_bug_keeps_its_traceback(monkeypatch, capsys):

@@ -86,8 +86,8 @@ def test_dart_loop_records_each_iteration(tmp_path):
     assert it["checkpoint_id"] == rows[1].checkpoint_id
     eps = json.loads(smil_here("episodes", "list", "--data", str(data), "--json").stdout)
     assert {e["dart_iteration"] for e in eps} == {0} and len(eps) == 8
-    again = smil("dart", "--map", "floor3", "--iterations", "1", "--episodes-per-iteration", "1",
-                 "--data", str(data), check=False)  # a second run on the same folder
+    again = smil_here("dart", "--map", "floor3", "--iterations", "1", "--episodes-per-iteration",
+                      "1", "--data", str(data), check=False)  # a second run on the same folder
     assert again.returncode == 2 and "already holds DART iterations 0 to 1" in again.stderr
     assert "Traceback" not in again.stderr
     assert len(json.loads(smil_here("episodes", "list", "--data", str(data), "--json").stdout)) == 8
@@ -110,6 +110,6 @@ def test_collect_a_dart_iteration_with_its_sigma_from_the_catalog(tmp_path):
     assert frames[0].dart is not None and [list(r) for r in frames[0].dart.sigma] == sigma
     noise = [f.executed.steering - f.label.steering for f in frames]
     assert sum(abs(n) > 1e-6 for n in noise) > len(frames) / 2  # the robot executed noise
-    p = smil("collect", "--map", "floor3", "--episodes", "1", "--dart-iteration", "2",
-             "--data", str(data), check=False)
+    p = smil_here("collect", "--map", "floor3", "--episodes", "1", "--dart-iteration", "2",
+                  "--data", str(data), check=False)
     assert p.returncode == 2 and "no DART iteration 2" in p.stderr and "have: 1" in p.stderr

@@ -7,6 +7,7 @@ import json
 import pytest
 
 from tests.cli import smil as run_smil
+from tests.cli import smil_here
 
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
@@ -74,50 +75,57 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert "DAgger 1: 4 runs" in (out / "table2.md").read_text()
 
     # as if it was stopped while the policy drove under watch, and again while evaluating:
-    # the attempt's runs are set aside (restorable), the step is done again
+    # the attempt's runs are set aside (restorable), the step is done again; and another
+    # variant asked for on the way trains on the same data in steps of its own
     (out / "steps" / "dagger-1.json").unlink()
     (out / "steps" / "eval-smil-0-floor1.json").unlink()
-    again = smil("experiment", "table2", *TINY, "--data", str(data), "--out", str(out), "--json")
+    again = smil("experiment", "table2", *TINY, "--variants", "smil,plain", "--data", str(data),
+                 "--out", str(out), "--json")
     assert again.returncode == 0, again.stderr
     assert "DAgger 1: 4 episodes of an unfinished collection set aside" in again.stderr
+    spent = again.stderr.split("this run spent")[1]
     assert "3 steps were already done; this run spent dagger" in again.stderr
-    assert "collect" not in again.stderr.split("this run spent")[1]
-    assert json.loads(again.stdout)["variants"] == table["variants"]  # the same starts, same policy
+    assert "collect" not in spent and "train" in spent  # smil's training kept, plain's done
+    both = json.loads(again.stdout)
+    assert list(both["variants"]) == ["smil", "plain"]
+    assert both["variants"]["smil"] == table["variants"]["smil"]  # the same starts, same policy
     catalog = DataDir(data).catalog
     assert all(catalog.episode(e.id).deleted for e in runs)
     assert len([e for e in catalog.episodes(deleted=False) if e.mode == "autonomous"]) == 4
     assert [r.iteration for r in catalog.dagger_iterations()] == [1]  # replaced, not doubled
 
-    more = smil("experiment", "table2", *TINY, "--variants", "smil,plain", "--data", str(data),
-                "--out", str(out), "--json")  # another variant: the same data, its own steps
-    assert more.returncode == 0, more.stderr
-    assert "5 steps were already done; this run spent eval" in more.stderr and "train" in more.stderr
-    both = json.loads(more.stdout)
-    assert list(both["variants"]) == ["smil", "plain"]
-    assert both["variants"]["smil"] == table["variants"]["smil"]
-
-    ensemble = smil("experiment", "table2", *TINY, "--members", "2", "--data", str(data),
-                    "--out", str(out))  # the same collection, trainings and trials of their own
-    assert ensemble.returncode == 0, ensemble.stderr
-    assert "collect" not in ensemble.stderr.split("this run spent")[1]
-    assert load_checkpoint(out / "checkpoints" / "smil-0-x2.safetensors").config.members == 2
+    # another network (an ensemble, an input size, a backbone): the same collection, its own
+    # trainings and trials
+    other = smil("experiment", "table2", *TINY, "--members", "2", "--input-size", "48x36",
+                 "--backbone", "lite", "--data", str(data), "--out", str(out))
+    assert other.returncode == 0, other.stderr
+    assert "collect" not in other.stderr.split("this run spent")[1]
+    config = load_checkpoint(out / "checkpoints" / "smil-0-lite-48x36-x2.safetensors").config
+    assert (config.members, config.input_size, config.backbone) == (2, (48, 36), "lite")
     assert load_checkpoint(out / "checkpoints" / "smil-0.safetensors").config.members == 1
-    assert "each training an ensemble of 2 networks" in (out / "table2.md").read_text()
+    assert (out / "steps" / "eval-smil-0-lite-48x36-x2-floor1.json").is_file()
+    md = (out / "table2.md").read_text()
+    assert "each training an ensemble of 2 networks" in md and "the networks' input 48 × 36" in md
+    assert "the lite backbone" in md
 
-    bigger = smil("experiment", "table2", *TINY, "--input-size", "48x36", "--data", str(data),
-                  "--out", str(out))  # another input size: the same collection, its own steps
-    assert bigger.returncode == 0, bigger.stderr
-    assert "collect" not in bigger.stderr.split("this run spent")[1]
-    assert load_checkpoint(out / "checkpoints" / "smil-0-48x36.safetensors").config.input_size == (48, 36)
-    assert (out / "steps" / "eval-smil-0-48x36-floor1.json").is_file()
-    assert "the networks' input 48 × 36" in (out / "table2.md").read_text()
-    tiny = smil("experiment", "table2", *TINY, "--input-size", "8x8", "--data", str(data),
-                "--out", str(out))
+    # what cannot be is said before anything runs
+    tiny = smil_here("experiment", "table2", *TINY, "--input-size", "8x8", "--data", str(data),
+                     "--out", str(out), check=False)
     assert tiny.returncode == 2 and "input size must be 16 to 1024" in tiny.stderr
+    changed = smil_here("experiment", "table2", *TINY[:-6], "--trials", "2", "--data", str(data),
+                        "--out", str(out), check=False)
+    assert changed.returncode == 2 and "another plan" in changed.stderr and "trials" in changed.stderr
 
-    other = smil("experiment", "table2", *TINY[:-6], "--trials", "2", "--data", str(data),
-                 "--out", str(out))
-    assert other.returncode == 2 and "another plan" in other.stderr and "trials" in other.stderr
+
+def test_each_network_of_a_plan_has_steps_of_its_own():
+    from app.experiment import Plan
+
+    assert Plan().training_kind == ""  # the preset's network
+    assert Plan(members=2).training_kind == "-x2"
+    assert Plan(input_size=(48, 36)).training_kind == "-48x36"
+    assert Plan(backbone="lite", input_size=(160, 120), members=3).training_kind == "-lite-160x120-x3"
+    with pytest.raises(ValueError, match="--backbone must be one of compact, lite, resnet18"):
+        Plan(backbone="tiny")
 
 
 def test_a_run_written_before_steer_balance_existed_is_not_resumed_at_another_setting(tmp_path):
