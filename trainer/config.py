@@ -127,6 +127,12 @@ def check_input_size(size: tuple[int, int]) -> None:
                           f"got {size[0]}x{size[1]}")
 
 
+def check_backbone(name: str) -> None:
+    """ConfigError unless trainer/models.py builds a backbone of this name."""
+    if name not in BACKBONES:
+        raise ConfigError(f"unknown backbone {name!r}; expected one of {', '.join(BACKBONES)}")
+
+
 def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -> TrainConfig:
     if variant not in VARIANTS:
         raise ConfigError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
@@ -137,8 +143,7 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
     if not 0.0 <= cfg.ema < 1.0:
         raise ConfigError(f"ema is a decay per step in [0, 1), got {cfg.ema}")
     check_input_size(cfg.input_size)
-    if cfg.backbone not in BACKBONES:
-        raise ConfigError(f"unknown backbone {cfg.backbone!r}; expected one of {', '.join(BACKBONES)}")
+    check_backbone(cfg.backbone)
     if not 1 <= cfg.members <= MAX_MEMBERS:
         raise ConfigError(f"members must be 1 to {MAX_MEMBERS}, got {cfg.members}")
     if not 0.0 <= cfg.steer_balance <= 2.0:

@@ -21,7 +21,7 @@ import torchvision
 from errors import UsageError
 from sim.tasks import ENVIRONMENTS, TASKS
 from trainer.config import BACKBONES as BACKBONE_NAMES
-from trainer.config import ConfigError, TrainConfig
+from trainer.config import TrainConfig, check_backbone
 
 log = logging.getLogger(__name__)
 
@@ -123,9 +123,7 @@ class SubPolicy(nn.Module):
 class SmilNet(nn.Module):
     def __init__(self, config: TrainConfig):
         super().__init__()
-        if config.backbone not in BACKBONES:
-            raise ConfigError(f"unknown backbone {config.backbone!r}; expected one of "
-                             f"{', '.join(BACKBONES)}")
+        check_backbone(config.backbone)  # a config read from an old or edited checkpoint too
         self.config = config
         self.backbone = BACKBONES[config.backbone](config)
         n_heads = len(TASKS) if config.task_conditioned else 1
