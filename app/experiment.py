@@ -39,7 +39,7 @@ from pathlib import Path
 from errors import UsageError
 from sim.tasks import TASKS
 from sim.trials import cluster_interval, wilson
-from trainer.config import BACKBONES, MAX_MEMBERS, TrainConfig, check_input_size
+from trainer.config import BACKBONES, MAX_MEMBERS, PRESETS, TrainConfig, check_input_size
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -107,9 +107,12 @@ class Plan:
         """What the names of this plan's trainings and evaluations end with: other backbones,
         input sizes and ensembles have steps of their own, so one out folder compares them on
         one collection ("-lite-160x120-x3": ensembles of three lite networks at 160 x 120;
-        "": the preset's network)."""
-        backbone = f"-{self.backbone}" if self.backbone else ""
-        size = f"-{self.input_size[0]}x{self.input_size[1]}" if self.input_size else ""
+        "": the preset's network). Naming the preset's own backbone or input size is no
+        change, so such a run reuses the preset's steps instead of training them again."""
+        preset = PRESETS[self.preset]
+        backbone = f"-{self.backbone}" if self.backbone not in (None, preset["backbone"]) else ""
+        sized = self.input_size and tuple(self.input_size) != tuple(preset["input_size"])
+        size = f"-{self.input_size[0]}x{self.input_size[1]}" if sized else ""
         return backbone + size + (f"-x{self.members}" if self.members > 1 else "")
 
     def seeds_of(self, variant: str) -> list[int]:

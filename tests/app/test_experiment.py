@@ -124,6 +124,9 @@ def test_each_network_of_a_plan_has_steps_of_its_own():
     assert Plan(members=2).training_kind == "-x2"
     assert Plan(input_size=(48, 36)).training_kind == "-48x36"
     assert Plan(backbone="lite", input_size=(160, 120), members=3).training_kind == "-lite-160x120-x3"
+    # the preset's own network named out loud reuses the preset's steps
+    assert Plan(backbone="compact", input_size=(80, 60)).training_kind == ""
+    assert Plan(preset="paper", backbone="compact").training_kind == "-compact"
     with pytest.raises(ValueError, match="--backbone must be one of compact, lite, resnet18"):
         Plan(backbone="tiny")
 
