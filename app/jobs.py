@@ -98,6 +98,8 @@ class TrainParams(Params):
     deploy: bool = False  # "train and deploy": deploy the checkpoint when the job ends well
     nproc: int = Field(default=1, ge=1, le=64)  # processes (one per GPU): smil train --nproc
     members: int = Field(default=1, ge=1, le=MAX_MEMBERS)  # an ensemble: smil train --members
+    backbone: str | None = None  # smil train --backbone; None: the preset's
+    input_size: tuple[int, int] | None = None  # (width, height): smil train --input-size; None: the preset's
 
     @field_validator("variant", "preset")
     @classmethod
@@ -107,6 +109,24 @@ class TrainParams(Params):
         known = {"variant": VARIANTS, "preset": PRESETS}[info.field_name]
         if v not in known:
             raise ValueError(f"unknown {info.field_name} {v!r}; expected one of {', '.join(known)}")
+        return v
+
+    @field_validator("backbone")
+    @classmethod
+    def _backbone(cls, v: str | None) -> str | None:
+        from trainer.config import check_backbone
+
+        if v is not None:
+            check_backbone(v)  # its ConfigError is a ValueError: a 422 that names the choices
+        return v
+
+    @field_validator("input_size")
+    @classmethod
+    def _input_size(cls, v: tuple[int, int] | None) -> tuple[int, int] | None:
+        from trainer.config import check_input_size
+
+        if v is not None:
+            check_input_size(v)
         return v
 
     @field_validator("tasks")
@@ -204,6 +224,8 @@ class TrainJob:
         for flag, value in (("--epochs", p.epochs), ("--max-steps", p.max_steps),
                             ("--seed", p.seed), ("--nproc", p.nproc if p.nproc > 1 else None),
                             ("--members", p.members if p.members > 1 else None),
+                            ("--backbone", p.backbone),
+                            ("--input-size", p.input_size and f"{p.input_size[0]}x{p.input_size[1]}"),
                             ("--correction-window", p.correction_window or None),
                             ("--correction-weight",
                              None if p.correction_weight == 1 else p.correction_weight)):

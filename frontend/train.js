@@ -13,6 +13,7 @@ META.then((meta) => {
   }
   fillSelect($("t-variant"), meta.variants);
   fillSelect($("t-preset"), meta.presets);
+  fillSelect($("t-backbone"), meta.backbones);
   $("t-runs-on").value = meta.jobs_run_on;  // where this server runs jobs unless told
 });
 
@@ -84,8 +85,13 @@ async function startTraining(deploy) {
   if ($("t-selection").dataset.trainFrames === "0") {
     say("nothing to train on: no training frames in the selected episodes"); return;
   }
+  const size = $("t-input-size").value.trim();
+  const wh = size.match(/^(\d+)\s*x\s*(\d+)$/i);
+  if (size && !wh) { say(`input size: expected WIDTHxHEIGHT such as 160x120, got ${size}`); return; }
   const body = { kind: "train", variant: $("t-variant").value, preset: $("t-preset").value, tasks, deploy };
   if ($("t-epochs").value) body.epochs = parseInt($("t-epochs").value, 10);
+  if ($("t-backbone").value) body.backbone = $("t-backbone").value;
+  if (wh) body.input_size = [parseInt(wh[1], 10), parseInt(wh[2], 10)];
   if (iterations) body.dart_iterations = iterations;
   if (maps) body.maps = maps;
   Object.assign(body, { corrections, correction_window: correctionWindow,

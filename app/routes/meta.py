@@ -12,7 +12,7 @@ from app.robots import ROBOTS
 from app.status import MODES
 from sim.mapfile import builtin_maps
 from sim.tasks import ENVIRONMENTS, TASKS
-from trainer.config import PRESETS, VARIANTS, TrainConfig
+from trainer.config import BACKBONES, PRESETS, VARIANTS, TrainConfig
 
 
 class Meta(BaseModel):
@@ -21,6 +21,7 @@ class Meta(BaseModel):
     modes: list[str]
     variants: list[str]  # the first is the default
     presets: list[str]  # the first is the default
+    backbones: list[str]  # a training's convolutions; each preset names its own
     robots: list[str]
     floors: list[str]  # the built-in maps; generated:A-B names generated ones
     job_kinds: list[str]
@@ -34,7 +35,7 @@ def router(robot_kind: str, auth, jobs_run_on: str = "local", server: str = "") 
     meta = Meta(tasks=list(TASKS), environments=list(ENVIRONMENTS), modes=list(MODES),
                 variants=list(VARIANTS), robots=list(ROBOTS),
                 presets=sorted(PRESETS, key=lambda p: p != TrainConfig.preset),  # default first
-                floors=builtin_maps(),
+                backbones=list(BACKBONES), floors=builtin_maps(),
                 job_kinds=list(JOB_KINDS), robot=robot_kind, jobs_run_on=jobs_run_on,
                 server=server)
 

@@ -125,6 +125,8 @@ def test_the_training_process_is_not_the_server_and_runs_niced(server):
     ({"kind": "train", "learning_rate": 3}, 422, "learning_rate"),
     ({"kind": "train", "members": 0}, 422, "members"),
     ({"kind": "train", "members": 2, "nproc": 2}, 422, "members > 1 needs nproc 1"),
+    ({"kind": "train", "backbone": "tiny"}, 422, "unknown backbone 'tiny'; expected one of compact, lite"),
+    ({"kind": "train", "input_size": [4, 4]}, 422, "input size must be"),
     ({"kind": "eval", "checkpoint_id": "nope"}, 404, "no checkpoint 'nope'"),
 ])
 def test_bad_job_requests_get_clear_errors(server, body, code, words):

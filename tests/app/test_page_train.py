@@ -179,6 +179,11 @@ def test_the_form_shows_each_split_and_trains_the_tasks_ticked(page, server):
     page.locator("#t-floors input[value='floor3']").check()
     page.wait_for_function("document.querySelectorAll('#t-split tbody tr').length === 2")
     page.locator("#t-members").fill("2")  # an ensemble of two networks
+    page.locator("#t-input-size").fill("48 by 36")
+    page.locator("#t-train").click()
+    page.wait_for_function("document.querySelector('p.message').textContent.includes('WIDTHxHEIGHT')")
+    page.locator("#t-backbone").select_option("lite")  # half compact's cost, at a smaller input
+    page.locator("#t-input-size").fill("48x36")
     start_from_the_form(page, epochs=1)
     wait_done(page)
     job_id = page.locator("#job-id").inner_text()
@@ -190,5 +195,6 @@ def test_the_form_shows_each_split_and_trains_the_tasks_ticked(page, server):
     trained = load_checkpoint(path)
     assert trained.trained_tasks == ["traverse_hallway", "traverse_classroom"]
     assert trained.config.members == 2 and trained.metrics["member_seeds"] == [0, 1]
+    assert trained.config.backbone == "lite" and tuple(trained.config.input_size) == (48, 36)
     for task in ("to_classroom", "to_hallway"):
         page.locator(f"#t-tasks input[value='{task}']").check()

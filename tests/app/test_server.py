@@ -76,6 +76,7 @@ def test_meta_lists_what_the_page_builds_its_selectors_from(live):
         assert c.get("/api/meta", headers={"Authorization": ""}).status_code == 401
     assert meta["tasks"] == list(TASKS) and meta["variants"] == list(VARIANTS)
     assert sorted(meta["presets"]) == sorted(PRESETS) and meta["presets"][0] == "cpu-quick"
+    assert meta["backbones"] == ["compact", "lite", "resnet18"]
     assert meta["modes"] == ["manual", "expert", "autonomous"]
     assert {"sim", "create2"} <= set(meta["robots"]) and meta["robot"] == "sim"
     assert {"floor1", "floor3"} <= set(meta["floors"]) and "train" in meta["job_kinds"]
