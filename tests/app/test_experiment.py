@@ -9,7 +9,9 @@ import pytest
 from tests.cli import smil as run_smil
 from tests.cli import smil_here
 
+# the networks small (32 x 24) where the collection's own (the preset's) need not be
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
+        "--input-size", "32x24",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
         "--clutter", "random", "--starts", "spread",
         "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
@@ -43,7 +45,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert "| smil |" in (out / "table2.md").read_text()
     assert (out / "fig4-durations.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # each evaluated task's trials drawn on the floor from above, paths and ends
-    assert [p.name for p in (out / "traces").iterdir()] == ["eval-smil-0-floor1-to_hallway.png"]
+    assert [p.name for p in (out / "traces").iterdir()] == ["eval-smil-0-32x24-floor1-to_hallway.png"]
 
     # DART: iteration 0 without noise, iteration 1 with the Σ_α estimated after it
     first, second, corrected = table["collection"]
@@ -78,7 +80,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     # the attempt's runs are set aside (restorable), the step is done again; and another
     # variant asked for on the way trains on the same data in steps of its own
     (out / "steps" / "dagger-1.json").unlink()
-    (out / "steps" / "eval-smil-0-floor1.json").unlink()
+    (out / "steps" / "eval-smil-0-32x24-floor1.json").unlink()
     again = smil("experiment", "table2", *TINY, "--variants", "smil,plain", "--data", str(data),
                  "--out", str(out), "--json")
     assert again.returncode == 0, again.stderr
@@ -102,7 +104,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert "collect" not in other.stderr.split("this run spent")[1]
     config = load_checkpoint(out / "checkpoints" / "smil-0-lite-48x36-x2.safetensors").config
     assert (config.members, config.input_size, config.backbone) == (2, (48, 36), "lite")
-    assert load_checkpoint(out / "checkpoints" / "smil-0.safetensors").config.members == 1
+    assert load_checkpoint(out / "checkpoints" / "smil-0-32x24.safetensors").config.members == 1
     assert (out / "steps" / "eval-smil-0-lite-48x36-x2-floor1.json").is_file()
     md = (out / "table2.md").read_text()
     assert "each training an ensemble of 2 networks" in md and "the networks' input 48 × 36" in md
@@ -145,3 +147,4 @@ def test_a_run_written_before_steer_balance_existed_is_not_resumed_at_another_se
         _same_plan(Plan(), tmp_path)
     _same_plan(Plan(steer_balance=0.0), tmp_path)
     assert json.loads((tmp_path / "plan.json").read_text())["steer_balance"] == 0.0
+
