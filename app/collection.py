@@ -6,7 +6,7 @@ collected again."""
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 from tqdm import tqdm
@@ -21,6 +21,13 @@ from storage.datadir import DataDir
 
 ARRANGEMENTS = 8  # of a floor's loose obstacles per collection, with clutter random
 
+# how many runs of each task: the same number for every task, or one each
+PerTask = int | Mapping[str, int]
+
+
+def count_of(episodes: PerTask, task: str) -> int:
+    return episodes if isinstance(episodes, int) else episodes[task]
+
 
 def arrangement(seed: int, j: int, clutter: str) -> Arrangement | None:
     """The clutter arrangement the j-th run of a task on a floor drives among (sim/clutter.py):
@@ -31,21 +38,28 @@ def arrangement(seed: int, j: int, clutter: str) -> Arrangement | None:
     return Arrangement.of_kind(seed + j % ARRANGEMENTS, clutter)
 
 
-def collect_episodes(data: DataDir, floors: list, episodes: int, tasks, settings: DartSettings,
+def spread_runs(floors: int, episodes: PerTask, tasks, seed: int, clutter: str) -> list[list[Demo]]:
+    """The runs of each floor: run k of a task on floor k mod `floors`, its seed
+    seed + 1000 * task index + k, among the clutter `arrangement` (seed, k // floors)."""
+    runs: list[list[Demo]] = [[] for _ in range(floors)]
+    for task in tasks:
+        for k in range(count_of(episodes, task)):
+            runs[k % floors].append(Demo(task, seed + 1000 * TASK_INDEX[task] + k,
+                                         arrangement(seed, k // floors, clutter)))
+    return runs
+
+
+def collect_episodes(data: DataDir, floors: list, episodes: PerTask, tasks, settings: DartSettings,
                      seed: int = 0, size: tuple[int, int] = (320, 240), appearance: str = "fixed",
                      log=sys.stderr, desc: str = "collect", starts: str = "table1",
                      clutter: str = "fixed") -> dict[str, int]:
-    """`episodes` expert episodes per task, spread over the floors (episode k of a task on
-    floor k mod the count, its seed seed + 1000 * task index + k), each floor's driven many
-    robots at a time (app/expert_recording.py); their outcomes counted. With `clutter`
-    random, each drives among an `arrangement` of its floor's loose obstacles."""
-    demos: list[list[Demo]] = [[] for _ in floors]
-    for task in tasks:
-        for k in range(episodes):
-            demos[k % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + k,
-                                               arrangement(seed, k // len(floors), clutter)))
+    """`episodes` expert episodes per task (or a count for each task), spread over the floors
+    (`spread_runs`), each floor's driven many robots at a time (app/expert_recording.py);
+    their outcomes counted. With `clutter` random, each drives among an `arrangement` of its
+    floor's loose obstacles."""
+    demos = spread_runs(len(floors), episodes, tasks, seed, clutter)
     outcomes: dict[str, int] = {}
-    with tqdm(total=episodes * len(tasks), desc=desc, unit="episode", file=log,
+    with tqdm(total=sum(map(len, demos)), desc=desc, unit="episode", file=log,
               disable=None) as bar:
         def count(ep) -> None:
             outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1

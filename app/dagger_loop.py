@@ -15,11 +15,10 @@ from dataclasses import dataclass
 from tqdm import tqdm
 
 from app.checkpoints import checkpoint_path, new_id, register_checkpoint
-from app.collection import arrangement, collect_episodes, noise_settings
+from app.collection import PerTask, collect_episodes, noise_settings, spread_runs
 from app.dagger_recording import record_corrections
-from app.expert_recording import Demo
 from sim.safety_driver import SafetySettings
-from sim.tasks import TASK_INDEX, TASKS
+from sim.tasks import TASKS
 from storage.datadir import DataDir
 from storage.models import DaggerIteration, Episode
 
@@ -27,7 +26,7 @@ from storage.models import DaggerIteration, Episode
 @dataclass(frozen=True)
 class DaggerPlan:
     iterations: int  # k = 0 (the expert's demonstrations) .. iterations - 1
-    episodes: int  # per task and iteration
+    episodes: PerTask  # per task and iteration (or a count for each task)
     tasks: tuple[str, ...] = TASKS
     preset: str = "cpu-quick"
     epochs: int | None = None
@@ -59,19 +58,15 @@ def run_iteration(data: DataDir, floors: list, plan: DaggerPlan, k: int,
 
 def drive_under_watch(data: DataDir, floors: list, plan: DaggerPlan, k: int, checkpoint_id: str,
                       seed: int, log=sys.stderr) -> list[Episode]:
-    """Iteration k's runs: `plan.episodes` a task, spread over the floors, the policy
+    """Iteration k's runs: `plan.episodes` of each task, spread over the floors, the policy
     `checkpoint_id` driving and the expert taking over where it goes wrong; the recorded
     (catalogued) episodes."""
     from trainer.runtime import PolicyRuntime
 
     runtime = PolicyRuntime.load(checkpoint_path(data, checkpoint_id))
-    runs: list[list[Demo]] = [[] for _ in floors]
-    for task in plan.tasks:
-        for j in range(plan.episodes):
-            runs[j % len(floors)].append(Demo(task, seed + 1000 * TASK_INDEX[task] + j,
-                                              arrangement(seed, j // len(floors), plan.clutter)))
+    runs = spread_runs(len(floors), plan.episodes, plan.tasks, seed, plan.clutter)
     out: list[Episode] = []
-    with tqdm(total=plan.episodes * len(plan.tasks), desc=f"DAgger {k}: policy drives", unit="episode",
+    with tqdm(total=sum(map(len, runs)), desc=f"DAgger {k}: policy drives", unit="episode",
               file=log, disable=None) as bar:
         for spec, floor_runs in zip(floors, runs):
             out += record_corrections(data, spec, floor_runs, runtime, k, checkpoint_id,

@@ -12,7 +12,7 @@ import sys
 from dataclasses import dataclass
 
 from app.checkpoints import checkpoint_path, new_id, register_checkpoint
-from app.collection import collect_episodes, set_aside
+from app.collection import PerTask, collect_episodes, set_aside
 from app.dart_iterations import ZERO, from_estimate, record_iteration, settings_for
 from app.dart_noise import MAX_ALPHA
 from errors import UsageError
@@ -23,7 +23,7 @@ from storage.models import DartIteration
 @dataclass(frozen=True)
 class DartPlan:
     iterations: int
-    episodes: int  # per task and iteration
+    episodes: PerTask  # per task and iteration (or a count for each task)
     alpha: float = 2.0
     preset: str = "cpu-quick"
     epochs: int | None = None  # of the policy each Σ̂ is estimated with

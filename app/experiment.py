@@ -24,6 +24,10 @@ the expert's takeovers as corrections (the policy's own frames are never trained
 variant then learns from the same demonstrations and corrections. Off by default, the
 paper's collection; on the paper protocol it was the only way of collecting that reached a
 goal on the floor never seen (docs/results.md, "The same label budget").
+
+`--task-weights TASK=N` gives a task N times the demonstrations (in every DART iteration)
+and N times the HG-DAgger runs of the others: more of a task the policy fails at, its
+first runs those it would have had anyway (the same seeds).
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ PAPER = {  # Table II of the paper: traverse hallway, traverse classroom, to cla
     "no_env": (0.7, 0.5, 0.5, 0.5),
 }
 EVAL_SEED = 100_000  # every checkpoint meets the same starts: the comparison is paired
+MAX_TASK_WEIGHT = 10
 
 
 @dataclass(frozen=True)
@@ -64,6 +69,8 @@ class Plan:
     train_seeds: int = 3
     trials: int = 50
     episodes: int = 16  # per task, over all DART iterations
+    # a task's demonstrations and HG-DAgger runs times its weight (tasks not named: 1)
+    task_weights: dict[str, int] = field(default_factory=dict)
     dart_iterations: int = 3  # 0: one collection with the fixed executed noise below
     alpha: float = 50.0
     dart_epochs: int = 3  # of the policy each iteration's Σ̂ is estimated with
@@ -92,6 +99,11 @@ class Plan:
             check_input_size(self.input_size)
         if self.backbone is not None and self.backbone not in BACKBONES:
             raise UsageError(f"--backbone must be one of {', '.join(BACKBONES)}, got {self.backbone}")
+        bad = {t: w for t, w in self.task_weights.items()
+               if t not in TASKS or not isinstance(w, int) or not 1 <= w <= MAX_TASK_WEIGHT}
+        if bad:
+            raise UsageError(f"--task-weights are whole numbers 1 to {MAX_TASK_WEIGHT} for tasks "
+                             f"of {', '.join(TASKS)}, got {', '.join(f'{t}={w}' for t, w in bad.items())}")
         if self.dart_iterations and self.episodes < self.dart_iterations + 1:
             raise UsageError(f"{self.dart_iterations} DART iterations need at least "
                              f"{self.dart_iterations + 1} episodes per task (two in the first, "
@@ -114,6 +126,14 @@ class Plan:
         sized = self.input_size and tuple(self.input_size) != tuple(preset["input_size"])
         size = f"-{self.input_size[0]}x{self.input_size[1]}" if sized else ""
         return backbone + size + (f"-x{self.members}" if self.members > 1 else "")
+
+    def episodes_of(self, task: str) -> int:
+        """The task's demonstrations over all DART iterations."""
+        return self.episodes * self.task_weights.get(task, 1)
+
+    def dagger_runs_of(self, task: str) -> int:
+        """The task's policy runs in each HG-DAgger iteration."""
+        return self.dagger_runs * self.task_weights.get(task, 1)
 
     def seeds_of(self, variant: str) -> list[int]:
         return list(range(self.train_seeds if variant in HEADLINE else 1))
@@ -199,7 +219,7 @@ SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "back
 # Fields a plan file written before they existed lacks, with what such a run did then.
 BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed",
                        "ema": 0.0, "starts": "table1", "members": 1, "input_size": None,
-                       "backbone": None}
+                       "backbone": None, "task_weights": {}}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -226,16 +246,23 @@ def _collect_steps(plan: Plan, data_dir: Path, spec: str, out: Path, log):
     if plan.dart_iterations == 0:
         yield "collect", lambda: _collect_fixed(plan, data_dir, spec, log)
     else:
-        from app.dart_loop import split_episodes
-
-        for k, n in enumerate(split_episodes(plan.episodes, plan.dart_iterations)):
+        for k, n in enumerate(dart_split(plan)):
             yield f"collect-{k}", lambda k=k, n=n: _collect_dart(plan, data_dir, spec, out, k, n, log)
     for k in range(1, plan.dagger_iterations + 1):
         yield f"dagger-{k}", lambda k=k: _collect_corrections(plan, data_dir, spec, out, k, log)
 
 
-def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, episodes: int,
-                  log) -> dict:
+def dart_split(plan: Plan) -> list[dict[str, int]]:
+    """Each DART iteration's demonstrations of each task: a task's `episodes_of` spread as
+    evenly as whole episodes allow, the earlier iterations getting the remainder."""
+    from app.dart_loop import split_episodes
+
+    split = {t: split_episodes(plan.episodes_of(t), plan.dart_iterations) for t in TASKS}
+    return [{t: split[t][k] for t in TASKS} for k in range(plan.dart_iterations)]
+
+
+def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int,
+                  episodes: dict[str, int], log) -> dict:
     """DART iteration k; for all but the last, Σ_α for the next from a short training."""
     from app.collection import load_spec
     from app.dart_loop import DartPlan, collect_iteration, estimate_iteration
@@ -261,7 +288,8 @@ def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
 
     data = DataDir(data_dir)  # a collection cut short starts again on a clean slate of its own
     set_aside(data, [e.id for e in data.catalog.episodes(deleted=None)], "table2", log)
-    counts = collect_episodes(data, load_spec(spec, data_dir / "maps", log), plan.episodes, TASKS,
+    counts = collect_episodes(data, load_spec(spec, data_dir / "maps", log),
+                              {t: plan.episodes_of(t) for t in TASKS}, TASKS,
                               noise_settings(plan.noise), seed=0, size=plan.size,
                               appearance=plan.appearance, log=log, clutter=plan.clutter,
                               starts=plan.starts)
@@ -293,7 +321,8 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     metrics = _train(replace(plan, input_size=None, members=1, backbone=None), data_dir, spec,
                      "smil", 0, path)["metrics"]
     register_checkpoint(data, path, "trained", checkpoint_id)
-    dagger = DaggerPlan(iterations=plan.dagger_iterations + 1, episodes=plan.dagger_runs,
+    dagger = DaggerPlan(iterations=plan.dagger_iterations + 1,
+                        episodes={t: plan.dagger_runs_of(t) for t in TASKS},
                         preset=plan.preset, size=plan.size, appearance=plan.appearance,
                         clutter=plan.clutter)
     episodes = drive_under_watch(data, load_spec(spec, data_dir / "maps", log), dagger, k,
@@ -383,6 +412,18 @@ def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials:
             "plan": asdict(plan)}
 
 
+def _plan_clauses(plan: dict) -> list[str]:
+    """What the table's sentence says of a plan that is not the preset's."""
+    members, size = plan.get("members", 1), plan.get("input_size")
+    weights = ", ".join(f"{t} × {w}" for t, w in plan.get("task_weights", {}).items())
+    return [text for text, said in (
+        (f"each training an ensemble of {members} networks trained apart, their commands averaged",
+         members > 1),
+        (f"the networks' input {size[0]} × {size[1]}" if size else "", size),
+        (f"the {plan.get('backbone')} backbone", plan.get("backbone")),
+        (f"demonstrations and HG-DAgger runs weighted {weights}", weights)) if said]
+
+
 def table_markdown(table: dict) -> str:
     tasks = list(next(iter(table["variants"].values())))
     head = "| variant | " + " | ".join(tasks) + " |\n|---|" + "---|" * len(tasks) + "\n"
@@ -409,12 +450,7 @@ def table_markdown(table: dict) -> str:
             f"Trained on {', '.join(table['train_floors'])}; tested on "
             f"{', '.join(table['test_floors'])}; {table['trials_per_floor']} trials per task and "
             f"floor, training seeds: {table['train_seeds']} for smil, multihead and plain"
-            + (f", each training an ensemble of {members} networks trained apart, their commands "
-               f"averaged" if (members := table.get("plan", {}).get("members", 1)) > 1 else "")
-            + (f", the networks' input {size[0]} × {size[1]}"
-               if (size := table.get("plan", {}).get("input_size")) else "")
-            + (f", the {backbone} backbone" if (backbone := table.get("plan", {}).get("backbone")) else "")
-            + ".\n"
+            + "".join(f", {clause}" for clause in _plan_clauses(table.get("plan", {}))) + ".\n"
             "Success rate over trials and training seeds [95 % Wilson interval over trials] "
             "{95 % interval over floors and training seeds, a cluster bootstrap: the one to "
             "quote when trials on a floor end alike}.\n\n"

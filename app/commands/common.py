@@ -70,6 +70,23 @@ def task_list(text: str) -> tuple[str, ...]:
     return names_from(TASKS, "task", TASKS)(text)
 
 
+def task_weights(text: str) -> dict[str, int]:
+    """TASK=N pairs separated by commas, e.g. `to_hallway=2` (an argparse type); whether
+    each N may be is the plan's to say."""
+    from sim.tasks import TASKS
+
+    weights: dict[str, int] = {}
+    for pair in (p.strip() for p in text.split(",") if p.strip()):
+        task, _, n = pair.partition("=")
+        if task.strip() not in TASKS or not n.strip().isdigit():
+            raise argparse.ArgumentTypeError(f"expected TASK=N by commas (tasks: {', '.join(TASKS)}), "
+                                             f"got {pair!r}")
+        weights[task.strip()] = int(n)
+    if not weights:
+        raise argparse.ArgumentTypeError(f"expected TASK=N by commas, got {text!r}")
+    return weights
+
+
 def flip_list(text: str) -> tuple[str, ...]:
     """The tasks whose images are mirrored in training: `all`, `none` or names."""
     return () if text.strip() == "none" else task_list(text)

@@ -15,6 +15,7 @@ from app.commands.common import (
     non_negative_int,
     positive_int,
     task_list,
+    task_weights,
 )
 
 
@@ -40,6 +41,9 @@ def register(sub) -> None:
     t.add_argument("--trials", type=positive_int, default=50, help="per task and test floor")
     t.add_argument("--episodes", type=positive_int, default=16,
                    help="demonstrations per task, over all DART iterations")
+    t.add_argument("--task-weights", type=task_weights, default={}, metavar="TASK=N[,...]",
+                   help="these tasks get N times --episodes demonstrations and N times "
+                        "--dagger-runs runs (e.g. to_hallway=2; the others 1)")
     t.add_argument("--dart-iterations", type=non_negative_int, default=3,
                    help="DART iterations of the collection (0: collect once with --noise)")
     t.add_argument("--alpha", type=float, default=50.0, help="DART's α (tr Σ_α = α / T)")
@@ -90,6 +94,7 @@ def run(args) -> int:
     plan = Plan(protocol=args.protocol, preset=args.preset, variants=args.variants,
                 train_floors=args.train_floors, test_floors=args.test_floors,
                 train_seeds=args.train_seeds, trials=args.trials, episodes=args.episodes,
+                task_weights=args.task_weights,
                 dart_iterations=args.dart_iterations, alpha=args.alpha,
                 dart_epochs=args.dart_epochs, dagger_iterations=args.dagger_iterations,
                 dagger_runs=args.dagger_runs, noise=args.noise, appearance=args.appearance,

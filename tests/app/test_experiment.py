@@ -148,3 +148,23 @@ def test_a_run_written_before_steer_balance_existed_is_not_resumed_at_another_se
     _same_plan(Plan(steer_balance=0.0), tmp_path)
     assert json.loads((tmp_path / "plan.json").read_text())["steer_balance"] == 0.0
 
+
+def test_a_weighted_task_gets_more_demonstrations_in_every_dart_iteration_and_more_dagger_runs(tmp_path):
+    from app.experiment import Plan, dart_split, summarize_table, table_markdown
+
+    plan = Plan(episodes=3, dart_iterations=2, dagger_runs=2, task_weights={"to_hallway": 2})
+    others = {"traverse_hallway", "traverse_classroom", "to_classroom"}
+    assert [{t: n for t, n in k.items() if t in others} for k in dart_split(plan)] == \
+        [dict.fromkeys(others, 2), dict.fromkeys(others, 1)]  # 3 a task: 2, then 1
+    assert [k["to_hallway"] for k in dart_split(plan)] == [3, 3]  # 6 over the two
+    assert plan.dagger_runs_of("to_hallway") == 4 and plan.dagger_runs_of("to_classroom") == 2
+    assert [k["to_hallway"] for k in dart_split(Plan(episodes=3, dart_iterations=2))] == [2, 1]
+    md = table_markdown(summarize_table(plan, "floor3", ["floor1"], []))
+    assert "demonstrations and HG-DAgger runs weighted to_hallway × 2" in md
+    for weights, words in (({"fly": 2}, "fly=2"), ({"to_hallway": 0}, "to_hallway=0"),
+                           ({"to_hallway": 11}, "1 to 10")):
+        with pytest.raises(ValueError, match=words):
+            Plan(task_weights=weights)
+    bad = smil_here("experiment", "table2", "--task-weights", "to_hallway", "--data", str(tmp_path / "d"),
+                    "--out", str(tmp_path / "o"), check=False)
+    assert bad.returncode == 2 and "expected TASK=N" in bad.stderr

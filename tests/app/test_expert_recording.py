@@ -82,7 +82,8 @@ def test_a_demonstration_with_a_clutter_seed_drives_among_the_rearranged_clutter
     assert any(a.jpeg != b.jpeg for a, b in zip(own[2][:n], moved[2][:n]))
 
     data = DataDir(tmp_path / "collected")  # j-th episodes of every task share an arrangement
-    collect_episodes(data, [load_map("floor3")], 2, ["traverse_hallway", "to_hallway"],
+    collect_episodes(data, [load_map("floor3")], {"traverse_hallway": 1, "to_hallway": 3},
+                     ["traverse_hallway", "to_hallway"],
                      noise_settings((0.0, 0.0)), seed=40, size=(32, 24), clutter="full")
     seen = {}
     for ep in data.catalog.episodes():
@@ -91,10 +92,24 @@ def test_a_demonstration_with_a_clutter_seed_drives_among_the_rearranged_clutter
             seen[(ep.task, int(extra["seed"]))] = (extra["clutter"], extra["clutter_doors"],
                                                    extra["clutter_full"])
     assert seen == {("traverse_hallway", 40): ("40", "true", "true"),
-                    ("traverse_hallway", 41): ("41", "true", "true"),
                     ("to_hallway", 3040): ("40", "true", "true"),
-                    ("to_hallway", 3041): ("41", "true", "true")}
+                    ("to_hallway", 3041): ("41", "true", "true"),
+                    ("to_hallway", 3042): ("42", "true", "true")}  # a count for each task
     # random moves the loose obstacles only
     assert "clutter_full" not in moved[1].extra and "clutter_doors" not in moved[1].extra
     assert Demo("to_hallway", 1, clutter=Arrangement.of_kind(3, "pillars")).extra() == \
         {"seed": "1", "clutter": "3", "clutter_pillars": "true"}  # added pillars are said too
+
+
+def test_runs_are_spread_over_the_floors_with_a_count_for_each_task():
+    """What collection and HG-DAgger's runs under watch both drive (`--task-weights`)."""
+    from app.collection import spread_runs
+
+    runs = spread_runs(2, {"traverse_hallway": 1, "to_hallway": 3}, ["traverse_hallway", "to_hallway"],
+                       seed=40, clutter="random")
+    assert [[(d.task, d.seed) for d in floor] for floor in runs] == [
+        [("traverse_hallway", 40), ("to_hallway", 3040), ("to_hallway", 3042)],
+        [("to_hallway", 3041)]]
+    assert [d.clutter for d in runs[0]] == [Arrangement.of_kind(40, "random")] * 2 + \
+        [Arrangement.of_kind(41, "random")]  # the j-th run on a floor: arrangement j
+    assert [len(f) for f in spread_runs(3, 2, ["to_classroom", "to_hallway"], 0, "fixed")] == [2, 2, 0]
