@@ -414,14 +414,18 @@ def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials:
 
 def _plan_clauses(plan: dict) -> list[str]:
     """What the table's sentence says of a plan that is not the preset's."""
-    members, size = plan.get("members", 1), plan.get("input_size")
-    weights = ", ".join(f"{t} × {w}" for t, w in plan.get("task_weights", {}).items())
-    return [text for text, said in (
-        (f"each training an ensemble of {members} networks trained apart, their commands averaged",
-         members > 1),
-        (f"the networks' input {size[0]} × {size[1]}" if size else "", size),
-        (f"the {plan.get('backbone')} backbone", plan.get("backbone")),
-        (f"demonstrations and HG-DAgger runs weighted {weights}", weights)) if said]
+    clauses = []
+    if (members := plan.get("members", 1)) > 1:
+        clauses.append(f"each training an ensemble of {members} networks trained apart, their "
+                       "commands averaged")
+    if size := plan.get("input_size"):
+        clauses.append(f"the networks' input {size[0]} × {size[1]}")
+    if backbone := plan.get("backbone"):
+        clauses.append(f"the {backbone} backbone")
+    if weights := plan.get("task_weights"):
+        clauses.append("demonstrations and HG-DAgger runs weighted "
+                       + ", ".join(f"{t} × {w}" for t, w in weights.items()))
+    return clauses
 
 
 def table_markdown(table: dict) -> str:
