@@ -83,6 +83,7 @@ class Plan:
     epochs: int | None = None
     flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
     steer_balance: float = TrainConfig.steer_balance  # turns drawn more often (trainer/sampler.py)
+    crop_shift_x: float = TrainConfig.crop_shift_x  # the training crop's sideways shift (trainer/config.py)
     ema: float = TrainConfig.ema  # weights' moving average, decay per step (0: off)
     members: int = TrainConfig.members  # networks averaged per training (trainer/ensemble.py)
     input_size: tuple[int, int] | None = None  # the networks' input (width, height); None: the preset's
@@ -93,6 +94,9 @@ class Plan:
     def __post_init__(self):
         if not 0 <= self.ema < 1:
             raise UsageError(f"--ema is a decay per step in [0, 1), got {self.ema}")
+        if not 0 <= self.crop_shift_x <= 0.5:
+            raise UsageError(f"--crop-shift-x is a fraction of the width in [0, 0.5], "
+                             f"got {self.crop_shift_x}")
         if not 1 <= self.members <= MAX_MEMBERS:
             raise UsageError(f"--members must be 1 to {MAX_MEMBERS}, got {self.members}")
         if self.input_size:
@@ -217,9 +221,9 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
 # each training has steps of its own (Plan.training_kind)
 SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "backbone")
 # Fields a plan file written before they existed lacks, with what such a run did then.
-BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed",
-                       "ema": 0.0, "starts": "table1", "members": 1, "input_size": None,
-                       "backbone": None, "task_weights": {}}
+BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "crop_shift_x": 0.08, "dagger_iterations": 0,
+                       "dagger_runs": 6, "clutter": "fixed", "ema": 0.0, "starts": "table1",
+                       "members": 1, "input_size": None, "backbone": None, "task_weights": {}}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -348,7 +352,8 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
     from trainer.ensemble import train_members
 
     cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed, flip_tasks=plan.flip_tasks,
-                      steer_balance=plan.steer_balance, ema=plan.ema, members=plan.members,
+                      steer_balance=plan.steer_balance, crop_shift_x=plan.crop_shift_x,
+                      ema=plan.ema, members=plan.members,
                       input_size=plan.input_size, backbone=plan.backbone)
     data = DataDir(data_dir)
     selection = Selection(maps=floor_names(spec))
@@ -422,6 +427,9 @@ def _plan_clauses(plan: dict) -> list[str]:
         clauses.append(f"the networks' input {size[0]} × {size[1]}")
     if backbone := plan.get("backbone"):
         clauses.append(f"the {backbone} backbone")
+    if (shift := plan.get("crop_shift_x", TrainConfig.crop_shift_x)) != TrainConfig.crop_shift_x:
+        clauses.append(f"the training crop shifted sideways by up to {100 * shift:.0f} %" if shift
+                       else "the training crop not shifted sideways")
     if weights := plan.get("task_weights"):
         clauses.append("demonstrations and HG-DAgger runs weighted "
                        + ", ".join(f"{t} × {w}" for t, w in weights.items()))

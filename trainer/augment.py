@@ -110,11 +110,11 @@ class Augmenter:
         return torch.randint(-limit, limit + 1, (n,), generator=self.gen, device=self.device)
 
     def geometry(self, task: torch.Tensor, height: int, width: int) -> Geometry:
-        """Draw a crop shifted by up to crop_shift of the size (whole pixels) and a flip
-        (probability 0.5, allowed tasks only) per sample."""
+        """Draw a crop shifted by up to crop_shift of the height and crop_shift_x of the
+        width (whole pixels) and a flip (probability 0.5, allowed tasks only) per sample."""
         b, dev = len(task), self.device
         flip = (torch.rand(b, generator=self.gen, device=dev) < 0.5) & self.flip_ok[task]
-        py, px = round(self.c.crop_shift * height), round(self.c.crop_shift * width)
+        py, px = round(self.c.crop_shift * height), round(self.c.crop_shift_x * width)
         rows = (torch.arange(height, device=dev).view(1, -1)
                 + self._shift(b, py).view(b, 1)).clamp_(0, height - 1)
         cols = (torch.arange(width, device=dev).view(1, -1)

@@ -53,7 +53,16 @@ class TrainConfig:
     contrast: tuple[float, float] = (0.6, 1.4)
     noise_std: float = 0.04
     pixel_dropout: float = 0.02
-    crop_shift: float = 0.08  # largest random shift of the crop, as a fraction of the size
+    crop_shift: float = 0.08  # largest random up or down shift of the crop, a fraction of the height
+    # Sideways, a shifted crop is the camera turned by a few degrees with the label kept:
+    # at 8 % of the width about 5°, an error the size of the expert's own steering (its
+    # std is 0.05 to 0.15). It slows the fit (two epochs on floor 3 fit none of the goal
+    # tasks' steering of their own training frames, R² about 0, against 0.36 and 0.17
+    # without any shift) but after four epochs the two fit alike, and driven on floor 1
+    # neither is ahead (docs/results.md, "A crop that keeps the heading"): kept at 8 %,
+    # the paper's random cropping as this trainer has always done it; 0 moves the crop up
+    # and down only.
+    crop_shift_x: float = 0.08  # largest random sideways shift, a fraction of the width
     # Colour: the simulator's floors and looks come in every hue, and with a few dozen
     # episodes a network learns which colours went with which task and place instead of
     # the geometry (docs/results.md, Table II's ablations: without it a smil trained on
@@ -94,6 +103,8 @@ class TrainConfig:
         out = {}
         for k, v in d.items():
             out[k] = tuple(v) if isinstance(v, list) else v
+        if "crop_shift" in out and "crop_shift_x" not in out:  # before the two were apart
+            out["crop_shift_x"] = out["crop_shift"]
         if out.get("optimizer") == "adam":  # what checkpoints before 2026-12-14 call AdamW
             out["optimizer"] = "adamw"
         return cls(**out)
@@ -148,6 +159,9 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
         raise ConfigError(f"members must be 1 to {MAX_MEMBERS}, got {cfg.members}")
     if not 0.0 <= cfg.steer_balance <= 2.0:
         raise ConfigError(f"steer_balance must be in [0, 2], got {cfg.steer_balance}")
+    if not (0.0 <= cfg.crop_shift <= 0.5 and 0.0 <= cfg.crop_shift_x <= 0.5):
+        raise ConfigError(f"crop shifts are fractions of the size in [0, 0.5], got "
+                          f"{cfg.crop_shift} and {cfg.crop_shift_x}")
     if not 0.0 < cfg.correction_weight <= 100.0:
         raise ConfigError(f"correction_weight must be in (0, 100], got {cfg.correction_weight}")
     bad = [t for t in cfg.flip_tasks if t not in TASKS]

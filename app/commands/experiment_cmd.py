@@ -68,6 +68,9 @@ def register(sub) -> None:
     t.add_argument("--steer-balance", type=float, metavar="S",
                    help="draw turning frames more often in training (as smil train; default: "
                         "the trainer's)")
+    t.add_argument("--crop-shift-x", type=float, metavar="F",
+                   help="the training crop's sideways shift, a fraction of the width (as smil "
+                        "train --crop-shift-x; default: the trainer's, 0.08)")
     t.add_argument("--ema", type=float, metavar="DECAY",
                    help="every training saves its weights' moving average (as smil train --ema)")
     t.add_argument("--members", type=positive_int, default=1, metavar="K",
@@ -102,6 +105,7 @@ def run(args) -> int:
                 epochs=args.epochs, flip_tasks=args.flip_tasks,
                 **({} if args.steer_balance is None else {"steer_balance": args.steer_balance}),
                 **({} if args.ema is None else {"ema": args.ema}),
+                **({} if args.crop_shift_x is None else {"crop_shift_x": args.crop_shift_x}),
                 members=args.members, input_size=args.input_size, backbone=args.backbone,
                 tasks=args.tasks or TASKS, size=args.size)
     table = run_table2(plan, args.data, args.out)

@@ -11,7 +11,7 @@ from tests.cli import smil_here
 
 # the networks small (32 x 24) where the collection's own (the preset's) need not be
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
-        "--input-size", "32x24",
+        "--input-size", "32x24", "--crop-shift-x", "0",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
         "--clutter", "random", "--starts", "spread",
         "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
@@ -104,7 +104,8 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert "collect" not in other.stderr.split("this run spent")[1]
     config = load_checkpoint(out / "checkpoints" / "smil-0-lite-48x36-x2.safetensors").config
     assert (config.members, config.input_size, config.backbone) == (2, (48, 36), "lite")
-    assert load_checkpoint(out / "checkpoints" / "smil-0-32x24.safetensors").config.members == 1
+    first_config = load_checkpoint(out / "checkpoints" / "smil-0-32x24.safetensors").config
+    assert first_config.members == 1 and first_config.crop_shift_x == 0.0  # the plan's crop
     assert (out / "steps" / "eval-smil-0-lite-48x36-x2-floor1.json").is_file()
     md = (out / "table2.md").read_text()
     assert "each training an ensemble of 2 networks" in md and "the networks' input 48 × 36" in md
@@ -133,20 +134,50 @@ def test_each_network_of_a_plan_has_steps_of_its_own():
         Plan(backbone="tiny")
 
 
+def _plan_written_without(path, name: str) -> None:
+    """A plan.json as a run from before the field `name` existed wrote it."""
+    import dataclasses
+
+    from app.experiment import Plan
+
+    old = json.loads(json.dumps(dataclasses.asdict(Plan())))
+    del old[name]
+    (path / "plan.json").write_text(json.dumps(old))
+
+
 def test_a_run_written_before_steer_balance_existed_is_not_resumed_at_another_setting(tmp_path):
     """Its trainings drew frames as recorded: resuming it at today's default would mix two
     recipes in one table; at --steer-balance 0 it is the same plan."""
-    import dataclasses
-
     from app.experiment import Plan, _same_plan
 
-    old = json.loads(json.dumps(dataclasses.asdict(Plan())))
-    del old["steer_balance"]
-    (tmp_path / "plan.json").write_text(json.dumps(old))
+    _plan_written_without(tmp_path, "steer_balance")
     with pytest.raises(ValueError, match="steer_balance"):
         _same_plan(Plan(), tmp_path)
     _same_plan(Plan(steer_balance=0.0), tmp_path)
     assert json.loads((tmp_path / "plan.json").read_text())["steer_balance"] == 0.0
+
+
+def test_a_run_written_before_the_crop_setting_existed_resumes_at_the_crop_it_trained_with(tmp_path):
+    from app.experiment import Plan, _same_plan
+
+    _plan_written_without(tmp_path, "crop_shift_x")
+    with pytest.raises(ValueError, match="crop_shift_x"):
+        _same_plan(Plan(crop_shift_x=0.0), tmp_path)
+    _same_plan(Plan(), tmp_path)  # its trainings shifted sideways by 8 %, today's default
+    assert json.loads((tmp_path / "plan.json").read_text())["crop_shift_x"] == 0.08
+
+
+def test_a_crop_kept_from_shifting_sideways_is_said_in_the_table_and_checked_before_anything_runs():
+    from app.experiment import Plan, summarize_table, table_markdown
+
+    def sentence(plan):
+        return table_markdown(summarize_table(plan, "floor3", ["floor1"], []))
+
+    assert "the training crop not shifted sideways" in sentence(Plan(crop_shift_x=0.0))
+    assert "shifted sideways by up to 4 %" in sentence(Plan(crop_shift_x=0.04))
+    assert "sideways" not in sentence(Plan())
+    with pytest.raises(ValueError, match="--crop-shift-x is a fraction of the width"):
+        Plan(crop_shift_x=0.7)
 
 
 def test_a_weighted_task_gets_more_demonstrations_in_every_dart_iteration_and_more_dagger_runs(tmp_path):

@@ -14,7 +14,8 @@ IDX = np.array([7, 2, 30, 2, 11, 0])  # unsorted, with a repeat: as balanced bat
 
 
 def _geometry(view):
-    cfg = tiny_config(crop_shift=0.25, flip_tasks=("traverse_hallway", "traverse_classroom"))
+    cfg = tiny_config(crop_shift=0.25, crop_shift_x=0.25,
+                      flip_tasks=("traverse_hallway", "traverse_classroom"))
     return Augmenter(cfg, CPU, seed=0).geometry(torch.tensor([0, 1, 0, 1, 0, 1]),
                                                 *view.images.shape[1:3])
 
@@ -39,7 +40,7 @@ def test_batches_from_the_memmap_keep_the_batch_order(tiny_view, monkeypatch):
 
 
 def test_a_batch_holds_its_frames_labels_and_mirrored_steering(tiny_view):
-    cfg = tiny_config(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.0, crop_shift=0.0,
+    cfg = tiny_config(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.0, crop_shift=0.0, crop_shift_x=0.0,
                       channel_shuffle=0.0, channel_gain=0.0,
                       flip_tasks=("traverse_hallway", "traverse_classroom", "to_classroom",
                                   "to_hallway"))

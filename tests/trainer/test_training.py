@@ -6,7 +6,7 @@ import torch
 
 from tests.trainer.conftest import tiny_config
 from trainer.augment import Augmenter, Geometry, gather_pixels, to_input
-from trainer.config import make_config
+from trainer.config import ConfigError, TrainConfig, make_config
 from trainer.models import build_model
 from trainer.sampler import BalancedBatches, ShuffledBatches
 from trainer.train import make_optimizer, make_schedule, train
@@ -62,7 +62,7 @@ def test_turns_are_drawn_more_often_with_steering_balance_and_tasks_stay_balance
 
 def _plain(**kw):
     """An augmenter that changes nothing but what the test turns on."""
-    base = dict(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.0, crop_shift=0.0,
+    base = dict(contrast=(1.0, 1.0), noise_std=0.0, pixel_dropout=0.0, crop_shift=0.0, crop_shift_x=0.0,
                 channel_shuffle=0.0, channel_gain=0.0)
     return Augmenter(tiny_config(**{**base, **kw}), torch.device("cpu"), seed=0)
 
@@ -112,18 +112,36 @@ def test_augmenter_flips_only_the_allowed_tasks():
         assert torch.allclose(x[i], want, atol=1e-6)
 
 
-def test_shift_crop_moves_each_image_by_whole_pixels_with_the_border_repeated():
-    aug = _plain(crop_shift=0.25, flip_tasks=())
-    images = _images(16, 8, 12)
-    x, _ = _augment(aug, images, torch.zeros(16, 2), torch.zeros(16, dtype=torch.long))
+def _crop_shifts(aug, n: int = 16) -> set[tuple[int, int]]:
+    """The (dy, dx) of each augmented image's window into its own border-repeated image
+    (an 8 x 12 image, shifts of up to 2 rows and 3 columns either way)."""
+    images = _images(n, 8, 12)
+    x, _ = _augment(aug, images, torch.zeros(n, 2), torch.zeros(n, dtype=torch.long))
     padded = torch.nn.functional.pad(to_input(images), (3, 3, 2, 2), mode="replicate")
     shifts = set()
-    for i in range(16):  # each output is some (dy, dx) window of its own padded image
-        found = [(dy, dx) for dy in range(5) for dx in range(7)
+    for i in range(n):
+        found = [(dy - 2, dx - 3) for dy in range(5) for dx in range(7)
                  if torch.allclose(x[i], padded[i, :, dy:dy + 8, dx:dx + 12], atol=1e-6)]
         assert found, f"image {i} is not a shifted window"
         shifts.add(found[0])
+    return shifts
+
+
+def test_shift_crop_moves_each_image_by_whole_pixels_with_the_border_repeated():
+    shifts = _crop_shifts(_plain(crop_shift=0.25, crop_shift_x=0.25, flip_tasks=()))
     assert len(shifts) > 4  # drawn per sample
+    assert any(dx for _, dx in shifts) and any(dy for dy, _ in shifts)
+
+
+def test_a_crop_without_sideways_shift_moves_up_and_down_only_so_the_heading_keeps_its_label():
+    shifts = _crop_shifts(_plain(crop_shift=0.25, crop_shift_x=0.0, flip_tasks=()), n=32)
+    assert {dx for _, dx in shifts} == {0} and len({dy for dy, _ in shifts}) > 2
+    assert TrainConfig.from_dict(tiny_config(crop_shift_x=0.0).to_dict()).crop_shift_x == 0.0
+    legacy = tiny_config(crop_shift=0.03).to_dict()
+    del legacy["crop_shift_x"]  # a checkpoint's config from before the two were apart
+    assert TrainConfig.from_dict(legacy).crop_shift_x == legacy["crop_shift"]
+    with pytest.raises(ConfigError, match="crop shifts"):
+        make_config(crop_shift_x=0.8)
 
 
 def test_contrast_and_noise_are_drawn_per_sample():
