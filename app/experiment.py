@@ -43,7 +43,7 @@ from pathlib import Path
 from errors import UsageError
 from sim.tasks import TASKS
 from sim.trials import cluster_interval, wilson
-from trainer.config import BACKBONES, MAX_MEMBERS, PRESETS, TrainConfig, check_input_size
+from trainer.config import BACKBONES, MAX_CROP_SHIFT, MAX_MEMBERS, PRESETS, TrainConfig, check_input_size
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -94,8 +94,8 @@ class Plan:
     def __post_init__(self):
         if not 0 <= self.ema < 1:
             raise UsageError(f"--ema is a decay per step in [0, 1), got {self.ema}")
-        if not 0 <= self.crop_shift_x <= 0.5:
-            raise UsageError(f"--crop-shift-x is a fraction of the width in [0, 0.5], "
+        if not 0 <= self.crop_shift_x <= MAX_CROP_SHIFT:
+            raise UsageError(f"--crop-shift-x is a fraction of the width in [0, {MAX_CROP_SHIFT}], "
                              f"got {self.crop_shift_x}")
         if not 1 <= self.members <= MAX_MEMBERS:
             raise UsageError(f"--members must be 1 to {MAX_MEMBERS}, got {self.members}")

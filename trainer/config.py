@@ -18,6 +18,7 @@ DEFAULT_FLIP_TASKS = ("traverse_hallway", "traverse_classroom")
 # on a 2-core CPU at 160 x 120, where "compact" trains an ensemble of three for half an hour.
 BACKBONES = ("compact", "lite", "resnet18")
 MAX_MEMBERS = 16  # networks in an ensemble (each a full training)
+MAX_CROP_SHIFT = 0.5  # of the size: a crop shifted further would be mostly repeated border
 MIN_INPUT, MAX_INPUT = 16, 1024  # pixels each way of the network's input
 
 
@@ -159,8 +160,8 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
         raise ConfigError(f"members must be 1 to {MAX_MEMBERS}, got {cfg.members}")
     if not 0.0 <= cfg.steer_balance <= 2.0:
         raise ConfigError(f"steer_balance must be in [0, 2], got {cfg.steer_balance}")
-    if not (0.0 <= cfg.crop_shift <= 0.5 and 0.0 <= cfg.crop_shift_x <= 0.5):
-        raise ConfigError(f"crop shifts are fractions of the size in [0, 0.5], got "
+    if not (0.0 <= cfg.crop_shift <= MAX_CROP_SHIFT and 0.0 <= cfg.crop_shift_x <= MAX_CROP_SHIFT):
+        raise ConfigError(f"crop shifts are fractions of the size in [0, {MAX_CROP_SHIFT}], got "
                           f"{cfg.crop_shift} and {cfg.crop_shift_x}")
     if not 0.0 < cfg.correction_weight <= 100.0:
         raise ConfigError(f"correction_weight must be in (0, 100], got {cfg.correction_weight}")

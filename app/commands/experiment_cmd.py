@@ -103,9 +103,9 @@ def run(args) -> int:
                 dagger_runs=args.dagger_runs, noise=args.noise, appearance=args.appearance,
                 clutter=args.clutter, starts=args.starts,
                 epochs=args.epochs, flip_tasks=args.flip_tasks,
-                **({} if args.steer_balance is None else {"steer_balance": args.steer_balance}),
-                **({} if args.ema is None else {"ema": args.ema}),
-                **({} if args.crop_shift_x is None else {"crop_shift_x": args.crop_shift_x}),
+                **{k: v for k, v in {"steer_balance": args.steer_balance, "ema": args.ema,
+                                     "crop_shift_x": args.crop_shift_x}.items()
+                   if v is not None},  # not given: the plan's default, the trainer's
                 members=args.members, input_size=args.input_size, backbone=args.backbone,
                 tasks=args.tasks or TASKS, size=args.size)
     table = run_table2(plan, args.data, args.out)
