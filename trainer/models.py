@@ -16,7 +16,6 @@ from pathlib import Path
 
 import torch
 import torch.nn as nn
-import torchvision
 
 from errors import UsageError
 from sim.tasks import ENVIRONMENTS, TASKS
@@ -64,6 +63,8 @@ class ResNet18Backbone(nn.Module):
 
     def __init__(self, pretrained: str | None = None):
         super().__init__()
+        import torchvision  # here, not at the top: it takes seconds to import and only this needs it
+
         net = torchvision.models.resnet18(weights=None)
         load_pretrained(net, pretrained)
         net.fc = nn.Identity()
@@ -80,6 +81,8 @@ def load_pretrained(net: nn.Module, pretrained: str | None) -> str:
         log.info("resnet18: random initialisation (no pretrained weights asked for)")
         return "random"
     if pretrained == "imagenet":
+        import torchvision
+
         weights = torchvision.models.ResNet18_Weights.IMAGENET1K_V1
         path = Path(torch.hub.get_dir()) / "checkpoints" / Path(weights.url).name
         if not path.exists():
