@@ -83,7 +83,11 @@ def test_dart_api_round_trip_and_a_noisy_expert_recording(live):
         assert c.get("/api/dart").json()["alpha"] == 2.0
         c.post("/api/mode", json={"mode": "expert"})
         eid = c.post("/api/recording/start").json()["episode_id"]
-        time.sleep(2.0)
+        # until 30 frames are in (1.5 s at 20 Hz; longer on a loaded machine), not a fixed sleep
+        deadline = time.monotonic() + 60
+        while (c.get("/api/status").json()["recording"] or {}).get("frames", 0) < 30:
+            assert time.monotonic() < deadline, "the expert's recording did not reach 30 frames"
+            time.sleep(0.1)
         c.post("/api/recording/stop")
         c.put("/api/dart", json={"enabled": False, "iteration": 0})
         c.post("/api/mode", json={"mode": "manual"})
