@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import shutil
 import time
 
 import pytest
@@ -204,8 +205,11 @@ def test_uploads_are_checked_before_they_are_listed(server, tmp_path, monkeypatc
     assert leftovers == []
 
 
-def test_an_eval_job_reports_the_success_table(server, trained):
+def test_an_eval_job_reports_the_success_table(server, trained, generated_floor_3):
     _, end = trained
+    maps = server.state.data.root / "maps"  # made once a session (tests/sim/test_floors.py
+    maps.mkdir(exist_ok=True)  # checks the making): the job finds it by its name
+    shutil.copy(generated_floor_3, maps / generated_floor_3.name)
     with server.client() as c:
         job = c.post("/api/jobs", json={"kind": "eval", "checkpoint_id": end["checkpoint_id"],
                                         "map": "floor1, generated:3", "trials": 1}).json()
@@ -224,7 +228,6 @@ def test_an_eval_job_reports_the_success_table(server, trained):
     assert all(row["ci95"][0] <= row["success_rate"] <= row["ci95"][1] for row in table.values())
     assert done["result"]["map"] == "floor1,generated:3"
     assert list(done["result"]["floors"]) == ["floor1", "generated:3"]
-    assert (server.state.data.root / "maps" / "gen-3.json").is_file()  # made, then kept
 
 
 def test_dart_estimate_is_a_job_shown_before_it_is_applied(server, trained):

@@ -75,7 +75,7 @@ def test_train_watch_the_curve_deploy_and_drive(page, server):
 
 
 def test_evaluate_a_checkpoint_on_test_floors_including_a_generated_one(page, server, generated_floor_3):
-    # made once a session (test_jobs' evaluation makes and keeps it in its own folder)
+    # made once a session (tests/sim/test_floors.py checks the making and keeping)
     maps = server.state.data.root / "maps"
     maps.mkdir(exist_ok=True)
     shutil.copy(generated_floor_3, maps / generated_floor_3.name)
