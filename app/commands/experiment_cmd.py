@@ -70,7 +70,9 @@ def register(sub) -> None:
                         "the trainer's)")
     t.add_argument("--crop-shift-x", type=float, metavar="F",
                    help="the training crop's sideways shift, a fraction of the width (as smil "
-                        "train --crop-shift-x; default: the trainer's, 0.08)")
+                        "train --crop-shift-x; default: the trainer's, 0.08) of the variants' "
+                        "trainings; the collection's own DART and HG-DAgger policies keep the "
+                        "trainer's")
     t.add_argument("--ema", type=float, metavar="DECAY",
                    help="every training saves its weights' moving average (as smil train --ema)")
     t.add_argument("--members", type=positive_int, default=1, metavar="K",
