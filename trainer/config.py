@@ -19,6 +19,7 @@ DEFAULT_FLIP_TASKS = ("traverse_hallway", "traverse_classroom")
 BACKBONES = ("compact", "lite", "resnet18")
 MAX_MEMBERS = 16  # networks in an ensemble (each a full training)
 MAX_CROP_SHIFT = 0.5  # of the size: a crop shifted further would be mostly repeated border
+MAX_STEER_WEIGHT = 100.0  # the steering's error at most this many times the throttle's
 MIN_INPUT, MAX_INPUT = 16, 1024  # pixels each way of the network's input
 
 
@@ -77,6 +78,12 @@ class TrainConfig:
     # smil's traverse_classroom went from 15 to 67 % and to_hallway from 0 to 29 % with it,
     # traverse_hallway from 91 to 79 % (docs/results.md, "Turning frames drawn more often").
     steer_balance: float = 1.0
+    # The steering's share of the action loss: its error counts this many times the
+    # throttle's. The expert's steering varies a quarter as much as its throttle (std 0.05
+    # to 0.15 against about 0.2), so with both counted alike (1, the paper's MSE) the loss
+    # is mostly throttle and a network can end near the mean steering. The losses shown
+    # (train and validation) stay the plain MSE, comparable with the mean's.
+    steer_weight: float = 1.0
     # The person's corrections of a deployed policy (storage/training_view.Selection picks
     # them): drawn this many times as often as a demonstration frame of the same task.
     correction_weight: float = 1.0
@@ -160,6 +167,8 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
         raise ConfigError(f"members must be 1 to {MAX_MEMBERS}, got {cfg.members}")
     if not 0.0 <= cfg.steer_balance <= 2.0:
         raise ConfigError(f"steer_balance must be in [0, 2], got {cfg.steer_balance}")
+    if not 0.0 < cfg.steer_weight <= MAX_STEER_WEIGHT:
+        raise ConfigError(f"steer_weight must be in (0, {MAX_STEER_WEIGHT}], got {cfg.steer_weight}")
     if not (0.0 <= cfg.crop_shift <= MAX_CROP_SHIFT and 0.0 <= cfg.crop_shift_x <= MAX_CROP_SHIFT):
         raise ConfigError(f"crop shifts are fractions of the size in [0, {MAX_CROP_SHIFT}], got "
                           f"{cfg.crop_shift} and {cfg.crop_shift_x}")

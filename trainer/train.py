@@ -82,8 +82,11 @@ def make_schedule(opt: torch.optim.Optimizer, c: TrainConfig):
 
 def losses(net: SmilNet, c: TrainConfig, x, task, actions, env):
     pred, env_logits = net(x, task)
-    action_loss = F.mse_loss(pred.float(), actions)
+    squared = (pred.float() - actions) ** 2
+    action_loss = squared.mean()  # the plain MSE: what is reported, comparable with the mean's
     loss = action_loss
+    if c.steer_weight != 1.0:  # the steering's error counted steer_weight times the throttle's
+        loss = (squared[:, 0] * c.steer_weight + squared[:, 1]).mean() / 2
     if env_logits is not None and c.env_loss_weight > 0:
         loss = loss + c.env_loss_weight * F.cross_entropy(env_logits.float(), env)
     return loss, action_loss, pred, env_logits

@@ -56,6 +56,9 @@ def register(sub) -> None:
     p.add_argument("--crop-shift-x", type=float, metavar="F",
                    help="shift the training crop sideways by up to F of the width (default "
                         "0.08; 0: up and down only, so the picture keeps the label's heading)")
+    p.add_argument("--steer-weight", type=float, metavar="W",
+                   help="count the steering's error W times the throttle's in the loss "
+                        "(default 1, the paper's MSE; the losses shown stay the plain MSE)")
     p.add_argument("--ema", type=float, metavar="DECAY",
                    help="save the weights' moving average over the steps, DECAY per step "
                         "(e.g. 0.995; default 0: the last step's weights)")
@@ -162,7 +165,7 @@ def train(args) -> int:
                       input_size=args.input_size,
                       flip_tasks=args.flip_tasks, steer_balance=args.steer_balance,
                       correction_weight=args.correction_weight, ema=args.ema,
-                      crop_shift_x=args.crop_shift_x,
+                      crop_shift_x=args.crop_shift_x, steer_weight=args.steer_weight,
                       members=args.members,
                       **({"channel_shuffle": 0.0, "channel_gain": 0.0} if args.no_colour else {}))
     ranks = distributed.from_env()

@@ -101,7 +101,7 @@ def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpo
     for task in TASKS:  # a short episode of each task (what is recorded is not the point here)
         record(DataDir(data), n=30, task=task)
     smil("train", "--data", str(data), "--max-steps", "1", "--flip-tasks", "all", "--no-colour",
-         "--members", "2", "--seed", "1", "--out", str(tmp_path / "a.ckpt"))
+         "--members", "2", "--seed", "1", "--steer-weight", "4", "--out", str(tmp_path / "a.ckpt"))
     smil("train", "--data", str(data), "--max-steps", "1", "--flip-tasks", "none",
          "--input-size", "48x36", "--backbone", "lite", "--out", str(tmp_path / "b.ckpt"))
     a, b = (load_checkpoint(tmp_path / n) for n in ("a.ckpt", "b.ckpt"))
@@ -110,6 +110,7 @@ def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpo
     assert b.config.flip_tasks == () and b.config.channel_shuffle > 0 and b.config.channel_gain > 0
     assert a.config.input_size == (80, 60) and b.config.input_size == (48, 36)  # the preset's, the asked
     assert (a.config.backbone, b.config.backbone) == ("compact", "lite")
+    assert (a.config.steer_weight, b.config.steer_weight) == (4.0, 1.0)  # the asked, the paper's MSE
     rt = PolicyRuntime.load(tmp_path / "b.ckpt")  # drives from a camera frame of any size
     assert (rt.width, rt.height) == (48, 36)
     assert -1 <= rt.act(0, rgb=np.zeros((120, 160, 3), np.uint8)).steering <= 1

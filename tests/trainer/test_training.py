@@ -220,6 +220,27 @@ def test_a_tiny_data_set_can_be_overfitted(tiny_view, tmp_path):
     assert mse < 0.1 * var, (mse, var)
 
 
+def test_a_steering_weight_counts_the_steering_error_more_and_the_loss_shown_stays_the_mse(tiny_view):
+    from trainer.train import losses
+
+    idx = tiny_view.train_indices[:32]
+    x = torch.from_numpy(np.ascontiguousarray(tiny_view.images[idx])).permute(0, 3, 1, 2).float() / 255
+    task = torch.from_numpy(tiny_view.task_index[idx])
+    actions = torch.from_numpy(tiny_view.actions[idx])
+    env = torch.from_numpy(tiny_view.environment_index[idx])
+    torch.manual_seed(0)
+    net = build_model(tiny_config("no_env")).eval()  # no dropout drawn, no environment loss
+    out = {w: losses(net, tiny_config("no_env", steer_weight=w), x, task, actions, env) for w in (1.0, 4.0)}
+    pred = out[1.0][2]
+    steer, throttle = (float(((pred[:, k] - actions[:, k]) ** 2).mean()) for k in (0, 1))
+    assert float(out[1.0][0]) == pytest.approx((steer + throttle) / 2, rel=1e-5)  # the paper's MSE
+    assert float(out[4.0][0]) == pytest.approx((4 * steer + throttle) / 2, rel=1e-5)
+    assert float(out[4.0][1]) == pytest.approx(float(out[1.0][1]), rel=1e-6)  # what is shown
+    for bad in (0.0, -1.0, 1000.0):
+        with pytest.raises(ConfigError, match="steer_weight"):
+            make_config(steer_weight=bad)
+
+
 def test_training_reports_events(tiny_view, tmp_path):
     events = []
     train(tiny_view, tiny_config(epochs=2), tmp_path / "e.ckpt", progress=False,
