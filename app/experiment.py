@@ -43,7 +43,15 @@ from pathlib import Path
 from errors import UsageError
 from sim.tasks import TASKS
 from sim.trials import cluster_interval, wilson
-from trainer.config import BACKBONES, MAX_CROP_SHIFT, MAX_MEMBERS, PRESETS, TrainConfig, check_input_size
+from trainer.config import (
+    BACKBONES,
+    MAX_CROP_SHIFT,
+    MAX_MEMBERS,
+    MAX_STEER_WEIGHT,
+    PRESETS,
+    TrainConfig,
+    check_input_size,
+)
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -84,6 +92,7 @@ class Plan:
     flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
     steer_balance: float = TrainConfig.steer_balance  # turns drawn more often (trainer/sampler.py)
     crop_shift_x: float = TrainConfig.crop_shift_x  # the training crop's sideways shift (trainer/config.py)
+    steer_weight: float = TrainConfig.steer_weight  # the steering's share of the loss (trainer/config.py)
     ema: float = TrainConfig.ema  # weights' moving average, decay per step (0: off)
     members: int = TrainConfig.members  # networks averaged per training (trainer/ensemble.py)
     input_size: tuple[int, int] | None = None  # the networks' input (width, height); None: the preset's
@@ -97,6 +106,9 @@ class Plan:
         if not 0 <= self.crop_shift_x <= MAX_CROP_SHIFT:
             raise UsageError(f"--crop-shift-x is a fraction of the width in [0, {MAX_CROP_SHIFT}], "
                              f"got {self.crop_shift_x}")
+        if not 0 < self.steer_weight <= MAX_STEER_WEIGHT:
+            raise UsageError(f"--steer-weight is a weight in (0, {MAX_STEER_WEIGHT}], "
+                             f"got {self.steer_weight}")
         if not 1 <= self.members <= MAX_MEMBERS:
             raise UsageError(f"--members must be 1 to {MAX_MEMBERS}, got {self.members}")
         if self.input_size:
@@ -221,9 +233,10 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
 # each training has steps of its own (Plan.training_kind)
 SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "backbone")
 # Fields a plan file written before they existed lacks, with what such a run did then.
-BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "crop_shift_x": 0.08, "dagger_iterations": 0,
-                       "dagger_runs": 6, "clutter": "fixed", "ema": 0.0, "starts": "table1",
-                       "members": 1, "input_size": None, "backbone": None, "task_weights": {}}
+BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "crop_shift_x": 0.08, "steer_weight": 1.0,
+                       "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed", "ema": 0.0,
+                       "starts": "table1", "members": 1, "input_size": None, "backbone": None,
+                       "task_weights": {}}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -353,6 +366,7 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
 
     cfg = make_config(variant, plan.preset, epochs=plan.epochs, seed=seed, flip_tasks=plan.flip_tasks,
                       steer_balance=plan.steer_balance, crop_shift_x=plan.crop_shift_x,
+                      steer_weight=plan.steer_weight,
                       ema=plan.ema, members=plan.members,
                       input_size=plan.input_size, backbone=plan.backbone)
     data = DataDir(data_dir)
@@ -430,6 +444,8 @@ def _plan_clauses(plan: dict) -> list[str]:
     if (shift := plan.get("crop_shift_x", TrainConfig.crop_shift_x)) != TrainConfig.crop_shift_x:
         clauses.append(f"the training crop shifted sideways by up to {100 * shift:.0f} %" if shift
                        else "the training crop not shifted sideways")
+    if (weight := plan.get("steer_weight", 1.0)) != 1.0:
+        clauses.append(f"the steering's error counted {weight:g} times the throttle's in the loss")
     if weights := plan.get("task_weights"):
         clauses.append("demonstrations and HG-DAgger runs weighted "
                        + ", ".join(f"{t} × {w}" for t, w in weights.items()))

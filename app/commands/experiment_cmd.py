@@ -73,6 +73,9 @@ def register(sub) -> None:
                         "train --crop-shift-x; default: the trainer's, 0.08) of the variants' "
                         "trainings; the collection's own DART and HG-DAgger policies keep the "
                         "trainer's")
+    t.add_argument("--steer-weight", type=float, metavar="W",
+                   help="the variants' trainings count the steering's error W times the "
+                        "throttle's (as smil train --steer-weight; default 1, the paper's MSE)")
     t.add_argument("--ema", type=float, metavar="DECAY",
                    help="every training saves its weights' moving average (as smil train --ema)")
     t.add_argument("--members", type=positive_int, default=1, metavar="K",
@@ -106,7 +109,8 @@ def run(args) -> int:
                 clutter=args.clutter, starts=args.starts,
                 epochs=args.epochs, flip_tasks=args.flip_tasks,
                 **{k: v for k, v in {"steer_balance": args.steer_balance, "ema": args.ema,
-                                     "crop_shift_x": args.crop_shift_x}.items()
+                                     "crop_shift_x": args.crop_shift_x,
+                                     "steer_weight": args.steer_weight}.items()
                    if v is not None},  # not given: the plan's default, the trainer's
                 members=args.members, input_size=args.input_size, backbone=args.backbone,
                 tasks=args.tasks or TASKS, size=args.size)

@@ -11,7 +11,7 @@ from tests.cli import smil_here
 
 # the networks small (32 x 24) where the collection's own (the preset's) need not be
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
-        "--input-size", "32x24", "--crop-shift-x", "0",
+        "--input-size", "32x24", "--crop-shift-x", "0", "--steer-weight", "2",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
         "--clutter", "random", "--starts", "spread",
         "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
@@ -106,6 +106,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert (config.members, config.input_size, config.backbone) == (2, (48, 36), "lite")
     first_config = load_checkpoint(out / "checkpoints" / "smil-0-32x24.safetensors").config
     assert first_config.members == 1 and first_config.crop_shift_x == 0.0  # the plan's crop
+    assert first_config.steer_weight == 2.0  # and loss
     assert (out / "steps" / "eval-smil-0-lite-48x36-x2-floor1.json").is_file()
     md = (out / "table2.md").read_text()
     assert "each training an ensemble of 2 networks" in md and "the networks' input 48 × 36" in md
@@ -178,6 +179,21 @@ def test_a_crop_kept_from_shifting_sideways_is_said_in_the_table_and_checked_bef
     assert "sideways" not in sentence(Plan())
     with pytest.raises(ValueError, match="--crop-shift-x is a fraction of the width"):
         Plan(crop_shift_x=0.7)
+
+
+def test_a_weighted_steering_is_said_in_the_table_checked_first_and_old_runs_resume_at_the_mse(tmp_path):
+    from app.experiment import Plan, _same_plan, summarize_table, table_markdown
+
+    md = table_markdown(summarize_table(Plan(steer_weight=4.0), "floor3", ["floor1"], []))
+    assert "the steering's error counted 4 times the throttle's in the loss" in md
+    assert "steering's error" not in table_markdown(summarize_table(Plan(), "floor3", ["floor1"], []))
+    with pytest.raises(ValueError, match="--steer-weight is a weight in"):
+        Plan(steer_weight=0.0)
+    _plan_written_without(tmp_path, "steer_weight")  # its trainings: the plain MSE
+    with pytest.raises(ValueError, match="steer_weight"):
+        _same_plan(Plan(steer_weight=4.0), tmp_path)
+    _same_plan(Plan(), tmp_path)
+    assert json.loads((tmp_path / "plan.json").read_text())["steer_weight"] == 1.0
 
 
 def test_a_weighted_task_gets_more_demonstrations_in_every_dart_iteration_and_more_dagger_runs(tmp_path):
