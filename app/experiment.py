@@ -444,7 +444,7 @@ def _plan_clauses(plan: dict) -> list[str]:
     if (shift := plan.get("crop_shift_x", TrainConfig.crop_shift_x)) != TrainConfig.crop_shift_x:
         clauses.append(f"the training crop shifted sideways by up to {100 * shift:.0f} %" if shift
                        else "the training crop not shifted sideways")
-    if (weight := plan.get("steer_weight", 1.0)) != 1.0:
+    if (weight := plan.get("steer_weight", TrainConfig.steer_weight)) != TrainConfig.steer_weight:
         clauses.append(f"the steering's error counted {weight:g} times the throttle's in the loss")
     if weights := plan.get("task_weights"):
         clauses.append("demonstrations and HG-DAgger runs weighted "

@@ -79,10 +79,12 @@ class TrainConfig:
     # traverse_hallway from 91 to 79 % (docs/results.md, "Turning frames drawn more often").
     steer_balance: float = 1.0
     # The steering's share of the action loss: its error counts this many times the
-    # throttle's. The expert's steering varies a quarter as much as its throttle (std 0.05
-    # to 0.15 against about 0.2), so with both counted alike (1, the paper's MSE) the loss
-    # is mostly throttle and a network can end near the mean steering. The losses shown
-    # (train and validation) stay the plain MSE, comparable with the mean's.
+    # throttle's. The expert's steering has a quarter of its throttle's variance (std 0.05
+    # to 0.15 by task), so with both counted alike (1, the paper's MSE) the loss is mostly
+    # throttle and a network can end near the mean steering. 4 drove floor 1's traverse
+    # classroom better in every paired training, the goal tasks no better (docs/results.md,
+    # "The steering's share of the loss"). The losses shown (train and validation) stay the
+    # plain MSE, comparable with the mean's.
     steer_weight: float = 1.0
     # The person's corrections of a deployed policy (storage/training_view.Selection picks
     # them): drawn this many times as often as a demonstration frame of the same task.
