@@ -82,7 +82,7 @@ class TrainConfig:
     # throttle's. The expert's steering has a quarter of its throttle's variance (std 0.05
     # to 0.15 by task), so with both counted alike (1, the paper's MSE) the loss is mostly
     # throttle and a network can end near the mean steering. 4 drove floor 1's traverse
-    # classroom better in every paired training, the goal tasks no better (docs/results.md,
+    # classroom better in five paired trainings of six, the goal tasks no better (docs/results.md,
     # "The steering's share of the loss"). The losses shown (train and validation) stay the
     # plain MSE, comparable with the mean's.
     steer_weight: float = 1.0
