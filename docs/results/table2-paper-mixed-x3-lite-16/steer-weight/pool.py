@@ -1,0 +1,34 @@
+"""Each training's floor-1 rates and the rates pooled by steering weight, with 95 % Wilson
+intervals, from this folder's smil-S-wW.eval.json (seeds 0 and 1 at weight 1 are session 21's
+../crop/eval-smil-{0,1}-x0.08.json, the same trainings), from the repository root:
+    python docs/results/table2-paper-mixed-x3-lite-16/steer-weight/pool.py
+"""
+
+import json
+import math
+from pathlib import Path
+
+HERE = Path(__file__).parent
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    p, d = k / n, 1 + z * z / n
+    centre, half = (p + z * z / (2 * n)) / d, z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+runs = {f.stem.removesuffix(".eval"): f for f in sorted(HERE.glob("smil-*-w*.eval.json"))}
+runs |= {f"smil-{s}-w1": HERE.parent / "crop" / f"eval-smil-{s}-x0.08.json" for s in (0, 1)}
+pooled: dict[str, list[dict]] = {}
+for name, path in sorted(runs.items()):
+    tasks = json.loads(path.read_text())["tasks"]
+    print(f"{name:12s}", " ".join(f"{100 * t['success_rate']:4.0f}" for t in tasks.values()))
+    pooled.setdefault(name.split("-w")[1], []).append(tasks)
+for weight, trainings in sorted(pooled.items(), key=lambda kv: float(kv[0])):
+    cells = []
+    for task in trainings[0]:
+        k = sum(round(t[task]["success_rate"] * t[task]["trials"]) for t in trainings)
+        n = sum(t[task]["trials"] for t in trainings)
+        lo, hi = wilson(k, n)
+        cells.append(f"{100 * k / n:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]")
+    print(f"weight {weight} ({len(trainings)} trainings):", " | ".join(cells))
