@@ -27,11 +27,19 @@ def catalog_url(request, tmp_path) -> str:
 
 
 @pytest.fixture(scope="session")
-def generated_floor_3(tmp_path_factory):
-    """generated:3's map file, made once a session (the expert drives it 80 times first):
-    copied into a data folder's maps/ where a test's point is not the making of it."""
+def put_generated_floor_3(tmp_path_factory):
+    """put(data_root): generated:3's map file, made once a session (the expert drives it 80
+    times first), copied into a data folder's maps/ where a test's point is not the making
+    of it (tests/sim/test_floors.py checks the making and keeping)."""
+    import shutil
+
     from sim.floors import parse_floor_spec
 
     cache = tmp_path_factory.mktemp("floors")
     parse_floor_spec("generated:3")[0].load(cache=cache)
-    return cache / "gen-3.json"
+
+    def put(data_root):
+        (data_root / "maps").mkdir(parents=True, exist_ok=True)
+        shutil.copy(cache / "gen-3.json", data_root / "maps" / "gen-3.json")
+
+    return put

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import os
 import pickle
-import shutil
 import time
 
 import pytest
@@ -205,11 +204,9 @@ def test_uploads_are_checked_before_they_are_listed(server, tmp_path, monkeypatc
     assert leftovers == []
 
 
-def test_an_eval_job_reports_the_success_table(server, trained, generated_floor_3):
+def test_an_eval_job_reports_the_success_table(server, trained, put_generated_floor_3):
     _, end = trained
-    maps = server.state.data.root / "maps"  # made once a session (tests/sim/test_floors.py
-    maps.mkdir(exist_ok=True)  # checks the making): the job finds it by its name
-    shutil.copy(generated_floor_3, maps / generated_floor_3.name)
+    put_generated_floor_3(server.state.data.root)  # the job finds it by its name
     with server.client() as c:
         job = c.post("/api/jobs", json={"kind": "eval", "checkpoint_id": end["checkpoint_id"],
                                         "map": "floor1, generated:3", "trials": 1}).json()

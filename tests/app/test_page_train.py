@@ -3,7 +3,6 @@ recorded set, watch its curve grow, deploy its checkpoint and see the robot driv
 
 from __future__ import annotations
 
-import shutil
 import time
 
 import pytest
@@ -74,11 +73,8 @@ def test_train_watch_the_curve_deploy_and_drive(page, server):
     assert server.status()["mode"] == "autonomous"
 
 
-def test_evaluate_a_checkpoint_on_test_floors_including_a_generated_one(page, server, generated_floor_3):
-    # made once a session (tests/sim/test_floors.py checks the making and keeping)
-    maps = server.state.data.root / "maps"
-    maps.mkdir(exist_ok=True)
-    shutil.copy(generated_floor_3, maps / generated_floor_3.name)
+def test_evaluate_a_checkpoint_on_test_floors_including_a_generated_one(page, server, put_generated_floor_3):
+    put_generated_floor_3(server.state.data.root)
     row = page.locator("#checkpoints-table tbody tr").first
     row.wait_for()
     page.locator("#c-eval-trials").fill("1")

@@ -1,7 +1,6 @@
 """Floor SPECs: names, files and generated:A-B; generated floors are made once and kept."""
 
 import json
-import shutil
 import subprocess
 import sys
 
@@ -54,10 +53,9 @@ def test_floors_not_yet_made_are_made_in_parallel_in_the_specs_order(tmp_path, m
     assert specs[2] == Floor(seed=4).load(cache=tmp_path)  # what the cache gives back
 
 
-def test_collect_spreads_episodes_over_the_floors(tmp_path, generated_floor_3):
+def test_collect_spreads_episodes_over_the_floors(tmp_path, put_generated_floor_3):
     data = tmp_path / "data"
-    (data / "maps").mkdir(parents=True)  # made once a session: making it is the tests above
-    shutil.copy(generated_floor_3, data / "maps" / "gen-3.json")
+    put_generated_floor_3(data)  # made once a session: making it is the tests above
     p = subprocess.run([sys.executable, "-m", "app.cli", "collect", "--floors", "floor3,generated:3",
                         "--episodes", "2", "--tasks", "to_hallway", "--size", "64x48",
                         "--data", str(data)], capture_output=True, text=True, timeout=300)

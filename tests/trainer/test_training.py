@@ -203,6 +203,13 @@ def test_paper_schedule_divides_the_rate_by_ten_every_five_epochs():
     assert rates[10] == pytest.approx(0.0001)
 
 
+def _frames(view, idx):
+    """A view's frames as the network takes them, with their task, label and environment."""
+    x = torch.from_numpy(np.ascontiguousarray(view.images[idx])).permute(0, 3, 1, 2).float() / 255
+    return (x, torch.from_numpy(view.task_index[idx]), torch.from_numpy(view.actions[idx]),
+            torch.from_numpy(view.environment_index[idx]))
+
+
 def test_a_tiny_data_set_can_be_overfitted(tiny_view, tmp_path):
     # frames drawn as recorded: the fit is measured over every frame alike (with turns drawn
     # more often, the straight frames are drawn up to 25 times less and fitted later)
@@ -210,11 +217,9 @@ def test_a_tiny_data_set_can_be_overfitted(tiny_view, tmp_path):
                       steer_balance=0.0)
     result = train(tiny_view, cfg, tmp_path / "over.ckpt", progress=False)
     net = result.model.eval()
-    idx = tiny_view.train_indices
-    x = torch.from_numpy(np.ascontiguousarray(tiny_view.images[idx])).permute(0, 3, 1, 2).float() / 255
+    x, task, target, _ = _frames(tiny_view, tiny_view.train_indices)
     with torch.no_grad():
-        pred, _ = net(x, torch.from_numpy(tiny_view.task_index[idx]))
-    target = torch.from_numpy(tiny_view.actions[idx])
+        pred, _ = net(x, task)
     mse = float(((pred - target) ** 2).mean())
     var = float(target.var(dim=0).mean())
     assert mse < 0.1 * var, (mse, var)
@@ -223,11 +228,7 @@ def test_a_tiny_data_set_can_be_overfitted(tiny_view, tmp_path):
 def test_a_steering_weight_counts_the_steering_error_more_and_the_loss_shown_stays_the_mse(tiny_view):
     from trainer.train import losses
 
-    idx = tiny_view.train_indices[:32]
-    x = torch.from_numpy(np.ascontiguousarray(tiny_view.images[idx])).permute(0, 3, 1, 2).float() / 255
-    task = torch.from_numpy(tiny_view.task_index[idx])
-    actions = torch.from_numpy(tiny_view.actions[idx])
-    env = torch.from_numpy(tiny_view.environment_index[idx])
+    x, task, actions, env = _frames(tiny_view, tiny_view.train_indices[:32])
     torch.manual_seed(0)
     net = build_model(tiny_config("no_env")).eval()  # no dropout drawn, no environment loss
     out = {w: losses(net, tiny_config("no_env", steer_weight=w), x, task, actions, env) for w in (1.0, 4.0)}

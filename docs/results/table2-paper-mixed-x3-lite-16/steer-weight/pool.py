@@ -1,20 +1,15 @@
 """Each training's floor-1 rates and the rates pooled by steering weight, with 95 % Wilson
 intervals, from this folder's smil-S-wW.eval.json (seeds 0 and 1 at weight 1 are session 21's
 ../crop/eval-smil-{0,1}-x0.08.json, the same trainings), from the repository root:
-    python docs/results/table2-paper-mixed-x3-lite-16/steer-weight/pool.py
+    PYTHONPATH=. .venv/bin/python docs/results/table2-paper-mixed-x3-lite-16/steer-weight/pool.py
 """
 
 import json
-import math
 from pathlib import Path
 
+from sim.trials import wilson
+
 HERE = Path(__file__).parent
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    p, d = k / n, 1 + z * z / n
-    centre, half = (p + z * z / (2 * n)) / d, z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 runs = {f.stem.removesuffix(".eval"): f for f in sorted(HERE.glob("smil-*-w*.eval.json"))}
