@@ -41,7 +41,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from errors import UsageError
-from sim.tasks import TASKS
+from sim.tasks import APPEARANCE, TASKS
 from sim.trials import cluster_interval, wilson
 from trainer.config import (
     BACKBONES,
@@ -85,7 +85,7 @@ class Plan:
     dagger_iterations: int = 0  # HG-DAgger iterations after the demonstrations
     dagger_runs: int = 6  # per task and HG-DAgger iteration
     noise: tuple[float, float] = (0.25, 0.05)  # executed-noise standard deviations
-    appearance: str = "random"
+    appearance: str = "random"  # of the demonstrations: fixed, random or wide (sim/appearance.py)
     clutter: str = "fixed"  # random: the training floors' loose obstacles rearranged (sim/clutter.py)
     starts: str = "table1"  # of the demos; spread, mixed: goal tasks near the goal (sim/spread_starts.py)
     epochs: int | None = None
@@ -101,6 +101,8 @@ class Plan:
     size: tuple[int, int] = (320, 240)
 
     def __post_init__(self):
+        if self.appearance not in APPEARANCE:
+            raise UsageError(f"--appearance must be one of {', '.join(APPEARANCE)}, got {self.appearance}")
         if not 0 <= self.ema < 1:
             raise UsageError(f"--ema is a decay per step in [0, 1), got {self.ema}")
         if not 0 <= self.crop_shift_x <= MAX_CROP_SHIFT:
@@ -431,9 +433,17 @@ def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials:
             "plan": asdict(plan)}
 
 
+# the demonstrations' looks where they are not the default's (a third of the materials recoloured)
+APPEARANCE_CLAUSES = {"fixed": "the demonstrations seen in the training floors' own looks",
+                      "wide": "every material of the training floors recoloured and repatterned "
+                              "in each demonstration"}
+
+
 def _plan_clauses(plan: dict) -> list[str]:
     """What the table's sentence says of a plan that is not the preset's."""
     clauses = []
+    if (appearance := plan.get("appearance", "random")) != "random":
+        clauses.append(APPEARANCE_CLAUSES[appearance])
     if (members := plan.get("members", 1)) > 1:
         clauses.append(f"each training an ensemble of {members} networks trained apart, their "
                        "commands averaged")

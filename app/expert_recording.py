@@ -24,7 +24,7 @@ import numpy as np
 import simplejpeg
 
 from app.dart_noise import DartNoiser, DartSettings
-from sim.appearance import randomized
+from sim.appearance import episode_look
 from sim.clutter import Arrangement
 from sim.env import VecEnv
 from sim.expert import make_expert
@@ -171,10 +171,11 @@ def _end_finished(data: DataDir, infos, live: list[int], slots: list, done: list
 def place(env: VecEnv, world: World, i: int, demo: Demo, appearance: str,
           pose: tuple[float, float, float] | None = None):
     """Robot i at the run's start (`pose`, else its Table I start), seeing the floor its
-    own way with random appearance, and its expert planned from there."""
+    own way unless the appearance is fixed, and its expert planned from there."""
     env.reset_one(i, demo.task, demo.seed, pose=pose)
-    if appearance == "random":
-        env.set_look(*randomized(world.spec, demo.seed), robot=i)
+    look = episode_look(world.spec, demo.seed, appearance)
+    if look is not None:
+        env.set_look(*look, robot=i)
     expert = make_expert(world, demo.task, demo.seed)
     expert.reset(tuple(float(v) for v in env.poses[i]))
     return expert

@@ -2,10 +2,12 @@
 doors, furniture, task rules untouched) seen with other materials, light, fog, colour
 grading and a camera mounted a little differently. Evaluation renders the floor as it is.
 
-Ranges: a third of the materials recoloured (hue anywhere, saturation and value moved)
-and half of those given another pattern; brightness 0.75 to 1.25, contrast 0.8 to 1.2,
-tint ±8 % per channel; the light from any direction; fog 0.03 to 0.12 per metre, its
-colour dark grey to light grey; camera height within ±3 cm and field of view within ±5°.
+Two ranges (`MATERIAL_RANGES`): "random" recolours a third of the materials (hue anywhere,
+saturation and value moved) and gives half of those another pattern; "wide" recolours
+every material and draws every pattern anew, so no texture or hue of the training floor
+is left to tell a hallway from a classroom. Both: brightness 0.75 to 1.25, contrast 0.8
+to 1.2, tint ±8 % per channel; the light from any direction; fog 0.03 to 0.12 per metre,
+its colour dark grey to light grey; camera height within ±3 cm and field of view within ±5°.
 """
 
 from __future__ import annotations
@@ -18,8 +20,26 @@ import numpy as np
 
 from sim.mapfile import PATTERNS, MapSpec, Material
 from sim.render import CAMERA_HEIGHT, HFOV, Look
+from sim.tasks import APPEARANCE
 
-SWAP_SHARE = 1 / 3
+
+@dataclasses.dataclass(frozen=True)
+class MaterialRange:
+    """How many of a floor's materials one episode's look changes."""
+
+    recolour_share: float  # of the materials, the share recoloured
+    repattern_share: float  # of those recoloured, the share given a pattern drawn anew
+
+
+# Why "wide": with "random" two thirds of floor 3's materials keep their own look in every
+# episode, and a network trained there reached floor 3 mirrored in its own materials but
+# not in floor 1's (docs/results.md, "Every material anew").
+MATERIAL_RANGES: dict[str, MaterialRange | None] = {
+    "fixed": None,  # the floor as its map file says
+    "random": MaterialRange(recolour_share=1 / 3, repattern_share=0.5),
+    "wide": MaterialRange(recolour_share=1.0, repattern_share=1.0),
+}
+assert tuple(MATERIAL_RANGES) == APPEARANCE  # sim.tasks names them
 
 
 def random_look(rng: np.random.Generator) -> Look:
@@ -35,11 +55,11 @@ def random_look(rng: np.random.Generator) -> Look:
                 tint=tuple(float(v) for v in rng.uniform(0.92, 1.08, 3)))
 
 
-def swap_materials(spec: MapSpec, rng: np.random.Generator) -> MapSpec:
+def swap_materials(spec: MapSpec, rng: np.random.Generator, span: MaterialRange) -> MapSpec:
     """The floor with some materials recoloured or repatterned (geometry untouched)."""
     materials = dict(spec.materials)
     for name in sorted(materials):
-        if rng.uniform() >= SWAP_SHARE:
+        if rng.uniform() >= span.recolour_share:
             continue
         old = materials[name]
         h, s, v = colorsys.rgb_to_hsv(*(c / 255 for c in old.color))
@@ -47,12 +67,24 @@ def swap_materials(spec: MapSpec, rng: np.random.Generator) -> MapSpec:
         s = float(np.clip(s + rng.uniform(-0.25, 0.25), 0, 1))
         v = float(np.clip(v + rng.uniform(-0.2, 0.2), 0.15, 1))
         color = tuple(int(round(255 * c)) for c in colorsys.hsv_to_rgb(h, s, v))
-        pattern = str(rng.choice(PATTERNS)) if rng.uniform() < 0.5 else old.pattern
+        # a share of 1 draws no number for the choice: "random"'s draws stay as they were
+        redraw = span.repattern_share >= 1 or rng.uniform() < span.repattern_share
+        pattern = str(rng.choice(PATTERNS)) if redraw else old.pattern
         materials[name] = Material(color, pattern)
     return dataclasses.replace(spec, materials=materials)
 
 
-def randomized(spec: MapSpec, seed: int) -> tuple[MapSpec, Look]:
+def randomized(spec: MapSpec, seed: int, appearance: str = "random") -> tuple[MapSpec, Look]:
     """The floor's appearance for one episode, from the episode's seed."""
+    span = MATERIAL_RANGES[appearance]
+    if span is None:
+        raise ValueError(f"appearance {appearance!r} keeps the floor's own look")
     rng = np.random.default_rng([seed, 0xA99E])
-    return swap_materials(spec, rng), random_look(rng)
+    return swap_materials(spec, rng, span), random_look(rng)
+
+
+def episode_look(spec: MapSpec, seed: int, appearance: str) -> tuple[MapSpec, Look] | None:
+    """What `appearance` gives one episode: None for "fixed" (the floor as it is)."""
+    if appearance not in MATERIAL_RANGES:
+        raise ValueError(f"appearance must be one of {', '.join(APPEARANCE)}, got {appearance!r}")
+    return None if MATERIAL_RANGES[appearance] is None else randomized(spec, seed, appearance)

@@ -41,6 +41,12 @@ STARTS: tuple[str, ...] = typing.get_args(Starts)
 Clutter = Literal["fixed", "random", "doors", "full", "pillars"]
 CLUTTER: tuple[str, ...] = typing.get_args(Clutter)
 
+# How collection sees the floor: as its map says, or each episode with other materials,
+# light, fog, colour and camera mounting, a third of the materials recoloured (random) or
+# every one (wide) (sim/appearance.py says how far); evaluation always sees the map's.
+Appearance = Literal["fixed", "random", "wide"]
+APPEARANCE: tuple[str, ...] = typing.get_args(Appearance)
+
 
 class UnknownTask(SmilError, ValueError):
     """A task name that is not one of TASKS."""

@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import sys
 
-from app.commands.common import add_clutter_arg, add_data_arg, image_size, noise_pair, positive_int, task_list
+from app.commands.common import (
+    APPEARANCE_HELP,
+    add_clutter_arg,
+    add_data_arg,
+    image_size,
+    noise_pair,
+    positive_int,
+    task_list,
+)
 from errors import UsageError
-from sim.tasks import STARTS, TASKS
+from sim.tasks import APPEARANCE, STARTS, TASKS
 
 # what `run` needs is imported there: `smil` builds every command's flags at each start
 
@@ -29,9 +37,7 @@ def register(sub) -> None:
     p.add_argument("--dart-iteration", type=int, metavar="K",
                    help="collect DART iteration K: with the Σ_α the catalog holds for it "
                         "(K = 0: no noise); every episode records K")
-    p.add_argument("--appearance", choices=("fixed", "random"), default="fixed",
-                   help="random: each episode sees the floor with other materials, light, fog, "
-                        "colour and camera mounting (sim/appearance.py); evaluation never does")
+    p.add_argument("--appearance", choices=APPEARANCE, default="fixed", help=APPEARANCE_HELP)
     add_clutter_arg(p)
     p.add_argument("--starts", choices=STARTS, default="table1",
                    help="table1: the map's starts (as evaluation uses); spread: the goal tasks "

@@ -92,6 +92,9 @@ def flip_list(text: str) -> tuple[str, ...]:
     return () if text.strip() == "none" else task_list(text)
 
 
+APPEARANCE_HELP = ("random: each episode sees the floor with other materials, light, fog, colour "
+                   "and camera mounting, a third of the materials recoloured; wide: every material "
+                   "recoloured and repatterned (sim/appearance.py); evaluation never does")
 FLIP_HELP = ("tasks whose training images are mirrored (steering negated): all, none or names "
              "by commas; default: the traverse tasks (trainer/config.py says why)")
 

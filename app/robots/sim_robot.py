@@ -6,23 +6,24 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Literal
 
 from app.robots.base import CameraFrame, Robot, RobotConfig
 from errors import UsageError
 from sim.actions import Action
-from sim.appearance import randomized
+from sim.appearance import episode_look
 from sim.env import SimEnv, as_world, start_pose
 from sim.mapfile import load_map
+from sim.tasks import APPEARANCE, Appearance
 from sim.world import World
 
 
 @dataclass(frozen=True)
 class SimConfig(RobotConfig):
     map: str = field(default="floor3", metadata={"help": "the map NAME or PATH driven on"})
-    appearance: Literal["fixed", "random"] = field(default="fixed", metadata={
+    appearance: Appearance = field(default="fixed", metadata={
         "help": "random gives every recording another look of the floor (materials, light, "
-                "fog, colour, camera mounting), for human driving"})
+                "fog, colour, camera mounting), for human driving; wide recolours every "
+                "material (sim/appearance.py)"})
 
 
 class SimRobot(Robot):
@@ -32,8 +33,8 @@ class SimRobot(Robot):
 
     def __init__(self, map_name: str = "floor3", width: int = 320, height: int = 240,
                  dt: float = 0.05, appearance: str = "fixed"):
-        if appearance not in ("fixed", "random"):
-            raise UsageError(f"appearance must be 'fixed' or 'random', got {appearance!r}")
+        if appearance not in APPEARANCE:
+            raise UsageError(f"appearance must be one of {', '.join(APPEARANCE)}, got {appearance!r}")
         self.appearance = appearance
         self.world: World = as_world(load_map(map_name))
         self._env = SimEnv(self.world, width, height, dt=dt)
@@ -79,10 +80,10 @@ class SimRobot(Robot):
         self.collisions = info.collisions
 
     def new_episode(self, seed: int) -> dict[str, str]:
-        """With appearance "random", every recording sees the floor anew (sim.appearance):
+        """Unless the appearance is fixed, every recording sees the floor anew (sim.appearance):
         other materials, light, fog, colour and camera mounting; the floor itself is the same."""
-        if self.appearance == "random":
-            look = randomized(self.world.spec, seed)
+        look = episode_look(self.world.spec, seed, self.appearance)
+        if look is not None:
             with self._lock:
                 self._env.set_look(*look)
         return {"appearance": self.appearance, "appearance_seed": str(seed)}

@@ -196,6 +196,19 @@ def test_a_weighted_steering_is_said_in_the_table_checked_first_and_old_runs_res
     assert json.loads((tmp_path / "plan.json").read_text())["steer_weight"] == 1.0
 
 
+def test_the_demonstrations_looks_are_said_in_the_table_where_they_are_not_random():
+    from app.experiment import Plan, summarize_table, table_markdown
+
+    def said(plan):
+        return table_markdown(summarize_table(plan, "floor3", ["floor1"], []))
+
+    assert "every material of the training floors recoloured and repatterned" in said(Plan(appearance="wide"))
+    assert "the training floors' own looks" in said(Plan(appearance="fixed"))
+    assert "recoloured" not in said(Plan()) and "own looks" not in said(Plan())
+    with pytest.raises(ValueError, match="fixed, random, wide"):
+        Plan(appearance="sometimes")
+
+
 def test_a_weighted_task_gets_more_demonstrations_in_every_dart_iteration_and_more_dagger_runs(tmp_path):
     from app.experiment import Plan, dart_split, summarize_table, table_markdown
 

@@ -43,15 +43,17 @@ def test_a_demonstration_is_the_same_alone_or_beside_others(tmp_path):
             assert fa[0].label != fa[0].executed  # the noise is executed, the label kept clean
 
 
-def test_random_appearance_changes_how_each_episode_looks_not_where_it_starts(tmp_path):
+def test_random_and_wide_appearance_change_how_each_episode_looks_not_where_it_starts(tmp_path):
     demos = [Demo("traverse_hallway", s) for s in (10, 11)]
     fixed = _record(tmp_path / "fixed", demos, (0.0, 0.0), "fixed", robots=2)
-    looks = _record(tmp_path / "random", demos, (0.0, 0.0), "random", robots=2)
-    for seed in (10, 11):
-        f0, r0 = fixed[seed][2][0], looks[seed][2][0]
-        assert f0.pose == r0.pose and f0.label == r0.label
-        a, b = (simplejpeg.decode_jpeg(f.jpeg).astype(float) for f in (f0, r0))
-        assert np.abs(a - b).mean() > 5  # other materials, light and colour
+    for appearance in ("random", "wide"):
+        looks = _record(tmp_path / appearance, demos, (0.0, 0.0), appearance, robots=2)
+        for seed in (10, 11):
+            f0, r0 = fixed[seed][2][0], looks[seed][2][0]
+            assert f0.pose == r0.pose and f0.label == r0.label
+            assert looks[seed][1].extra["appearance"] == appearance
+            a, b = (simplejpeg.decode_jpeg(f.jpeg).astype(float) for f in (f0, r0))
+            assert np.abs(a - b).mean() > 5  # other materials, light and colour
 
 
 def test_spread_starts_are_recorded_where_they_start_and_say_so(tmp_path):

@@ -22,6 +22,7 @@ def test_serve_flags_build_the_chosen_backends_config():
     args = _serve(["--robot", "create2", "--serial", "emulator", "--map", "floor1", "--width", "160"])
     assert robot_flags.robot_config(args) == Create2Config(serial="emulator", map="floor1", width=160)
     assert robot_flags.robot_config(_serve(["--appearance", "random"])) == SimConfig(appearance="random")
+    assert robot_flags.robot_config(_serve(["--appearance", "wide"])) == SimConfig(appearance="wide")
 
 
 def test_a_literal_field_refuses_other_values(capsys):
