@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from app.commands.common import (
-    APPEARANCE_HELP,
+    add_appearance_arg,
     add_clutter_arg,
     add_data_arg,
     image_size,
@@ -14,7 +14,7 @@ from app.commands.common import (
     task_list,
 )
 from errors import UsageError
-from sim.tasks import APPEARANCE, STARTS, TASKS
+from sim.tasks import STARTS, TASKS
 
 # what `run` needs is imported there: `smil` builds every command's flags at each start
 
@@ -37,7 +37,7 @@ def register(sub) -> None:
     p.add_argument("--dart-iteration", type=int, metavar="K",
                    help="collect DART iteration K: with the Σ_α the catalog holds for it "
                         "(K = 0: no noise); every episode records K")
-    p.add_argument("--appearance", choices=APPEARANCE, default="fixed", help=APPEARANCE_HELP)
+    add_appearance_arg(p)
     add_clutter_arg(p)
     p.add_argument("--starts", choices=STARTS, default="table1",
                    help="table1: the map's starts (as evaluation uses); spread: the goal tasks "

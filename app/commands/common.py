@@ -31,6 +31,18 @@ def add_clutter_arg(p: argparse.ArgumentParser, help: str = CLUTTER_HELP) -> Non
     p.add_argument("--clutter", choices=CLUTTER, default="fixed", help=help)
 
 
+APPEARANCE_HELP = ("random: each episode sees the floor with other materials, light, fog, colour "
+                   "and camera mounting, a third of the materials recoloured; wide: every material "
+                   "recoloured and repatterned (sim/appearance.py); evaluation never does")
+
+
+def add_appearance_arg(p: argparse.ArgumentParser, default: str = "fixed") -> None:
+    """`--appearance fixed|random|wide`, as every command that collects takes it."""
+    from sim.tasks import APPEARANCE
+
+    p.add_argument("--appearance", choices=APPEARANCE, default=default, help=APPEARANCE_HELP)
+
+
 def _int_at_least(least: int, what: str):
     def parse(text: str) -> int:
         try:
@@ -92,9 +104,6 @@ def flip_list(text: str) -> tuple[str, ...]:
     return () if text.strip() == "none" else task_list(text)
 
 
-APPEARANCE_HELP = ("random: each episode sees the floor with other materials, light, fog, colour "
-                   "and camera mounting, a third of the materials recoloured; wide: every material "
-                   "recoloured and repatterned (sim/appearance.py); evaluation never does")
 FLIP_HELP = ("tasks whose training images are mirrored (steering negated): all, none or names "
              "by commas; default: the traverse tasks (trainer/config.py says why)")
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 
 from app.commands.common import (
-    APPEARANCE_HELP,
+    add_appearance_arg,
     add_clutter_arg,
     add_data_arg,
     image_size,
@@ -18,7 +18,6 @@ from app.commands.common import (
     task_list,
 )
 from errors import UsageError
-from sim.tasks import APPEARANCE
 
 
 def register(sub) -> None:
@@ -40,7 +39,7 @@ def register(sub) -> None:
                    help="executed noise of iteration 0's demonstrations (as smil collect)")
     p.add_argument("--correction-weight", type=float, default=1.0, metavar="W",
                    help="draw correction frames W times as often as demonstrations")
-    p.add_argument("--appearance", choices=APPEARANCE, default="fixed", help=APPEARANCE_HELP)
+    add_appearance_arg(p)
     add_clutter_arg(p, "random: demonstrations and the policy's runs among rearranged clutter "
                        "(as smil collect)")
     p.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH",

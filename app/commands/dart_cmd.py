@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from app.commands.common import (
-    APPEARANCE_HELP,
+    add_appearance_arg,
     add_clutter_arg,
     add_data_arg,
     image_size,
@@ -21,7 +21,6 @@ from app.commands.common import (
 )
 from app.dart_noise import MAX_ALPHA
 from errors import UsageError
-from sim.tasks import APPEARANCE
 
 
 def register(sub) -> None:
@@ -37,7 +36,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH",
                    help="the camera's recorded size (as smil collect)")
-    p.add_argument("--appearance", choices=APPEARANCE, default="fixed", help=APPEARANCE_HELP)
+    add_appearance_arg(p)
     add_clutter_arg(p, "random: the loose obstacles rearranged for each group of episodes (as smil collect)")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     add_data_arg(p)

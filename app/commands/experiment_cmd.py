@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 from app.commands.common import (
-    APPEARANCE_HELP,
     FLIP_HELP,
+    add_appearance_arg,
     add_clutter_arg,
     flip_list,
     image_size,
@@ -18,7 +18,6 @@ from app.commands.common import (
     task_list,
     task_weights,
 )
-from sim.tasks import APPEARANCE
 
 
 def register(sub) -> None:
@@ -58,7 +57,7 @@ def register(sub) -> None:
                    help="policy runs per task in each HG-DAgger iteration")
     t.add_argument("--noise", type=noise_pair, default=(0.25, 0.05), metavar="STEER[,THROTTLE]",
                    help="fixed executed noise, with --dart-iterations 0 only")
-    t.add_argument("--appearance", choices=APPEARANCE, default="random", help=APPEARANCE_HELP)
+    add_appearance_arg(t, "random")
     add_clutter_arg(t)
     t.add_argument("--starts", choices=STARTS, default="table1",
                    help="where the demonstrations start (as smil collect): table1, spread the "
