@@ -41,7 +41,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from errors import UsageError
-from sim.tasks import APPEARANCE, TASKS
+from sim.tasks import TASKS, check_appearance
 from sim.trials import cluster_interval, wilson
 from trainer.config import (
     BACKBONES,
@@ -101,8 +101,7 @@ class Plan:
     size: tuple[int, int] = (320, 240)
 
     def __post_init__(self):
-        if self.appearance not in APPEARANCE:
-            raise UsageError(f"--appearance must be one of {', '.join(APPEARANCE)}, got {self.appearance}")
+        check_appearance(self.appearance, "--appearance")
         if not 0 <= self.ema < 1:
             raise UsageError(f"--ema is a decay per step in [0, 1), got {self.ema}")
         if not 0 <= self.crop_shift_x <= MAX_CROP_SHIFT:

@@ -20,7 +20,7 @@ import numpy as np
 
 from sim.mapfile import PATTERNS, MapSpec, Material
 from sim.render import CAMERA_HEIGHT, HFOV, Look
-from sim.tasks import APPEARANCE
+from sim.tasks import APPEARANCE, check_appearance
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,6 +85,6 @@ def randomized(spec: MapSpec, seed: int, appearance: str = "random") -> tuple[Ma
 
 def episode_look(spec: MapSpec, seed: int, appearance: str) -> tuple[MapSpec, Look] | None:
     """What `appearance` gives one episode: None for "fixed" (the floor as it is)."""
-    if appearance not in MATERIAL_RANGES:
-        raise ValueError(f"appearance must be one of {', '.join(APPEARANCE)}, got {appearance!r}")
-    return None if MATERIAL_RANGES[appearance] is None else randomized(spec, seed, appearance)
+    if MATERIAL_RANGES[check_appearance(appearance)] is None:
+        return None
+    return randomized(spec, seed, appearance)

@@ -58,3 +58,15 @@ def task_index(name: str) -> int:
         return TASK_INDEX[name]
     except KeyError:
         raise UnknownTask(f"unknown task {name!r}; expected one of {', '.join(TASKS)}") from None
+
+
+class UnknownAppearance(SmilError, ValueError):
+    """An appearance name that is not one of APPEARANCE."""
+
+
+def check_appearance(name: str, flag: str = "appearance") -> Appearance:
+    """`name` if it is one of APPEARANCE; UnknownAppearance naming the valid ones (and the
+    `flag` it came from) otherwise."""
+    if name not in APPEARANCE:
+        raise UnknownAppearance(f"{flag} must be one of {', '.join(APPEARANCE)}, got {name!r}")
+    return name

@@ -8,12 +8,11 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from app.robots.base import CameraFrame, Robot, RobotConfig
-from errors import UsageError
 from sim.actions import Action
 from sim.appearance import episode_look
 from sim.env import SimEnv, as_world, start_pose
 from sim.mapfile import load_map
-from sim.tasks import APPEARANCE, Appearance
+from sim.tasks import Appearance, check_appearance
 from sim.world import World
 
 
@@ -33,9 +32,7 @@ class SimRobot(Robot):
 
     def __init__(self, map_name: str = "floor3", width: int = 320, height: int = 240,
                  dt: float = 0.05, appearance: str = "fixed"):
-        if appearance not in APPEARANCE:
-            raise UsageError(f"appearance must be one of {', '.join(APPEARANCE)}, got {appearance!r}")
-        self.appearance = appearance
+        self.appearance = check_appearance(appearance)
         self.world: World = as_world(load_map(map_name))
         self._env = SimEnv(self.world, width, height, dt=dt)
         self._lock = threading.Lock()  # the loop steps it, the API may reset it

@@ -61,3 +61,14 @@ def test_capabilities_are_the_backends_own():
     assert ROBOTS["create2"].world is None and not ROBOTS["create2"].can_reset
     with pytest.raises(TypeError, match="no robot backend takes a RobotConfig"):
         build_robot(RobotConfig(), dt=0.05)
+
+
+def test_an_unknown_appearance_is_refused_by_each_way_in_with_the_names_it_takes():
+    from app.experiment import Plan
+    from app.robots.sim_robot import SimRobot
+    from errors import SmilError
+
+    with pytest.raises(SmilError, match=r"^appearance must be one of fixed, random, wide, got 'often'"):
+        SimRobot(width=64, height=48, appearance="often")  # a config built by code, not flags
+    with pytest.raises(SmilError, match=r"^--appearance must be one of fixed, random, wide"):
+        Plan(appearance="often")  # or a plan.json edited by hand
