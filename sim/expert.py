@@ -212,15 +212,8 @@ class ToClassroomExpert(Expert):
 
     def _inside(self, room: Region, index: int) -> np.ndarray:
         """Goal cells: in the room, about a metre past the door."""
-        (ax, ay), (bx, by) = room.door.start, room.door.end
-        cx, cy = room.door.center
-        nx, ny = -(by - ay), bx - ax
-        n = math.hypot(nx, ny)
-        px = sum(p[0] for p in room.polygon) / len(room.polygon)
-        py = sum(p[1] for p in room.polygon) / len(room.polygon)
-        sign = 1.0 if (px - cx) * nx + (py - cy) * ny > 0 else -1.0
-        tx, ty = cx + sign * nx / n * 1.0, cy + sign * ny / n * 1.0
-        return self._disk(tx, ty, 0.5) & (self.grid.region == index)
+        (cx, cy), (nx, ny) = room.door.center, room.door_inward()
+        return self._disk(cx + nx * 1.0, cy + ny * 1.0, 0.5) & (self.grid.region == index)
 
 
 class ToHallwayExpert(Expert):

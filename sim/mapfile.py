@@ -68,6 +68,17 @@ class Region:
     floor: str
     door: Door | None = None
 
+    def door_inward(self) -> tuple[float, float]:
+        """Unit normal of the door's line that points into the region (towards the mean of
+        its vertices)."""
+        (ax, ay), (bx, by) = self.door.start, self.door.end
+        w = math.hypot(bx - ax, by - ay)
+        nx, ny = -(by - ay) / w, (bx - ax) / w
+        cx, cy = self.door.center
+        px = sum(p[0] for p in self.polygon) / len(self.polygon)
+        py = sum(p[1] for p in self.polygon) / len(self.polygon)
+        return (nx, ny) if (px - cx) * nx + (py - cy) * ny > 0 else (-nx, -ny)
+
 
 @dataclass(frozen=True)
 class Box:

@@ -131,16 +131,9 @@ class PassNearestClassrooms(Rule):
 
 def _door_frame(room: Region):
     """Door centre, unit tangent, unit normal pointing out of the room, half width."""
-    (ax, ay), (bx, by) = room.door.start, room.door.end
-    cx, cy = (ax + bx) / 2, (ay + by) / 2
-    w = math.hypot(bx - ax, by - ay)
-    tx, ty = (bx - ax) / w, (by - ay) / w
-    nx, ny = ty, -tx
-    px = sum(p[0] for p in room.polygon) / len(room.polygon)
-    py = sum(p[1] for p in room.polygon) / len(room.polygon)
-    if (px - cx) * nx + (py - cy) * ny > 0:  # normal points into the room: flip it
-        nx, ny = -nx, -ny
-    return cx, cy, tx, ty, nx, ny, w / 2
+    cx, cy = room.door.center
+    nx, ny = room.door_inward()
+    return cx, cy, -ny, nx, -nx, -ny, room.door.width / 2
 
 
 @dataclass(frozen=True)
