@@ -5,12 +5,12 @@ intervals, from this folder's smil-S-wW.eval.json (seeds 0 and 1 at weight 1 are
 """
 
 import json
+import sys
 from pathlib import Path
 
-from sim.trials import wilson
-
 HERE = Path(__file__).parent
-
+sys.path.insert(0, str(HERE.parent))
+from pooled import pooled_cells  # noqa: E402
 
 runs = {f.stem.removesuffix(".eval"): f for f in sorted(HERE.glob("smil-*-w*.eval.json"))}
 runs |= {f"smil-{s}-w1": HERE.parent / "crop" / f"eval-smil-{s}-x0.08.json" for s in (0, 1)}
@@ -20,10 +20,4 @@ for name, path in sorted(runs.items()):
     print(f"{name:12s}", " ".join(f"{100 * t['success_rate']:4.0f}" for t in tasks.values()))
     pooled.setdefault(name.split("-w")[1], []).append(tasks)
 for weight, trainings in sorted(pooled.items(), key=lambda kv: float(kv[0])):
-    cells = []
-    for task in trainings[0]:
-        k = sum(round(t[task]["success_rate"] * t[task]["trials"]) for t in trainings)
-        n = sum(t[task]["trials"] for t in trainings)
-        lo, hi = wilson(k, n)
-        cells.append(f"{100 * k / n:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]")
-    print(f"weight {weight} ({len(trainings)} trainings):", " | ".join(cells))
+    print(f"weight {weight} ({len(trainings)} trainings):", " | ".join(pooled_cells(trainings)))

@@ -6,11 +6,12 @@ repository root:
 """
 
 import json
+import sys
 from pathlib import Path
 
-from sim.trials import wilson
-
 HERE = Path(__file__).parent
+sys.path.insert(0, str(HERE.parent))
+from pooled import pooled_cells  # noqa: E402
 
 pooled: dict[str, list[dict]] = {}
 for path in sorted(HERE.glob("*-[0-9].eval.json")):
@@ -19,10 +20,4 @@ for path in sorted(HERE.glob("*-[0-9].eval.json")):
     print(f"{name:20s}", " ".join(f"{100 * t['success_rate']:4.0f}" for t in tasks.values()))
     pooled.setdefault(name.rsplit("-", 1)[0], []).append(tasks)
 for recipe, trainings in sorted(pooled.items()):
-    cells = []
-    for task in trainings[0]:
-        k = sum(round(t[task]["success_rate"] * t[task]["trials"]) for t in trainings)
-        n = sum(t[task]["trials"] for t in trainings)
-        lo, hi = wilson(k, n)
-        cells.append(f"{100 * k / n:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]")
-    print(f"{recipe} ({len(trainings)} trainings):", " | ".join(cells))
+    print(f"{recipe} ({len(trainings)} trainings):", " | ".join(pooled_cells(trainings)))
