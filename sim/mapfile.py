@@ -70,9 +70,11 @@ class Region:
 
     def door_inward(self) -> tuple[float, float]:
         """Unit normal of the door's line that points into the region (towards the mean of
-        its vertices)."""
+        its vertices). Only for a region with a door (a classroom)."""
+        if self.door is None:
+            raise ValueError(f"region {self.id!r} has no door")
         (ax, ay), (bx, by) = self.door.start, self.door.end
-        w = math.hypot(bx - ax, by - ay)
+        w = self.door.width
         nx, ny = -(by - ay) / w, (bx - ax) / w
         cx, cy = self.door.center
         px = sum(p[0] for p in self.polygon) / len(self.polygon)

@@ -7,6 +7,7 @@ import pytest
 
 from sim.mapfile import Box, Cylinder, MapError, load_map, parse_map
 from sim.tasks import TASKS
+from sim.world import World
 from tests.sim import maps
 
 
@@ -110,3 +111,19 @@ def test_start_poses_and_doors_are_usable():
         if r.door:
             assert 0.9 <= r.door.width <= 2.0
     assert all(math.isfinite(v) for poses in m.starts.values() for p in poses for v in p)
+
+
+def test_a_classroom_door_normal_points_into_the_room_and_a_hallway_has_none():
+    m = load_map("floor1")
+    world = World(m)
+    for r in m.regions:
+        if r.door is None:
+            with pytest.raises(ValueError, match="has no door"):
+                r.door_inward()
+            continue
+        nx, ny = r.door_inward()
+        assert math.isclose(math.hypot(nx, ny), 1.0)
+        cx, cy = r.door.center
+        # half a metre in from the door is in the room; half a metre out is not
+        assert world.region_at(cx + 0.5 * nx, cy + 0.5 * ny) is r
+        assert world.region_at(cx - 0.5 * nx, cy - 0.5 * ny) is not r
