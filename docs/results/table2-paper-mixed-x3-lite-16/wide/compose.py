@@ -9,8 +9,6 @@ would have trained it: K networks of one config, their clipped commands averaged
 import sys
 from dataclasses import replace
 
-import torch
-
 from trainer.checkpoint import load_checkpoint, save_checkpoint
 from trainer.models import EnsembleNet
 
@@ -22,11 +20,12 @@ def compose(out: str, paths: list[str]) -> None:
         if replace(c.config, seed=config.seed) != config or c.config.members != 1:
             sys.exit(f"{p}: not a single network of {paths[0]}'s config")
     net = EnsembleNet(replace(config, members=len(loaded)))
-    with torch.no_grad():
-        for member, c in zip(net.members, loaded):
-            member.load_state_dict(c.state_dict)
+    for member, c in zip(net.members, loaded):
+        member.load_state_dict(c.state_dict)
     metrics = {"composed_from": paths, "members": [c.metrics for c in loaded]}
-    save_checkpoint(out, net, metrics, loaded[0].dataset_hash, loaded[0].trained_tasks)
+    # what every member can drive, as trainer.ensemble's own ensembles record
+    tasks = [t for t in loaded[0].trained_tasks if all(t in c.trained_tasks for c in loaded)]
+    save_checkpoint(out, net, metrics, loaded[0].dataset_hash, tasks)
     print(f"{out}: {len(loaded)} members")
 
 
