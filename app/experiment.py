@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -85,7 +86,9 @@ class Plan:
     dagger_iterations: int = 0  # HG-DAgger iterations after the demonstrations
     dagger_runs: int = 6  # per task and HG-DAgger iteration
     noise: tuple[float, float] = (0.25, 0.05)  # executed-noise standard deviations
-    appearance: str = "random"  # of the demonstrations: fixed, random or wide (sim/appearance.py)
+    # of the demonstrations: fixed, random or wide (sim/appearance.py); several, comma-separated:
+    # the whole collection once in each, apart, then pooled for the variants' trainings
+    appearance: str = "random"
     clutter: str = "fixed"  # random: the training floors' loose obstacles rearranged (sim/clutter.py)
     starts: str = "table1"  # of the demos; spread, mixed: goal tasks near the goal (sim/spread_starts.py)
     epochs: int | None = None
@@ -101,7 +104,10 @@ class Plan:
     size: tuple[int, int] = (320, 240)
 
     def __post_init__(self):
-        check_appearance(self.appearance, "--appearance")
+        for name in self.appearances:
+            check_appearance(name, "--appearance")
+        if len(set(self.appearances)) < len(self.appearances):
+            raise UsageError(f"--appearance names a look twice: {self.appearance}")
         if not 0 <= self.ema < 1:
             raise UsageError(f"--ema is a decay per step in [0, 1), got {self.ema}")
         if not 0 <= self.crop_shift_x <= MAX_CROP_SHIFT:
@@ -125,6 +131,10 @@ class Plan:
             raise UsageError(f"{self.dart_iterations} DART iterations need at least "
                              f"{self.dart_iterations + 1} episodes per task (two in the first, "
                              f"whose held-out episode gives Σ̂), got {self.episodes}")
+
+    @property
+    def appearances(self) -> tuple[str, ...]:
+        return tuple(self.appearance.split(","))
 
     @property
     def floors(self) -> tuple[str, str]:
@@ -192,6 +202,10 @@ class Steps:
 def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     from sim.floors import parse_floor_spec
 
+    if len(plan.appearances) > 1 and os.environ.get("SMIL_DATABASE_URL"):
+        # each look's collection is a data folder with a catalog of its own, then pooled
+        raise UsageError("several --appearance looks need a catalog per collection: run "
+                         "without SMIL_DATABASE_URL (the catalogs are SQLite files in --data)")
     _same_plan(plan, out)
     train_spec, test_spec = plan.floors
     test_floors = parse_floor_spec(test_spec)
@@ -260,14 +274,41 @@ def _same_plan(plan: Plan, out: Path) -> None:
 
 def _collect_steps(plan: Plan, data_dir: Path, spec: str, out: Path, log):
     """(name, fn) of the collection's steps: one per DART iteration, or one fixed-noise one;
-    then one per HG-DAgger iteration."""
+    then one per HG-DAgger iteration. With several appearances, that whole collection once
+    in each, in a data folder of its own inside `data_dir` (its own DART noise, its own
+    HG-DAgger policies; the same seeds, so the same starts seen in other looks), then a
+    `pool` step that makes `data_dir` hold them all for the variants' trainings."""
+    if len(plan.appearances) == 1:
+        yield from _one_collection(plan, data_dir, spec, out, "", log)
+        return
+    for look in plan.appearances:
+        for name, fn in _one_collection(replace(plan, appearance=look), data_dir / look, spec,
+                                        out, f"{look}-", log):
+            yield name, lambda fn=fn, look=look: fn() | {"appearance": look}
+    yield "pool", lambda: _pool(data_dir, [data_dir / look for look in plan.appearances], log)
+
+
+def _one_collection(plan: Plan, data_dir: Path, spec: str, out: Path, prefix: str, log):
     if plan.dart_iterations == 0:
-        yield "collect", lambda: _collect_fixed(plan, data_dir, spec, log)
+        yield f"collect-{prefix}".rstrip("-"), lambda: _collect_fixed(plan, data_dir, spec, log)
     else:
         for k, n in enumerate(dart_split(plan)):
-            yield f"collect-{k}", lambda k=k, n=n: _collect_dart(plan, data_dir, spec, out, k, n, log)
+            yield f"collect-{prefix}{k}", lambda k=k, n=n: _collect_dart(plan, data_dir, spec, out,
+                                                                          k, n, log)
     for k in range(1, plan.dagger_iterations + 1):
-        yield f"dagger-{k}", lambda k=k: _collect_corrections(plan, data_dir, spec, out, k, log)
+        yield f"dagger-{prefix}{k}", lambda k=k: _collect_corrections(plan, data_dir, spec, out,
+                                                                       k, prefix, log)
+
+
+def _pool(data_dir: Path, sources: list[Path], log) -> dict:
+    from storage.datadir import DataDir
+
+    rebuilt = DataDir(data_dir).pool_from([DataDir(s) for s in sources])
+    kept = len(DataDir(data_dir).catalog.episodes(deleted=False))
+    print(f"table2: pooled {kept} episodes of {', '.join(s.name for s in sources)} "
+          f"({rebuilt.episodes - kept} set aside)", file=log)
+    return {"pooled": [s.name for s in sources], "episodes": kept,
+            "set_aside": rebuilt.episodes - kept, "skipped": rebuilt.skipped}
 
 
 def dart_split(plan: Plan) -> list[dict[str, int]]:
@@ -317,7 +358,8 @@ def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
 DAGGER_SEED = 1_000_000  # iteration k's starts: DAGGER_SEED + 100_000 k (none of DART's)
 
 
-def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, log) -> dict:
+def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, prefix: str,
+                         log) -> dict:
     """HG-DAgger iteration k: a smil policy trained on everything so far drives under the
     expert's watch. Episodes a cut-short attempt at k left are set aside first."""
     from app.checkpoints import checkpoint_path, new_id, register_checkpoint
@@ -327,17 +369,17 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
 
     data = DataDir(data_dir)
     kept = {e for j in range(1, k)
-            for e in json.loads((out / "steps" / f"dagger-{j}.json").read_text())["episode_ids"]}
+            for e in json.loads((out / "steps" / f"dagger-{prefix}{j}.json").read_text())["episode_ids"]}
     set_aside(data, [e.id for e in data.catalog.episodes() if e.mode == "autonomous" and e.id not in kept],
               f"DAgger {k}", log)
     checkpoint_id = new_id(f"table2-dagger{k}")
     path = checkpoint_path(data, checkpoint_id)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # one network of the preset's whatever --members, --input-size and --backbone say: the
-    # collection, and so every variant's and ensemble's demonstrations, stay those of the
-    # plan without them
-    metrics = _train(replace(plan, input_size=None, members=1, backbone=None), data_dir, spec,
-                     "smil", 0, path)["metrics"]
+    # one network of the preset's, flipping what the trainer flips, whatever --members,
+    # --input-size, --backbone and --flip-tasks say: the collection, and so every variant's
+    # and ensemble's demonstrations, stay those of the plan without them
+    metrics = _train(replace(plan, input_size=None, members=1, backbone=None, flip_tasks=None),
+                     data_dir, spec, "smil", 0, path)["metrics"]
     register_checkpoint(data, path, "trained", checkpoint_id)
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1,
                         episodes={t: plan.dagger_runs_of(t) for t in TASKS},
@@ -441,8 +483,13 @@ APPEARANCE_CLAUSES = {"fixed": "the demonstrations seen in the training floors' 
 def _plan_clauses(plan: dict) -> list[str]:
     """What the table's sentence says of a plan that is not the preset's."""
     clauses = []
-    if (appearance := plan.get("appearance", "random")) != "random":
-        clauses.append(APPEARANCE_CLAUSES[appearance])
+    looks = plan.get("appearance", "random").split(",")
+    if len(looks) > 1:
+        clauses.append(f"the whole collection made once in each look of {', '.join(looks)} "
+                       "(random: a third of the materials recoloured; wide: every one) and "
+                       "pooled")
+    elif looks != ["random"]:
+        clauses.append(APPEARANCE_CLAUSES[looks[0]])
     if (members := plan.get("members", 1)) > 1:
         clauses.append(f"each training an ensemble of {members} networks trained apart, their "
                        "commands averaged")
@@ -476,7 +523,8 @@ def table_markdown(table: dict) -> str:
     seeds = [f"- {v}: " + "; ".join(f"seed {s} " + " / ".join(f"{100 * r:.0f}" for r in rates.values())
                                    + " %" for s, rates in by_seed.items())
              for v, by_seed in table.get("per_train_seed", {}).items() if len(by_seed) > 1]
-    corrections = [f"- DAgger {c['iteration']}: {c['episodes']} runs, {c['interventions']} interventions "
+    corrections = [f"- DAgger {c['iteration']}" + (f" ({c['appearance']})" if "appearance" in c else "")
+                   + f": {c['episodes']} runs, {c['interventions']} interventions "
                    f"({c['interventions_per_minute'] or 0:.1f} a minute), autonomy {c['autonomy'] or 0:.0%}"
                    for c in table.get("collection", []) if "interventions" in c]
     notes = "".join(f"\n{title}\n\n" + "\n".join(lines) + "\n" for title, lines in (

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from errors import SmilError
 from storage.catalog import Catalog, NotFound, database_url
-from storage.edits import Change, Edits, load_edits, save_edits
+from storage.edits import Change, Edits, load_edits, save_edits, sidecar_path
 from storage.mcap_file import EpisodeFile
 from storage.models import DartIteration, Episode, utcnow
 from storage.reader import EpisodeFileError, EpisodeReader, Frame
@@ -238,6 +238,31 @@ class DataDir:
                 episodes=[r.id for r in rows if r.dart_iteration == k]))
             added += 1
         return Rebuilt(len(rows), skipped, added)
+
+    def pool_from(self, sources: list[DataDir]) -> Rebuilt:
+        """Make this folder's episodes those of `sources` and rebuild the catalog from them.
+        The recordings are hard-linked (copied where no link can be made: another file
+        system), their edits copied, so an episode set aside there is set aside here. A file
+        already here from an earlier pooling is kept, so pooling again finishes the job; one
+        of the same name that differs is an error, never a silent pick."""
+        for source in sources:
+            for path in sorted(source.episodes_dir.glob("*.mcap")):
+                dest = self.episodes_dir / path.name
+                if dest.exists():
+                    if dest.stat().st_size != path.stat().st_size:
+                        raise SmilError(f"{path.name} of {source.root} differs from the one in "
+                                        f"{self.root}: two recordings of one name")
+                else:
+                    try:
+                        dest.hardlink_to(path)
+                    except OSError:
+                        shutil.copy2(path, dest)
+                edits = sidecar_path(path)
+                if edits.exists():
+                    shutil.copy2(edits, sidecar_path(dest))
+                else:  # restored there since an earlier pooling
+                    sidecar_path(dest).unlink(missing_ok=True)
+        return self.rebuild_catalog()
 
     def export(self, episode_id: str, out: Path) -> Path:
         """A new MCAP file holding the used frames with the edits applied."""

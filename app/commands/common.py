@@ -43,6 +43,13 @@ def add_appearance_arg(p: argparse.ArgumentParser, default: str = "fixed") -> No
     p.add_argument("--appearance", choices=APPEARANCE, default=default, help=APPEARANCE_HELP)
 
 
+def appearance_list(text: str) -> str:
+    """Looks of sim/appearance.py separated by commas (an argparse type), kept as one string."""
+    from sim.tasks import APPEARANCE
+
+    return ",".join(names_from(APPEARANCE, "appearance")(text))
+
+
 def _int_at_least(least: int, what: str):
     def parse(text: str) -> int:
         try:

@@ -6,9 +6,10 @@ import json
 from pathlib import Path
 
 from app.commands.common import (
+    APPEARANCE_HELP,
     FLIP_HELP,
-    add_appearance_arg,
     add_clutter_arg,
+    appearance_list,
     flip_list,
     image_size,
     names_from,
@@ -57,7 +58,9 @@ def register(sub) -> None:
                    help="policy runs per task in each HG-DAgger iteration")
     t.add_argument("--noise", type=noise_pair, default=(0.25, 0.05), metavar="STEER[,THROTTLE]",
                    help="fixed executed noise, with --dart-iterations 0 only")
-    add_appearance_arg(t, "random")
+    t.add_argument("--appearance", type=appearance_list, default="random", metavar="LOOK[,LOOK]",
+                   help=APPEARANCE_HELP + "; several, comma-separated (random,wide): the whole "
+                   "collection once in each, apart, pooled for the variants' trainings")
     add_clutter_arg(t)
     t.add_argument("--starts", choices=STARTS, default="table1",
                    help="where the demonstrations start (as smil collect): table1, spread the "
@@ -65,7 +68,9 @@ def register(sub) -> None:
                         "each); evaluation and "
                         "HG-DAgger's runs always start at Table I's starts")
     t.add_argument("--epochs", type=positive_int, help="instead of the preset's")
-    t.add_argument("--flip-tasks", type=flip_list, metavar="TASKS", help=FLIP_HELP)
+    t.add_argument("--flip-tasks", type=flip_list, metavar="TASKS",
+                   help=FLIP_HELP + " (the variants' trainings; the collection's own HG-DAgger "
+                   "policies flip what the trainer flips)")
     t.add_argument("--steer-balance", type=float, metavar="S",
                    help="draw turning frames more often in training (as smil train; default: "
                         "the trainer's)")

@@ -13,7 +13,7 @@ from tests.cli import smil_here
 TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--input-size", "32x24", "--crop-shift-x", "0", "--steer-weight", "2",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
-        "--clutter", "random", "--starts", "spread",
+        "--clutter", "random", "--starts", "spread", "--flip-tasks", "all",
         "--dagger-iterations", "1", "--dagger-runs", "1", "--size", "64x48"]
 
 
@@ -22,10 +22,12 @@ def smil(*args):
 
 
 def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
+    from sim.tasks import TASKS
     from storage.datadir import DataDir
     from storage.reader import EpisodeReader
     from tests.storage.helpers import record
     from trainer.checkpoint import load_checkpoint
+    from trainer.config import DEFAULT_FLIP_TASKS
 
     data, out = tmp_path / "data", tmp_path / "out"
     leftover = record(DataDir(data), n=10)  # a collection that was cut short
@@ -73,7 +75,9 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
         assert r.meta.extra["clutter"] and r.meta.extra["checkpoint"] == corrected["checkpoint_id"]
     [row] = DataDir(data).catalog.dagger_iterations()  # what the page's DART panel shows
     assert row.iteration == 1 and row.checkpoint_id == corrected["checkpoint_id"]
-    assert DataDir(data).catalog.checkpoint(row.checkpoint_id) is not None
+    policy = DataDir(data).catalog.checkpoint(row.checkpoint_id)
+    # the collection's own policy flips what the trainer flips, whatever the variants do
+    assert load_checkpoint(data / policy.path).config.flip_tasks == DEFAULT_FLIP_TASKS
     assert "DAgger 1: 4 runs" in (out / "table2.md").read_text()
 
     # as if it was stopped while the policy drove under watch, and again while evaluating:
@@ -107,6 +111,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     first_config = load_checkpoint(out / "checkpoints" / "smil-0-32x24.safetensors").config
     assert first_config.members == 1 and first_config.crop_shift_x == 0.0  # the plan's crop
     assert first_config.steer_weight == 2.0  # and loss
+    assert first_config.flip_tasks == TASKS  # and mirrored images
     assert (out / "steps" / "eval-smil-0-lite-48x36-x2-floor1.json").is_file()
     md = (out / "table2.md").read_text()
     assert "each training an ensemble of 2 networks" in md and "the networks' input 48 × 36" in md
@@ -228,3 +233,63 @@ def test_a_weighted_task_gets_more_demonstrations_in_every_dart_iteration_and_mo
     bad = smil_here("experiment", "table2", "--task-weights", "to_hallway", "--data", str(tmp_path / "d"),
                     "--out", str(tmp_path / "o"), check=False)
     assert bad.returncode == 2 and "expected TASK=N" in bad.stderr
+
+
+
+# one fixed-noise collection a look, the least that shows each look collected apart,
+# pooled, and resumed (HG-DAgger's steps of a look are named as its collection's)
+LOOKS = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "1",
+         "--input-size", "32x24", "--dart-iterations", "0", "--epochs", "1", "--tasks", "to_hallway",
+         "--size", "64x48", "--appearance", "fixed,wide"]
+
+
+def test_several_looks_are_collected_apart_then_pooled_for_every_variant(tmp_path, monkeypatch):
+    from app.experiment import Plan, _collect_steps, run_table2
+    from storage.datadir import DataDir
+    from storage.reader import EpisodeReader
+
+    data, out = tmp_path / "data", tmp_path / "out"
+    p = smil("experiment", "table2", *LOOKS, "--data", str(data), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert sorted(f.stem for f in (out / "steps").iterdir()) == [
+        "collect-fixed", "collect-wide", "eval-smil-0-32x24-floor1", "pool", "train-smil-0-32x24"]
+    kept = {}
+    for look in ("fixed", "wide"):  # each look a collection of its own
+        folder = DataDir(data / look)
+        kept[look] = {e.id for e in folder.catalog.episodes(deleted=False)}
+        assert len(kept[look]) == 4  # a demonstration a task
+        for e in folder.catalog.episodes():
+            with EpisodeReader(folder.root / e.file) as r:
+                assert r.meta.extra["appearance"] == look
+    assert {e.id for e in DataDir(data).catalog.episodes(deleted=False)} == kept["fixed"] | kept["wide"]
+    table = json.loads((out / "table2.json").read_text())
+    assert [c.get("appearance") for c in table["collection"]] == ["fixed", "wide", None]
+    assert table["collection"][-1] == {"pooled": ["fixed", "wide"], "episodes": 8, "set_aside": 0,
+                                       "skipped": []}
+    assert "made once in each look of fixed, wide" in (out / "table2.md").read_text()
+
+    # stopped while the wide look was collected: that attempt is set aside in its folder,
+    # collected again, and the pool follows; the fixed look's step stands
+    (out / "steps" / "collect-wide.json").unlink()
+    (out / "steps" / "pool.json").unlink()
+    again = smil("experiment", "table2", *LOOKS, "--data", str(data), "--out", str(out))
+    assert again.returncode == 0, again.stderr
+    assert "table2: 4 episodes of an unfinished collection set aside" in again.stderr
+    spent = again.stderr.split("this run spent")[1].split(";")[0]
+    assert spent.startswith(" collect") and "pool" in spent and "train" not in spent
+    wide = {e.id for e in DataDir(data / "wide").catalog.episodes(deleted=False)}
+    assert len(wide) == 4 and not wide & kept["wide"]
+    pooled = DataDir(data).catalog
+    assert {e.id for e in pooled.episodes(deleted=False)} == kept["fixed"] | wide
+    assert all(pooled.episode(e).deleted for e in kept["wide"])  # restorable, never trained on
+
+    # with HG-DAgger, each look's iterations are steps of its own, read back by their names
+    names = [n for n, _ in _collect_steps(Plan(appearance="random,wide", dart_iterations=2,
+                                               dagger_iterations=2), data, "floor3", out, None)]
+    assert names == ["collect-random-0", "collect-random-1", "dagger-random-1", "dagger-random-2",
+                     "collect-wide-0", "collect-wide-1", "dagger-wide-1", "dagger-wide-2", "pool"]
+    with pytest.raises(ValueError, match="twice"):
+        Plan(appearance="wide,wide")
+    monkeypatch.setenv("SMIL_DATABASE_URL", "sqlite:///" + str(tmp_path / "shared.db"))
+    with pytest.raises(ValueError, match="a catalog per collection"):
+        run_table2(Plan(appearance="random,wide"), data, tmp_path / "other")
