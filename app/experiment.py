@@ -25,6 +25,12 @@ variant then learns from the same demonstrations and corrections. Off by default
 paper's collection; on the paper protocol it was the only way of collecting that reached a
 goal on the floor never seen (docs/results.md, "The same label budget").
 
+`--appearance random,wide` makes the whole collection (DART and HG-DAgger) once in each
+look, each in a data folder of its own inside `--data`, then pools them (`pool`): on the
+paper protocol, the two looks together were the first collection whose smil ensemble
+drove floor 1 at the paper's rates on every task (docs/results.md, "Both collections at
+once"), where either alone left a goal task far below.
+
 `--task-weights TASK=N` gives a task N times the demonstrations (in every DART iteration)
 and N times the HG-DAgger runs of the others: more of a task the policy fails at, its
 first runs those it would have had anyway (the same seeds).
@@ -502,6 +508,11 @@ def _plan_clauses(plan: dict) -> list[str]:
                        else "the training crop not shifted sideways")
     if (weight := plan.get("steer_weight", TrainConfig.steer_weight)) != TrainConfig.steer_weight:
         clauses.append(f"the steering's error counted {weight:g} times the throttle's in the loss")
+    if (flip := plan.get("flip_tasks")) is not None:  # None: the trainer's default
+        flip = tuple(flip)
+        clauses.append("every task's training images mirrored" if flip == TASKS else
+                       f"the training images of {', '.join(flip)} mirrored" if flip else
+                       "no training image mirrored")
     if weights := plan.get("task_weights"):
         clauses.append("demonstrations and HG-DAgger runs weighted "
                        + ", ".join(f"{t} × {w}" for t, w in weights.items()))

@@ -210,6 +210,13 @@ def test_the_demonstrations_looks_are_said_in_the_table_where_they_are_not_rando
     assert "every material of the training floors recoloured and repatterned" in said(Plan(appearance="wide"))
     assert "the training floors' own looks" in said(Plan(appearance="fixed"))
     assert "recoloured" not in said(Plan()) and "own looks" not in said(Plan())
+    # and what the variants' trainings mirror, where it is not the trainer's default
+    from sim.tasks import TASKS
+
+    assert "every task's training images mirrored" in said(Plan(flip_tasks=TASKS))
+    assert "no training image mirrored" in said(Plan(flip_tasks=()))
+    assert "the training images of to_hallway mirrored" in said(Plan(flip_tasks=("to_hallway",)))
+    assert "mirrored" not in said(Plan())
     with pytest.raises(ValueError, match="fixed, random, wide"):
         Plan(appearance="sometimes")
 
