@@ -309,8 +309,9 @@ def _one_collection(plan: Plan, data_dir: Path, spec: str, out: Path, prefix: st
 def _pool(data_dir: Path, sources: list[Path], log) -> dict:
     from storage.datadir import DataDir
 
-    rebuilt = DataDir(data_dir).pool_from([DataDir(s) for s in sources])
-    kept = len(DataDir(data_dir).catalog.episodes(deleted=False))
+    pool = DataDir(data_dir)
+    rebuilt = pool.pool_from([DataDir(s) for s in sources])
+    kept = len(pool.catalog.episodes(deleted=False))
     print(f"table2: pooled {kept} episodes of {', '.join(s.name for s in sources)} "
           f"({rebuilt.episodes - kept} set aside)", file=log)
     return {"pooled": [s.name for s in sources], "episodes": kept,
