@@ -6,9 +6,35 @@ session starts itself (tests/pg_server.py): the catalog must work the same on bo
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from tests.pg_server import start_postgres, stop_postgres
+
+
+def pytest_configure(config):
+    """Under pytest-xdist the workers share the cores: torch's OpenMP threads, in the workers
+    and in the processes their tests start, sleep when idle instead of spinning, or two
+    workers' threads spin against each other and run three times slower together than
+    alone (an idle worker's cores still go to the other's torch threads)."""
+    if int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0")) > 1:
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # read when torch loads libgomp
+
+
+# the test files that take longest, first: pytest-xdist hands files out in this order, and
+# one of these started last would hold up the end of the run
+SLOWEST_FIRST = ("tests/app/test_experiment.py", "tests/app/test_page_train.py",
+                 "tests/app/test_dagger.py", "tests/app/test_cli.py", "tests/app/test_jobs.py",
+                 "tests/app/test_page.py", "tests/app/test_worker.py", "tests/app/test_cli_episodes.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    def rank(item) -> int:
+        path = item.nodeid.split("::")[0]
+        return SLOWEST_FIRST.index(path) if path in SLOWEST_FIRST else len(SLOWEST_FIRST)
+
+    items.sort(key=rank)  # stable: each file's own order kept
 
 
 @pytest.fixture(scope="session")

@@ -1,6 +1,6 @@
 """`smil experiment table2` end to end on a tiny configuration (one variant, one epoch, one
 trial of one task, two DART iterations and one of HG-DAgger), and resumed from its
-finished steps."""
+finished steps; and with two looks, each collected apart and pooled."""
 
 import json
 
@@ -100,22 +100,10 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert len([e for e in catalog.episodes(deleted=False) if e.mode == "autonomous"]) == 4
     assert [r.iteration for r in catalog.dagger_iterations()] == [1]  # replaced, not doubled
 
-    # another network (an ensemble, an input size, a backbone): the same collection, its own
-    # trainings and trials
-    other = smil("experiment", "table2", *TINY, "--members", "2", "--input-size", "48x36",
-                 "--backbone", "lite", "--data", str(data), "--out", str(out))
-    assert other.returncode == 0, other.stderr
-    assert "collect" not in other.stderr.split("this run spent")[1]
-    config = load_checkpoint(out / "checkpoints" / "smil-0-lite-48x36-x2.safetensors").config
-    assert (config.members, config.input_size, config.backbone) == (2, (48, 36), "lite")
     first_config = load_checkpoint(out / "checkpoints" / "smil-0-32x24.safetensors").config
     assert first_config.members == 1 and first_config.crop_shift_x == 0.0  # the plan's crop
     assert first_config.steer_weight == 2.0  # and loss
     assert first_config.flip_tasks == TASKS  # and mirrored images
-    assert (out / "steps" / "eval-smil-0-lite-48x36-x2-floor1.json").is_file()
-    md = (out / "table2.md").read_text()
-    assert "each training an ensemble of 2 networks" in md and "the networks' input 48 × 36" in md
-    assert "the lite backbone" in md
 
     # what cannot be is said before anything runs
     tiny = smil_here("experiment", "table2", *TINY, "--input-size", "8x8", "--data", str(data),
@@ -244,22 +232,27 @@ def test_a_weighted_task_gets_more_demonstrations_in_every_dart_iteration_and_mo
 
 
 # one fixed-noise collection a look, the least that shows each look collected apart,
-# pooled, and resumed (HG-DAgger's steps of a look are named as its collection's)
+# pooled, and resumed (HG-DAgger's steps of a look are named as its collection's); the
+# variants' network another than the preset's (an ensemble, an input size, a backbone)
 LOOKS = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "1",
-         "--input-size", "32x24", "--dart-iterations", "0", "--epochs", "1", "--tasks", "to_hallway",
-         "--size", "64x48", "--appearance", "fixed,wide"]
+         "--members", "2", "--input-size", "48x36", "--backbone", "lite", "--dart-iterations", "0",
+         "--epochs", "1", "--tasks", "to_hallway", "--size", "64x48", "--appearance", "fixed,wide"]
 
 
 def test_several_looks_are_collected_apart_then_pooled_for_every_variant(tmp_path, monkeypatch):
     from app.experiment import Plan, _collect_steps, run_table2
     from storage.datadir import DataDir
     from storage.reader import EpisodeReader
+    from trainer.checkpoint import load_checkpoint
 
     data, out = tmp_path / "data", tmp_path / "out"
     p = smil("experiment", "table2", *LOOKS, "--data", str(data), "--out", str(out))
     assert p.returncode == 0, p.stderr
     assert sorted(f.stem for f in (out / "steps").iterdir()) == [
-        "collect-fixed", "collect-wide", "eval-smil-0-32x24-floor1", "pool", "train-smil-0-32x24"]
+        "collect-fixed", "collect-wide", "eval-smil-0-lite-48x36-x2-floor1", "pool",
+        "train-smil-0-lite-48x36-x2"]
+    config = load_checkpoint(out / "checkpoints" / "smil-0-lite-48x36-x2.safetensors").config
+    assert (config.members, config.input_size, config.backbone) == (2, (48, 36), "lite")
     kept = {}
     for look in ("fixed", "wide"):  # each look a collection of its own
         folder = DataDir(data / look)
@@ -273,7 +266,10 @@ def test_several_looks_are_collected_apart_then_pooled_for_every_variant(tmp_pat
     assert [c.get("appearance") for c in table["collection"]] == ["fixed", "wide", None]
     assert table["collection"][-1] == {"pooled": ["fixed", "wide"], "episodes": 8, "set_aside": 0,
                                        "skipped": []}
-    assert "made once in each look of fixed, wide" in (out / "table2.md").read_text()
+    md = (out / "table2.md").read_text()
+    assert "made once in each look of fixed, wide" in md
+    assert "each training an ensemble of 2 networks" in md and "the networks' input 48 × 36" in md
+    assert "the lite backbone" in md
 
     # stopped while the wide look was collected: that attempt is set aside in its folder,
     # collected again, and the pool follows; the fixed look's step stands
