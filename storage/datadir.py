@@ -4,6 +4,7 @@ views). Opening one salvages every unfinished recording first, so no manual step
 
 from __future__ import annotations
 
+import filecmp
 import logging
 import secrets
 import shutil
@@ -249,7 +250,7 @@ class DataDir:
             for path in sorted(source.episodes_dir.glob("*.mcap")):
                 dest = self.episodes_dir / path.name
                 if dest.exists():
-                    if dest.stat().st_size != path.stat().st_size:
+                    if not _same_recording(dest, path):
                         raise SmilError(f"{path.name} of {source.root} differs from the one in "
                                         f"{self.root}: two recordings of one name")
                 else:
@@ -282,6 +283,11 @@ class DataDir:
                 w.write(fr)
             w.finish(EpisodeEnd(len(frames), 0, w.duration_s(), ep.outcome))
         return out
+
+
+def _same_recording(a: Path, b: Path) -> bool:
+    """One file (a hard link from an earlier pooling) or two of the same bytes."""
+    return a.samefile(b) or filecmp.cmp(a, b, shallow=False)
 
 
 __all__ = ["DataDir", "EditError", "EpisodeView", "NotFound", "Rebuilt"]

@@ -40,6 +40,16 @@ def test_two_recordings_of_one_name_are_refused_not_silently_picked(tmp_path, mo
     monkeypatch.delenv("SMIL_DATABASE_URL", raising=False)
     first, pool = DataDir(tmp_path / "first"), DataDir(tmp_path / "pool")
     ep = record(first, n=12)
-    (pool.episodes_dir / (first.root / ep.file).name).write_bytes(b"not the same recording")
+    source = first.root / ep.file
+    clash = pool.episodes_dir / source.name
+    clash.write_bytes(b"not the same recording")
     with pytest.raises(SmilError, match="two recordings of one name"):
         pool.pool_from([first])
+    # the same size is not the same recording: one byte flipped
+    mended = bytearray(source.read_bytes())
+    mended[len(mended) // 2] ^= 0xFF
+    clash.write_bytes(bytes(mended))
+    with pytest.raises(SmilError, match="two recordings of one name"):
+        pool.pool_from([first])
+    clash.write_bytes(source.read_bytes())  # a copy of the same bytes (another file system)
+    assert pool.pool_from([first]).episodes == 1
