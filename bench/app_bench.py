@@ -8,6 +8,7 @@ the measurement does not share the server's interpreter.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -162,9 +163,41 @@ def _loop_window(state, seconds: float) -> np.ndarray:
     return state.loop.timer.periods_s() * 1e3
 
 
+SLEEPING_THREADS = {"OMP_WAIT_POLICY": "PASSIVE"}  # a job's idle OpenMP threads sleep
+
+
+def _window_beside_job(state, extra_env: dict[str, str]) -> tuple[np.ndarray, list[float]]:
+    """The loop's periods (ms) while a training job trains with `extra_env` added to its
+    environment (a job inherits the server's), and the job's images/s over that window."""
+    saved = {k: os.environ.get(k) for k in extra_env}
+    os.environ.update(extra_env)
+    try:
+        job = state.jobs.submit("train", {"epochs": 1000})
+    finally:
+        for k, v in saved.items():  # the server's own environment as it was
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    deadline = time.monotonic() + 120
+    while not state.jobs.events(job.id)[0] and time.monotonic() < deadline:
+        time.sleep(0.2)  # wait until it trains (torch imported, view built)
+    state.loop.reset_robot("traverse_hallway", 0)
+    periods = _loop_window(state, LOOP_WINDOW_S)
+    events, _ = state.jobs.events(job.id)
+    state.jobs.cancel(job.id)
+    while state.jobs.running() and time.monotonic() < deadline + 60:
+        time.sleep(0.2)
+    return periods, [e["images_per_s"] for e in events if e.get("type") == "step"]
+
+
 def bench_loop_beside_training() -> list[Result]:
     """The control loop's period p99 while a training job runs beside the server, against
-    the same window without it, in one run. The robot drives with the expert throughout."""
+    the same window without it, in one run; and the same with the job's idle OpenMP threads
+    sleeping instead of spinning (`OMP_WAIT_POLICY=PASSIVE`, which the test suite's
+    workers use), with what that costs the job. The robot drives with the expert
+    throughout. (2026-12-24: the loop kept its period either way and the job lost a fifth
+    of its speed, so jobs are started with the library's default.)"""
     from app.dart_noise import DartSettings
     from app.expert_recording import Demo, record_demos
     from sim.tasks import TASKS
@@ -179,28 +212,31 @@ def bench_loop_beside_training() -> list[Result]:
             state.loop.set_mode("expert")
             time.sleep(1.0)
             alone = _loop_window(state, LOOP_WINDOW_S)
-            job = state.jobs.submit("train", {"epochs": 1000})
-            deadline = time.monotonic() + 120
-            while not state.jobs.events(job.id)[0] and time.monotonic() < deadline:
-                time.sleep(0.2)  # wait until it trains (torch imported, view built)
-            state.loop.reset_robot("traverse_hallway", 0)
-            beside = _loop_window(state, LOOP_WINDOW_S)
-            events, _ = state.jobs.events(job.id)
-            state.jobs.cancel(job.id)
+            beside, ips = _window_beside_job(state, {})
+            sleeping, ips_sleeping = _window_beside_job(state, SLEEPING_THREADS)
             state.jobs.shutdown()
-            ips = [e["images_per_s"] for e in events if e.get("type") == "step"]
         finally:
             server.should_exit = True
             thread.join(timeout=10)
     p99 = lambda a: float(np.percentile(a, 99))  # noqa: E731
-    details = {"window_s": LOOP_WINDOW_S, "cycles_alone": len(alone), "cycles_beside": len(beside),
+    median = lambda a: round(float(np.median(a)), 0) if a else 0.0  # noqa: E731
+    details = {"window_s": LOOP_WINDOW_S, "server_omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+               "cycles_alone": len(alone), "cycles_beside": len(beside),
+               "cycles_beside_sleeping": len(sleeping),
                "p50_alone_ms": round(float(np.median(alone)), 2),
                "p50_beside_ms": round(float(np.median(beside)), 2),
+               "p50_beside_sleeping_ms": round(float(np.median(sleeping)), 2),
                "max_alone_ms": round(float(alone.max()), 1), "max_beside_ms": round(float(beside.max()), 1),
-               "job_images_per_s": round(float(np.median(ips)), 0) if ips else None}
+               "max_beside_sleeping_ms": round(float(sleeping.max()), 1),
+               "job_images_per_s": median(ips)}
     return [Result("app.loop period p99 beside a training job", p99(beside), p99(alone), "ms",
                    "the same loop without the job", higher_is_better=False, target=">= 0.9",
-                   details=details)]
+                   details=details),
+            Result("app.loop period p99 beside a training job whose idle threads sleep",
+                   p99(sleeping), p99(alone), "ms", "the same loop without the job",
+                   higher_is_better=False),
+            Result("app.training images/s beside the server, idle threads sleeping",
+                   median(ips_sleeping), median(ips), "images/s", "the same job as started")]
 
 
 def bench_status() -> list[Result]:
