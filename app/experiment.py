@@ -520,6 +520,19 @@ def _plan_clauses(plan: dict) -> list[str]:
     return clauses
 
 
+def _spoken_list(names: list[str]) -> str:
+    return " and ".join(filter(None, [", ".join(names[:-1]), names[-1]]))
+
+
+def _seeds_clause(table: dict) -> str:
+    """How many training seeds each variant in the table had: the headline's `train_seeds`,
+    the ablations' one (Plan.seeds_of)."""
+    headline = [v for v in table["variants"] if v in HEADLINE]
+    ablations = [v for v in table["variants"] if v not in HEADLINE]
+    return "; ".join(f"{n} for {_spoken_list(names)}" for n, names in (
+        (table["train_seeds"], headline), (1, ablations)) if names)
+
+
 def table_markdown(table: dict) -> str:
     tasks = list(next(iter(table["variants"].values())))
     head = "| variant | " + " | ".join(tasks) + " |\n|---|" + "---|" * len(tasks) + "\n"
@@ -546,7 +559,7 @@ def table_markdown(table: dict) -> str:
     return (f"# Table II, protocol {table['protocol']} ({table['preset']})\n\n"
             f"Trained on {', '.join(table['train_floors'])}; tested on "
             f"{', '.join(table['test_floors'])}; {table['trials_per_floor']} trials per task and "
-            f"floor, training seeds: {table['train_seeds']} for smil, multihead and plain"
+            f"floor, training seeds: {_seeds_clause(table)}"
             + "".join(f", {clause}" for clause in _plan_clauses(table.get("plan", {}))) + ".\n"
             "Success rate over trials and training seeds [95 % Wilson interval over trials] "
             "{95 % interval over floors and training seeds, a cluster bootstrap: the one to "

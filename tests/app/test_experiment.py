@@ -189,6 +189,18 @@ def test_a_weighted_steering_is_said_in_the_table_checked_first_and_old_runs_res
     assert json.loads((tmp_path / "plan.json").read_text())["steer_weight"] == 1.0
 
 
+def test_the_table_says_how_many_training_seeds_each_variant_it_holds_had():
+    from app.experiment import Plan, summarize_table, table_markdown
+
+    def said(plan):
+        return table_markdown(summarize_table(plan, "floor3", ["floor1"], []))
+
+    alone = said(Plan(variants=("smil",), train_seeds=3))
+    assert "training seeds: 3 for smil." in alone and "multihead" not in alone
+    assert "training seeds: 2 for smil and plain; 1 for no_aug and no_env." in said(
+        Plan(variants=("smil", "plain", "no_aug", "no_env"), train_seeds=2))
+
+
 def test_the_demonstrations_looks_are_said_in_the_table_where_they_are_not_random():
     from app.experiment import Plan, summarize_table, table_markdown
 
