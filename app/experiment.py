@@ -490,6 +490,10 @@ APPEARANCE_CLAUSES = {"fixed": "the demonstrations seen in the training floors' 
 def _plan_clauses(plan: dict) -> list[str]:
     """What the table's sentence says of a plan that is not the preset's."""
     clauses = []
+    if plan.get("dart_iterations", Plan.dart_iterations) == 0:
+        steer, throttle = plan.get("noise", Plan.noise)
+        clauses.append(f"every demonstration driven with a fixed executed noise (σ {steer:g} in "
+                       f"steering, {throttle:g} in throttle) instead of DART iterations")
     looks = plan.get("appearance", "random").split(",")
     if len(looks) > 1:
         clauses.append(f"the whole collection made once in each look of {', '.join(looks)} "

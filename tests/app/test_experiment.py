@@ -189,6 +189,17 @@ def test_a_weighted_steering_is_said_in_the_table_checked_first_and_old_runs_res
     assert json.loads((tmp_path / "plan.json").read_text())["steer_weight"] == 1.0
 
 
+def test_a_collection_without_dart_iterations_says_its_fixed_noise_in_the_table():
+    from app.experiment import Plan, summarize_table, table_markdown
+
+    def said(plan):
+        return table_markdown(summarize_table(plan, "floor3", ["floor1"], []))
+
+    fixed = "every demonstration driven with a fixed executed noise (σ 0.3 in steering, 0.1 in throttle)"
+    assert fixed in said(Plan(dart_iterations=0, noise=(0.3, 0.1)))
+    assert "fixed executed noise" not in said(Plan())
+
+
 def test_the_table_says_how_many_training_seeds_each_variant_it_holds_had():
     from app.experiment import Plan, summarize_table, table_markdown
 
