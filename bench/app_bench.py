@@ -196,8 +196,8 @@ def bench_loop_beside_training() -> list[Result]:
     the same window without it, in one run; and the same with the job's idle OpenMP threads
     sleeping instead of spinning (`OMP_WAIT_POLICY=PASSIVE`, which the test suite's
     workers use), with what that costs the job. The robot drives with the expert
-    throughout. (2026-12-24: the loop kept its period either way and the job lost a sixth
-    of its speed, so jobs are started with the library's default.)"""
+    throughout. (2026-12-24, two runs: the loop kept its period either way and the job lost
+    1 to 18 % of its speed, so jobs are started with the library's default.)"""
     from app.dart_noise import DartSettings
     from app.expert_recording import Demo, record_demos
     from sim.tasks import TASKS
