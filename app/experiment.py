@@ -529,12 +529,12 @@ def _spoken_list(names: list[str]) -> str:
 
 
 def _seeds_clause(table: dict) -> str:
-    """How many training seeds each variant in the table had: the headline's `train_seeds`,
-    the ablations' one (Plan.seeds_of)."""
-    headline = [v for v in table["variants"] if v in HEADLINE]
-    ablations = [v for v in table["variants"] if v not in HEADLINE]
-    return "; ".join(f"{n} for {_spoken_list(names)}" for n, names in (
-        (table["train_seeds"], headline), (1, ablations)) if names)
+    """How many training seeds each variant in the table had, read from its per-seed rows
+    (so the rule of Plan.seeds_of lives in one place): variants with as many are named together."""
+    by_count: dict[int, list[str]] = {}
+    for v in table["variants"]:
+        by_count.setdefault(len(table["per_train_seed"][v]), []).append(v)
+    return "; ".join(f"{n} for {_spoken_list(names)}" for n, names in by_count.items())
 
 
 def table_markdown(table: dict) -> str:

@@ -210,6 +210,9 @@ def test_the_table_says_how_many_training_seeds_each_variant_it_holds_had():
     assert "training seeds: 3 for smil." in alone and "multihead" not in alone
     assert "training seeds: 2 for smil and plain; 1 for no_aug and no_env." in said(
         Plan(variants=("smil", "plain", "no_aug", "no_env"), train_seeds=2))
+    # one seed for all: one group, not the headline's and the ablations' apart
+    assert "training seeds: 1 for smil, plain and no_aug." in said(
+        Plan(variants=("smil", "plain", "no_aug"), train_seeds=1))
 
 
 def test_the_demonstrations_looks_are_said_in_the_table_where_they_are_not_random():
