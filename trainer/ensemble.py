@@ -57,16 +57,15 @@ def train_members(view: TrainingView, config: TrainConfig, out: Path | str,
     net = EnsembleNet(config)
     for m, r in zip(net.members, results):
         m.load_state_dict(r.model.state_dict())
-    metrics = _ensemble_metrics(results, config)
+    metrics = ensemble_metrics([r.metrics for r in results], config)
     path = save_checkpoint(out, net.eval(), metrics, view.key, metrics["tasks"].split(","))
     emit({"type": "done", "checkpoint": str(path), **metrics})
     return TrainResult(path, metrics, net)
 
 
-def _ensemble_metrics(results: list[TrainResult], config: TrainConfig) -> dict:
+def ensemble_metrics(ms: list[dict], config: TrainConfig) -> dict:
     """The first member's metrics, with what differs between members summed (steps, time)
     or averaged (losses), and each member's validation loss."""
-    ms = [r.metrics for r in results]
     out = {**ms[0], "members": config.members,
            "member_seeds": member_seeds(config.seed, config.members),
            "steps": sum(m["steps"] for m in ms), "train_time_s": sum(m["train_time_s"] for m in ms),

@@ -1,6 +1,11 @@
 """Ensembles (`smil train --members K`): K networks trained apart, saved as one checkpoint
 that drives with the mean of their commands."""
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -13,6 +18,9 @@ from trainer.config import ConfigError
 from trainer.ensemble import member_seeds, train_members
 from trainer.runtime import PolicyRuntime, export_onnx
 from trainer.train import train
+
+ROOT = Path(__file__).resolve().parents[2]
+COMPOSE = ROOT / "docs/results/table2-paper-mixed-x3-lite-16/wide/compose.py"
 
 
 def view(data, seed):
@@ -43,6 +51,16 @@ def test_members_are_the_single_networks_of_their_seeds(ensemble, tiny_data, tmp
         weights = load_checkpoint(single).state_dict
         for name, w in weights.items():
             assert torch.equal(c.state_dict[f"members.{k}.{name}"], w), name
+    # the results script that composes finished trainings gives the same ensemble and metrics' shape
+    composed = tmp_path / "composed.ckpt"
+    subprocess.run([sys.executable, str(COMPOSE), str(composed),
+                    str(tmp_path / "single2.ckpt"), str(tmp_path / "single3.ckpt")], check=True,
+                   env=os.environ | {"PYTHONPATH": str(ROOT)}, capture_output=True)
+    made = load_checkpoint(composed)
+    assert made.config.members == 2 and made.trained_tasks == c.trained_tasks
+    assert set(made.metrics) - {"composed_from"} == set(c.metrics)
+    assert made.metrics["member_seeds"] == [2, 3]
+    assert all(torch.equal(made.state_dict[n], w) for n, w in c.state_dict.items())
 
 
 def test_the_ensemble_drives_with_the_mean_of_its_members_clipped_commands(ensemble, tiny_view,

@@ -10,6 +10,7 @@ import sys
 from dataclasses import replace
 
 from trainer.checkpoint import load_checkpoint, save_checkpoint
+from trainer.ensemble import ensemble_metrics
 from trainer.models import EnsembleNet
 
 
@@ -19,13 +20,14 @@ def compose(out: str, paths: list[str]) -> None:
     for p, c in zip(paths, loaded):
         if replace(c.config, seed=config.seed) != config or c.config.members != 1:
             sys.exit(f"{p}: not a single network of {paths[0]}'s config")
-    net = EnsembleNet(replace(config, members=len(loaded)))
+    config = replace(config, members=len(loaded))
+    net = EnsembleNet(config)
     for member, c in zip(net.members, loaded):
         member.load_state_dict(c.state_dict)
-    metrics = {"composed_from": paths, "members": [c.metrics for c in loaded]}
-    # what every member can drive, as trainer.ensemble's own ensembles record
-    tasks = [t for t in loaded[0].trained_tasks if all(t in c.trained_tasks for c in loaded)]
-    save_checkpoint(out, net, metrics, loaded[0].dataset_hash, tasks)
+    # the metrics an ensemble trained by trainer.ensemble records, with the members' own seeds
+    metrics = ensemble_metrics([c.metrics for c in loaded], config) | {
+        "member_seeds": [c.config.seed for c in loaded], "composed_from": paths}
+    save_checkpoint(out, net, metrics, loaded[0].dataset_hash, metrics["tasks"].split(","))
     print(f"{out}: {len(loaded)} members")
 
 
