@@ -70,6 +70,16 @@ PAPER = {  # Table II of the paper: traverse hallway, traverse classroom, to cla
     "no_aug": (0.4, 0.3, 0.4, 0.3), "no_dropout": (0.3, 0.3, 0.5, 0.4),
     "no_env": (0.7, 0.5, 0.5, 0.5),
 }
+# Named plans: the settings behind a published table, so running it again is one command
+# (`--recipe NAME`; a flag given beside it wins). Which variants, seeds and floors stay the
+# command's own.
+RECIPES: dict[str, dict] = {
+    # docs/results/table2-paper.json: trained on floor 3, SMIL at or above the paper on floor 1
+    "published": {"episodes": 16, "dart_iterations": 2, "dart_epochs": 2, "dagger_iterations": 2,
+                  "dagger_runs": 6, "epochs": 4, "size": (160, 120), "clutter": "random",
+                  "starts": "mixed", "members": 3, "steer_weight": 4.0, "flip_tasks": TASKS,
+                  "appearance": "random,wide"},
+}
 EVAL_SEED = 100_000  # every checkpoint meets the same starts: the comparison is paired
 MAX_TASK_WEIGHT = 10
 

@@ -24,11 +24,12 @@ CLUTTER_HELP = ("random: the loose obstacles (all in a hallway, what stands agai
                 "evaluation never moves them")
 
 
-def add_clutter_arg(p: argparse.ArgumentParser, help: str = CLUTTER_HELP) -> None:
+def add_clutter_arg(p: argparse.ArgumentParser, help: str = CLUTTER_HELP,
+                    default: object = "fixed") -> None:
     """`--clutter fixed|random|doors|full|pillars`, as every command that collects takes it."""
     from sim.tasks import CLUTTER
 
-    p.add_argument("--clutter", choices=CLUTTER, default="fixed", help=help)
+    p.add_argument("--clutter", choices=CLUTTER, default=default, help=help)
 
 
 APPEARANCE_HELP = ("random: each episode sees the floor with other materials, light, fog, colour "

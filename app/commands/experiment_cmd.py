@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+from dataclasses import fields
 from pathlib import Path
 
 from app.commands.common import (
@@ -22,47 +24,53 @@ from app.commands.common import (
 
 
 def register(sub) -> None:
-    from app.experiment import PAPER, PROTOCOLS
+    from app.experiment import PROTOCOLS, RECIPES
     from sim.tasks import STARTS
     from trainer.config import BACKBONES, PRESETS, VARIANTS
 
     p = sub.add_parser("experiment", help="the paper's experiments")
     s = p.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
+    # a plan's flag not given is left out (the recipe's or the plan's default, app/experiment.Plan)
     t = s.add_parser("table2", help="collect, train every variant, drive on floors never seen, "
-                                    "and write table2.json and table2.md (resumable)")
-    t.add_argument("--protocol", choices=list(PROTOCOLS), default="paper",
+                                    "and write table2.json and table2.md (resumable)",
+                     argument_default=argparse.SUPPRESS)
+    t.add_argument("--recipe", choices=list(RECIPES), default=None,
+                   help="the settings of a published table (published: docs/results/"
+                        "table2-paper.json's, about 4 h 45 min on 2 cores with three seeds); "
+                        "flags given beside it win")
+    t.add_argument("--protocol", choices=list(PROTOCOLS),
                    help="paper: train on floor3, test on floor1; generated: train on generated "
                         "floors, test on floor1, floor3 and generated floors never trained on")
-    t.add_argument("--preset", choices=list(PRESETS), default="cpu-quick")
-    t.add_argument("--variants", type=names_from(tuple(VARIANTS), "variant"), default=tuple(PAPER),
+    t.add_argument("--preset", choices=list(PRESETS))
+    t.add_argument("--variants", type=names_from(tuple(VARIANTS), "variant"),
                    help="comma-separated (default: all six)")
     t.add_argument("--train-floors", metavar="SPEC", help="instead of the protocol's")
     t.add_argument("--test-floors", metavar="SPEC", help="instead of the protocol's (any map file)")
-    t.add_argument("--train-seeds", type=positive_int, default=3,
+    t.add_argument("--train-seeds", type=positive_int,
                    help="training runs of smil, multihead and plain (ablations: one)")
-    t.add_argument("--trials", type=positive_int, default=50, help="per task and test floor")
-    t.add_argument("--episodes", type=positive_int, default=16,
+    t.add_argument("--trials", type=positive_int, help="per task and test floor")
+    t.add_argument("--episodes", type=positive_int,
                    help="demonstrations per task, over all DART iterations")
-    t.add_argument("--task-weights", type=task_weights, default={}, metavar="TASK=N[,...]",
+    t.add_argument("--task-weights", type=task_weights, metavar="TASK=N[,...]",
                    help="these tasks get N times --episodes demonstrations and N times "
                         "--dagger-runs runs (e.g. to_hallway=2; the others 1)")
-    t.add_argument("--dart-iterations", type=non_negative_int, default=3,
+    t.add_argument("--dart-iterations", type=non_negative_int,
                    help="DART iterations of the collection (0: collect once with --noise)")
-    t.add_argument("--alpha", type=float, default=50.0, help="DART's α (tr Σ_α = α / T)")
-    t.add_argument("--dart-epochs", type=positive_int, default=3,
+    t.add_argument("--alpha", type=float, help="DART's α (tr Σ_α = α / T)")
+    t.add_argument("--dart-epochs", type=positive_int,
                    help="epochs of the policy each iteration's Σ̂ is estimated with")
-    t.add_argument("--dagger-iterations", type=non_negative_int, default=0,
+    t.add_argument("--dagger-iterations", type=non_negative_int,
                    help="HG-DAgger iterations after the demonstrations: a smil policy drives "
-                        "under the expert's watch and its takeovers are kept (default 0)")
-    t.add_argument("--dagger-runs", type=positive_int, default=6,
+                        "under the expert's watch and its takeovers are kept")
+    t.add_argument("--dagger-runs", type=positive_int,
                    help="policy runs per task in each HG-DAgger iteration")
-    t.add_argument("--noise", type=noise_pair, default=(0.25, 0.05), metavar="STEER[,THROTTLE]",
+    t.add_argument("--noise", type=noise_pair, metavar="STEER[,THROTTLE]",
                    help="fixed executed noise, with --dart-iterations 0 only")
-    t.add_argument("--appearance", type=appearance_list, default="random", metavar="LOOK[,LOOK]",
+    t.add_argument("--appearance", type=appearance_list, metavar="LOOK[,LOOK]",
                    help=APPEARANCE_HELP + "; several, comma-separated (random,wide): the whole "
                    "collection once in each, apart, pooled for the variants' trainings")
-    add_clutter_arg(t)
-    t.add_argument("--starts", choices=STARTS, default="table1",
+    add_clutter_arg(t, default=argparse.SUPPRESS)
+    t.add_argument("--starts", choices=STARTS,
                    help="where the demonstrations start (as smil collect): table1, spread the "
                         "goal tasks over their start region near the goal, or mixed (half "
                         "each); evaluation and "
@@ -84,7 +92,7 @@ def register(sub) -> None:
                         "throttle's (as smil train --steer-weight; default 1, the paper's MSE)")
     t.add_argument("--ema", type=float, metavar="DECAY",
                    help="every training saves its weights' moving average (as smil train --ema)")
-    t.add_argument("--members", type=positive_int, default=1, metavar="K",
+    t.add_argument("--members", type=positive_int, metavar="K",
                    help="every training is an ensemble of K networks trained apart, their "
                         "commands averaged (as smil train --members; default 1)")
     t.add_argument("--input-size", type=image_size, metavar="WxH",
@@ -93,34 +101,26 @@ def register(sub) -> None:
     t.add_argument("--backbone", choices=BACKBONES,
                    help="the networks' convolutions (as smil train --backbone; default: the "
                         "preset's); the collection's own policies keep the preset's")
-    t.add_argument("--tasks", type=task_list, default=None, help="tasks to evaluate: all (default), or some")
-    t.add_argument("--size", type=image_size, default=(320, 240), metavar="WxH")
+    t.add_argument("--tasks", type=task_list, help="tasks to evaluate: all (default), or some")
+    t.add_argument("--size", type=image_size, metavar="WxH")
     t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")
     t.add_argument("--out", type=Path, required=True, help="where the steps and tables go")
-    t.add_argument("--json", action="store_true", help="print table2.json on stdout")
+    t.add_argument("--json", action="store_true", default=False, help="print table2.json on stdout")
     t.set_defaults(run=run)
 
 
-def run(args) -> int:
-    from app.experiment import Plan, run_table2
-    from sim.tasks import TASKS
+def plan_of(args):
+    """The plan's defaults, under the recipe's settings, under the flags given."""
+    from app.experiment import RECIPES, Plan
 
-    plan = Plan(protocol=args.protocol, preset=args.preset, variants=args.variants,
-                train_floors=args.train_floors, test_floors=args.test_floors,
-                train_seeds=args.train_seeds, trials=args.trials, episodes=args.episodes,
-                task_weights=args.task_weights,
-                dart_iterations=args.dart_iterations, alpha=args.alpha,
-                dart_epochs=args.dart_epochs, dagger_iterations=args.dagger_iterations,
-                dagger_runs=args.dagger_runs, noise=args.noise, appearance=args.appearance,
-                clutter=args.clutter, starts=args.starts,
-                epochs=args.epochs, flip_tasks=args.flip_tasks,
-                **{k: v for k, v in {"steer_balance": args.steer_balance, "ema": args.ema,
-                                     "crop_shift_x": args.crop_shift_x,
-                                     "steer_weight": args.steer_weight}.items()
-                   if v is not None},  # not given: the plan's default, the trainer's
-                members=args.members, input_size=args.input_size, backbone=args.backbone,
-                tasks=args.tasks or TASKS, size=args.size)
-    table = run_table2(plan, args.data, args.out)
+    given = {f.name: getattr(args, f.name) for f in fields(Plan) if hasattr(args, f.name)}
+    return Plan(**RECIPES.get(args.recipe, {}) | given)
+
+
+def run(args) -> int:
+    from app.experiment import run_table2
+
+    table = run_table2(plan_of(args), args.data, args.out)
     if args.json:
         print(json.dumps(table))
     else:

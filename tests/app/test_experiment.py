@@ -200,6 +200,27 @@ def test_a_collection_without_dart_iterations_says_its_fixed_noise_in_the_table(
     assert "fixed executed noise" not in said(Plan())
 
 
+def test_the_published_recipe_is_the_plan_of_the_published_table():
+    import dataclasses
+    from pathlib import Path
+
+    from app.cli import build_parser
+    from app.commands.experiment_cmd import plan_of
+    from app.experiment import Plan
+
+    def plan(*flags):
+        return plan_of(build_parser().parse_args(["experiment", "table2", *flags,
+                                                  "--data", "D", "--out", "O"]))
+
+    published = json.loads((Path(__file__).parents[2] / "docs/results/table2-paper.json").read_text())
+    recipe = plan("--recipe", "published", "--variants", "smil,multihead,plain")
+    assert json.loads(json.dumps(dataclasses.asdict(recipe))) == published["plan"]
+    assert plan() == Plan()  # no flag: the plan's own defaults
+    beside = plan("--recipe", "published", "--members", "1", "--clutter", "fixed")
+    assert (beside.members, beside.clutter, beside.episodes) == (1, "fixed", 16)  # a flag wins
+    assert plan("--dagger-iterations", "1", "--json").dagger_iterations == 1
+
+
 def test_the_table_says_how_many_training_seeds_each_variant_it_holds_had():
     from app.experiment import Plan, summarize_table, table_markdown
 
