@@ -120,6 +120,8 @@ class Plan:
     size: tuple[int, int] = (320, 240)
 
     def __post_init__(self):
+        if not self.variants:
+            raise UsageError("--variants names no variant")
         for name in self.appearances:
             check_appearance(name, "--appearance")
         if len(set(self.appearances)) < len(self.appearances):
@@ -234,7 +236,9 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     started = time.perf_counter()
     for name, fn in collect:
         steps.run(name, fn)
+    collection = [json.loads((out / "steps" / f"{n}.json").read_text()) for n, _ in collect]
     trials: list[dict] = []
+    labels = [f.label for f in test_floors]
     # other sizes' and ensembles' steps are their own: one out folder compares them on one collection
     kind = plan.training_kind
     for variant, seed in runs:
@@ -247,14 +251,10 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
                           _evaluate(plan, data_dir, c, f, log, out / "traces", n))
             trials += [t | {"variant": variant, "train_seed": seed, "floor": floor.label}
                        for t in r["trials"]]
-    table = summarize_table(plan, train_spec, [f.label for f in test_floors], trials)
-    table["collection"] = [json.loads((out / "steps" / f"{n}.json").read_text()) for n, _ in collect]
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "table2.json").write_text(json.dumps(table, indent=1) + "\n")
-    (out / "table2.md").write_text(table_markdown(table))
-    from app.experiment_figure import duration_figure
-
-    duration_figure(table, out / "fig4-durations.png")
+        # the table so far after every training driven: readable while a long run goes on
+        table = table_so_far(plan, train_spec, labels, trials, len(runs))
+        table["collection"] = collection
+        _write_table(table, out)
     spent = ", ".join(f"{k} {v:.0f} s" for k, v in sorted(steps.spent.items())) or "nothing"
     print(f"table2: {steps.resumed} steps were already done; this run spent {spent} "
           f"({time.perf_counter() - started:.0f} s in all); tables in {out}", file=log)
@@ -456,6 +456,28 @@ def _evaluate(plan: Plan, data_dir: Path, ckpt: Path, floor, log, traces: Path, 
                        for r in results]}
 
 
+def _write_table(table: dict, out: Path) -> None:
+    from app.experiment_figure import duration_figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    for path, text in ((out / "table2.json", json.dumps(table, indent=1) + "\n"),
+                       (out / "table2.md", table_markdown(table))):
+        path.with_suffix(".tmp").write_text(text)
+        path.with_suffix(".tmp").replace(path)  # a reader never sees half a table
+    duration_figure(table, out / "fig4-durations.png")
+
+
+def table_so_far(plan: Plan, train_spec: str, test_floors: list[str], trials: list[dict],
+                 planned: int) -> dict:
+    """The table of the trainings driven so far (every one of the plan's, at the end of a
+    run): the variants with trials, each with the seeds it was driven with."""
+    driven = {(t["variant"], t["train_seed"]) for t in trials}
+    shown = replace(plan, variants=tuple(v for v in plan.variants if any(d == v for d, _ in driven)))
+    table = summarize_table(shown, train_spec, test_floors, trials)
+    table["trainings_driven"] = [len(driven), planned]
+    return table
+
+
 def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials: list[dict]) -> dict:
     """The table2.json of docs/architecture.md: `variants` pools the test floors; `per_floor` keeps them."""
 
@@ -481,9 +503,12 @@ def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials:
     per_floor = {f: {v: {t: cell([r for r in trials if r["variant"] == v and r["task"] == t
                                   and r["floor"] == f]) for t in plan.tasks}
                      for v in plan.variants} for f in test_floors}
+    def seeds(v: str) -> list[int]:  # driven, or (a table of no trials yet) planned
+        return sorted({r["train_seed"] for r in trials if r["variant"] == v}) or plan.seeds_of(v)
+
     per_seed = {v: {str(s): {t: cell([r for r in trials if r["variant"] == v and r["task"] == t
                                       and r["train_seed"] == s])["rate"] for t in plan.tasks}
-                     for s in plan.seeds_of(v)} for v in plan.variants}
+                     for s in seeds(v)} for v in plan.variants}
     return {"protocol": plan.protocol, "preset": plan.preset, "trials_per_floor": plan.trials,
             "train_seeds": plan.train_seeds, "train_floors": [train_spec], "test_floors": test_floors,
             "variants": variants, "per_floor": per_floor, "per_train_seed": per_seed,
@@ -548,6 +573,7 @@ def _seeds_clause(table: dict) -> str:
 
 
 def table_markdown(table: dict) -> str:
+    driven, planned = table.get("trainings_driven", (0, 0))
     tasks = list(next(iter(table["variants"].values())))
     head = "| variant | " + " | ".join(tasks) + " |\n|---|" + "---|" * len(tasks) + "\n"
     rows = []
@@ -578,4 +604,6 @@ def table_markdown(table: dict) -> str:
             "Success rate over trials and training seeds [95 % Wilson interval over trials] "
             "{95 % interval over floors and training seeds, a cluster bootstrap: the one to "
             "quote when trials on a floor end alike}.\n\n"
+            + (f"So far {driven} of {planned} trainings trained and driven: the run goes on, "
+               "or was stopped (the same command resumes it).\n\n" if driven < planned else "")
             + head + "\n".join(rows) + "\n" + notes)

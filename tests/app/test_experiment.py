@@ -200,6 +200,25 @@ def test_a_collection_without_dart_iterations_says_its_fixed_noise_in_the_table(
     assert "fixed executed noise" not in said(Plan())
 
 
+def test_the_table_so_far_holds_the_trainings_driven_and_says_it_is_not_whole():
+    from app.experiment import Plan, table_markdown, table_so_far
+
+    plan = Plan(variants=("smil", "plain"), train_seeds=2, tasks=("to_hallway",))
+    trial = {"task": "to_hallway", "duration_s": 30.0, "floor": "floor1"}
+    trials = [trial | {"variant": "smil", "train_seed": 0, "success": True},
+              trial | {"variant": "smil", "train_seed": 0, "success": False}]
+    table = table_so_far(plan, "floor3", ["floor1"], trials, planned=4)
+    assert list(table["variants"]) == ["smil"] and table["trainings_driven"] == [1, 4]
+    assert table["per_train_seed"] == {"smil": {"0": {"to_hallway": 0.5}}}  # no seed 1 of 0 %
+    md = table_markdown(table)
+    assert "So far 1 of 4 trainings trained and driven" in md and "training seeds: 1 for smil." in md
+    trials += [t | {"variant": v, "train_seed": s} for v in ("smil", "plain") for s in (0, 1)
+               for t in trials[:1] if (v, s) != ("smil", 0)]
+    whole = table_so_far(plan, "floor3", ["floor1"], trials, planned=4)
+    assert list(whole["variants"]) == ["smil", "plain"] and whole["trainings_driven"] == [4, 4]
+    assert "So far" not in table_markdown(whole)
+
+
 def test_the_published_recipe_is_the_plan_of_the_published_table():
     import dataclasses
     from pathlib import Path
