@@ -503,6 +503,7 @@ def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials:
     per_floor = {f: {v: {t: cell([r for r in trials if r["variant"] == v and r["task"] == t
                                   and r["floor"] == f]) for t in plan.tasks}
                      for v in plan.variants} for f in test_floors}
+
     def seeds(v: str) -> list[int]:  # driven, or (a table of no trials yet) planned
         return sorted({r["train_seed"] for r in trials if r["variant"] == v}) or plan.seeds_of(v)
 
