@@ -362,3 +362,28 @@ def test_several_looks_are_collected_apart_then_pooled_for_every_variant(tmp_pat
     monkeypatch.setenv("SMIL_DATABASE_URL", "sqlite:///" + str(tmp_path / "shared.db"))
     with pytest.raises(ValueError, match="a catalog per collection"):
         run_table2(Plan(appearance="random,wide"), data, tmp_path / "other")
+
+
+@pytest.mark.parametrize("protocol", ["paper", "generated"])
+def test_the_published_tables_can_be_checked_by_a_program(protocol):
+    """docs/results/table2-PROTOCOL.json in the format of docs/architecture.md: every cell's
+    rate is its trials' share, inside its interval, and the paper's numbers sit beside it."""
+    from pathlib import Path
+
+    from app.experiment import PAPER
+    from sim.tasks import TASKS
+    from sim.trials import wilson
+
+    path = Path(__file__).parents[2] / f"docs/results/table2-{protocol}.json"
+    table = json.loads(path.read_text())
+    assert table["protocol"] == protocol and table["test_floors"]
+    assert "floor1" in table["test_floors"]  # the floor the paper tested on, never trained on
+    for variant, cells in table["variants"].items():
+        assert list(cells) == list(TASKS) and table["paper"][variant] == dict(zip(TASKS, PAPER[variant]))
+        for task, c in cells.items():
+            assert c["trials"] == table["trials_per_floor"] * len(table["test_floors"]) * len(
+                table["per_train_seed"][variant])
+            successes = round(c["rate"] * c["trials"])
+            assert list(wilson(successes, c["trials"])) == pytest.approx(c["ci95"], abs=1e-4)
+            per_floor = [table["per_floor"][f][variant][task] for f in table["test_floors"]]
+            assert sum(round(p["rate"] * p["trials"]) for p in per_floor) == successes
