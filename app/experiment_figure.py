@@ -3,6 +3,7 @@ per task and variant, pooled over the test floors and training seeds."""
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +26,9 @@ def duration_figure(table: dict, path: Path) -> Path:
                width, yerr=[c["std_duration_s"] for c in cells], capsize=2, label=v)
     ax.set_xticks(x, [t.replace("_", " ") for t in tasks])
     ax.set_ylabel("duration (s), mean ± std")
-    ax.set_title(f"Trial duration, protocol {table['protocol']} ({table['preset']}), "
-                 f"test floors: {', '.join(table['test_floors'])}", fontsize=9)
+    # wrapped: seven test floors are wider than the figure
+    ax.set_title(textwrap.fill(f"Trial duration, protocol {table['protocol']} ({table['preset']}), "
+                               f"test floors: {', '.join(table['test_floors'])}", 110), fontsize=9)
     ax.legend(fontsize=8, ncols=min(len(variants), 6), loc="upper center",
               bbox_to_anchor=(0.5, -0.1), frameon=False)
     fig.tight_layout()
