@@ -462,8 +462,9 @@ def _write_table(table: dict, out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     for path, text in ((out / "table2.json", json.dumps(table, indent=1) + "\n"),
                        (out / "table2.md", table_markdown(table))):
-        path.with_suffix(".tmp").write_text(text)
-        path.with_suffix(".tmp").replace(path)  # a reader never sees half a table
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(path)  # a reader never sees half a table
     duration_figure(table, out / "fig4-durations.png")
 
 
