@@ -38,14 +38,19 @@ def arrangement(seed: int, j: int, clutter: str) -> Arrangement | None:
     return Arrangement.of_kind(seed + j % ARRANGEMENTS, clutter)
 
 
-def spread_runs(floors: int, episodes: PerTask, tasks, seed: int, clutter: str) -> list[list[Demo]]:
-    """The runs of each floor: run k of a task on floor k mod `floors`, its seed
-    seed + 1000 * task index + k, among the clutter `arrangement` (seed, k // floors)."""
+def spread_runs(floors: int, episodes: PerTask, tasks, seed: int, clutter: str,
+                rounds_before: int = 0) -> list[list[Demo]]:
+    """The runs of each floor: run k of a task on floor (rounds_before × count + k) mod
+    `floors`, its seed seed + 1000 * task index + k, among the clutter `arrangement`
+    (seed, k // floors). `rounds_before`: rounds of as many runs that came before (HG-DAgger's
+    earlier iterations), so that a round goes on at the floor where they stopped and fewer
+    runs than floors reach every floor over the rounds, not the first ones each time."""
     runs: list[list[Demo]] = [[] for _ in range(floors)]
     for task in tasks:
-        for k in range(count_of(episodes, task)):
-            runs[k % floors].append(Demo(task, seed + 1000 * TASK_INDEX[task] + k,
-                                         arrangement(seed, k // floors, clutter)))
+        count = count_of(episodes, task)
+        for k in range(count):
+            runs[(rounds_before * count + k) % floors].append(
+                Demo(task, seed + 1000 * TASK_INDEX[task] + k, arrangement(seed, k // floors, clutter)))
     return runs
 
 

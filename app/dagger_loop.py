@@ -64,7 +64,8 @@ def drive_under_watch(data: DataDir, floors: list, plan: DaggerPlan, k: int, che
     from trainer.runtime import PolicyRuntime
 
     runtime = PolicyRuntime.load(checkpoint_path(data, checkpoint_id))
-    runs = spread_runs(len(floors), plan.episodes, plan.tasks, seed, plan.clutter)
+    # iteration k goes on at the floors where iteration k - 1's runs stopped
+    runs = spread_runs(len(floors), plan.episodes, plan.tasks, seed, plan.clutter, rounds_before=k - 1)
     out: list[Episode] = []
     with tqdm(total=sum(map(len, runs)), desc=f"DAgger {k}: policy drives", unit="episode",
               file=log, disable=None) as bar:

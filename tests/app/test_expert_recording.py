@@ -115,3 +115,9 @@ def test_runs_are_spread_over_the_floors_with_a_count_for_each_task():
     assert [d.clutter for d in runs[0]] == [Arrangement.of_kind(40, "random")] * 2 + \
         [Arrangement.of_kind(41, "random")]  # the j-th run on a floor: arrangement j
     assert [len(f) for f in spread_runs(3, 2, ["to_classroom", "to_hallway"], 0, "fixed")] == [2, 2, 0]
+    # HG-DAgger's rounds of six runs a task on eight floors: the second goes on where the first
+    # stopped, so every floor is driven (the first round alone leaves two out)
+    rounds = [spread_runs(8, 6, ["to_hallway"], 0, "fixed", rounds_before=r) for r in (0, 1)]
+    assert [len(f) for f in rounds[0]] == [1] * 6 + [0] * 2
+    assert [len(f) for f in rounds[1]] == [1] * 4 + [0] * 2 + [1] * 2
+    assert [d.seed for f in rounds[1] for d in f] == [3002, 3003, 3004, 3005, 3000, 3001]
