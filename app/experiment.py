@@ -241,7 +241,8 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     labels = [f.label for f in test_floors]
     # other sizes' and ensembles' steps are their own: one out folder compares them on one collection
     kind = plan.training_kind
-    for variant, seed in runs:
+    for i, (variant, seed) in enumerate(runs):
+        resumed = steps.resumed
         ckpt = out / "checkpoints" / f"{variant}-{seed}{kind}.safetensors"
         steps.run(f"train-{variant}-{seed}{kind}",
                   lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c))
@@ -251,10 +252,12 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
                           _evaluate(plan, data_dir, c, f, log, out / "traces", n))
             trials += [t | {"variant": variant, "train_seed": seed, "floor": floor.label}
                        for t in r["trials"]]
-        # the table so far after every training driven: readable while a long run goes on
-        table = table_so_far(plan, train_spec, labels, trials, len(runs))
-        table["collection"] = collection
-        _write_table(table, out)
+        # the table so far after every training newly driven (readable while a long run goes
+        # on), and at the end; a resumed run does not redraw it for steps it only read
+        if steps.resumed - resumed < 1 + len(test_floors) or i == len(runs) - 1:
+            table = table_so_far(plan, train_spec, labels, trials, len(runs))
+            table["collection"] = collection
+            _write_table(table, out)
     spent = ", ".join(f"{k} {v:.0f} s" for k, v in sorted(steps.spent.items())) or "nothing"
     print(f"table2: {steps.resumed} steps were already done; this run spent {spent} "
           f"({time.perf_counter() - started:.0f} s in all); tables in {out}", file=log)
@@ -473,7 +476,7 @@ def table_so_far(plan: Plan, train_spec: str, test_floors: list[str], trials: li
     """The table of the trainings driven so far (every one of the plan's, at the end of a
     run): the variants with trials, each with the seeds it was driven with."""
     driven = {(t["variant"], t["train_seed"]) for t in trials}
-    shown = replace(plan, variants=tuple(v for v in plan.variants if any(d == v for d, _ in driven)))
+    shown = replace(plan, variants=tuple(v for v in plan.variants if v in {d for d, _ in driven}))
     table = summarize_table(shown, train_spec, test_floors, trials)
     table["trainings_driven"] = [len(driven), planned]
     return table
