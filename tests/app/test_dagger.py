@@ -125,3 +125,24 @@ def test_the_dart_panel_lists_the_dagger_iterations(dagger):
         thread.join(timeout=10)
     assert [r["iteration"] for r in rows] == [0, 1]
     assert rows[1]["interventions"] == result["iterations"][1]["interventions"]
+
+
+def test_each_dagger_iteration_goes_on_at_the_floor_where_the_last_one_stopped(dagger, tmp_path):
+    """With fewer runs a task than floors, iteration k's runs start where k - 1's stopped
+    (one run on two floors: iteration 1 on the first floor, iteration 2 on the second)."""
+    import shutil
+
+    from app.checkpoints import checkpoint_path
+    from app.dagger_loop import DaggerPlan, drive_under_watch
+    from sim.mapfile import load_map
+
+    folder, result = dagger
+    data = DataDir(tmp_path / "data")
+    target = checkpoint_path(data, result["checkpoint"])
+    target.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy(checkpoint_path(DataDir(folder), result["checkpoint"]), target)
+    floors = [load_map("floor3"), load_map("floor1")]
+    plan = DaggerPlan(iterations=3, episodes=1, tasks=("traverse_classroom",), size=(80, 60))
+    driven = {k: drive_under_watch(data, floors, plan, k, result["checkpoint"], seed=k, log=io.StringIO())
+              for k in (1, 2)}
+    assert [[e.map for e in driven[k]] for k in (1, 2)] == [["floor3"], ["floor1"]]
