@@ -28,6 +28,14 @@ FAR_LOOKAHEAD = 1.8  # m: how far ahead the follower looks for the next bend
 # side that hits the wall on a floor whose door is elsewhere (docs/results.md, issue 13).
 CENTRE_PENALTY = 3.0  # extra cost per metre travelled, per metre off the middle line
 DOOR_APPROACH = 2.5  # m from the door's centre where the middle line no longer matters
+# Through a door square to it, as a person drives: within DOOR_APPROACH of the door the way
+# is drawn to the door's axis (the line across the opening through its centre), so the robot
+# crosses the door line near the middle of the opening, heading through it. The shortest
+# way cuts the corner and passes the near frame by about 0.2 m, where a policy a little
+# early in its turn hits the frame (docs/results.md, issue 13: "Doors entered square").
+AXIS_PENALTY = 6.0  # extra cost per metre travelled, per metre off the door's axis
+DOOR_EXIT = 1.2  # m: out of a classroom, the axis counts this close to the door (from 2.5 m it
+# squeezed between the desks near floor 1's doors: 62 % of to_hallway runs arrived)
 GOAL_REACHED = 1.2  # m, for waypoints of the traverse tasks
 GOAL_CLEARANCE = 0.6  # m: waypoints are picked among cells at least this far from obstacles
 
@@ -108,13 +116,20 @@ class Expert:
     def _region_ids(self, pred) -> list[int]:
         return [i for i, r in enumerate(self.world.regions) if pred(r)]
 
-    def _set_goal(self, goal: np.ndarray, allowed: np.ndarray, pose) -> None:
-        self.field = self.grid.field(goal, allowed)
+    def _set_goal(self, goal: np.ndarray, allowed: np.ndarray, pose, cost=None) -> None:
+        self.field = self.grid.field(goal, allowed, cost)
         self.reachable = bool(np.isfinite(self.field[self.grid.cell(pose[0], pose[1])]))
 
     def _disk(self, x: float, y: float, radius: float) -> np.ndarray:
         xs, ys = self.grid.centres()
         return (xs - x) ** 2 + (ys - y) ** 2 <= radius * radius
+
+    def _off_axis(self, door) -> np.ndarray:
+        """Each cell's distance from the door's axis, the line across the opening through
+        its centre."""
+        xs, ys = self.grid.centres()
+        (ax, ay), (bx, by), (cx, cy) = door.start, door.end, door.center
+        return np.abs((xs - cx) * (bx - ax) + (ys - cy) * (by - ay)) / door.width
 
     def _start_region(self, pose) -> Region | None:
         return self.world.region_at(pose[0], pose[1])
@@ -198,8 +213,10 @@ class ToClassroomExpert(Expert):
             allowed = g.region_mask(halls + [i])
             goal = self._inside(room, i)
             cx, cy = room.door.center
-            off_middle = np.where(self._disk(cx, cy, DOOR_APPROACH), 0.0, g.hallway_offset)
-            field = g.field(goal, allowed, g.cost + CENTRE_PENALTY * off_middle)
+            near = self._disk(cx, cy, DOOR_APPROACH)
+            off_middle = np.where(near, 0.0, g.hallway_offset)
+            field = g.field(goal, allowed, g.cost + CENTRE_PENALTY * off_middle
+                            + AXIS_PENALTY * np.where(near, self._off_axis(room.door), 0.0))
             d = float(field[g.cell(pose[0], pose[1])])
             ahead = math.cos(math.atan2(cy - pose[1], cx - pose[0]) - pose[2])
             score = d + (0.0 if ahead > 0 else 20.0)  # turning round costs
@@ -229,7 +246,8 @@ class ToHallwayExpert(Expert):
         halls = self._region_ids(lambda r: r.kind == "hallway")
         cx, cy = room.door.center
         goal = self._disk(cx, cy, 1.6) & g.region_mask(halls)
-        self._set_goal(goal, g.region_mask(halls + [rid]), pose)
+        square = AXIS_PENALTY * np.where(self._disk(cx, cy, DOOR_EXIT), self._off_axis(room.door), 0.0)
+        self._set_goal(goal, g.region_mask(halls + [rid]), pose, g.cost + square)
 
 
 EXPERTS: dict[str, type[Expert]] = {

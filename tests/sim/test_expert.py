@@ -86,3 +86,37 @@ def test_to_classroom_keeps_to_the_middle_of_the_hallway_until_near_the_door(flo
     monkeypatch.setattr(sim.expert, "CENTRE_PENALTY", 0.0)  # the shortest way
     shortest = np.median(_offsets_from_the_middle(as_world(floor)))
     assert middle < 0.4 and middle < 0.5 * shortest, (middle, shortest)
+
+
+def _door_crossings(world, task: str, trials: int = 4) -> list[float]:
+    """Where the expert's runs cross a classroom's door line: the distance from the door's
+    centre as a share of the half width the robot's centre can use (0: the middle, 1: the
+    frame grazed)."""
+    results = run_expert_trials(world, task, trials, seed=100000)
+    assert all(r.success for r in results), results
+    out = []
+    for r in results:
+        regions = [world.region_at(x, y) for x, y, _ in r.path]
+        for (x, y, _), a, b in zip(r.path[1:], regions, regions[1:]):
+            if a is not None and b is not None and a is not b:
+                room = a if a.kind == "classroom" else b
+                (ax, ay), (bx, by), (cx, cy) = room.door.start, room.door.end, room.door.center
+                along = abs((x - cx) * (bx - ax) + (y - cy) * (by - ay)) / room.door.width
+                out.append(along / (room.door.width / 2 - world.robot_radius))
+                break
+    assert len(out) == trials
+    return out
+
+
+@pytest.mark.parametrize("floor", ["floor3", "floor1"])
+def test_to_classroom_goes_through_the_door_near_its_middle(floor, monkeypatch):
+    """The shortest way cuts the corner and passes the near frame by about 0.1 m, where a
+    policy that turns a little early hits it; the expert's way crosses near the middle."""
+    import numpy as np
+
+    import sim.expert
+
+    square = np.median(_door_crossings(as_world(floor), "to_classroom"))
+    monkeypatch.setattr(sim.expert, "AXIS_PENALTY", 0.0)  # the corner cut
+    cut = np.median(_door_crossings(as_world(floor), "to_classroom"))
+    assert square < 0.35 and square < 0.6 * cut, (square, cut)
