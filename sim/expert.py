@@ -31,8 +31,8 @@ DOOR_APPROACH = 2.5  # m from the door's centre where the middle line no longer 
 # Through a door square to it, as a person drives: within DOOR_APPROACH of the door the way
 # is drawn to the door's axis (the line across the opening through its centre), so the robot
 # crosses the door line near the middle of the opening, heading through it. The shortest
-# way cuts the corner and passes the near frame by about 0.2 m, where a policy a little
-# early in its turn hits the frame (docs/results.md, issue 13: "Doors entered square").
+# way cuts the corner, 0.1 to 0.2 m from the near frame, where a policy a little early in
+# its turn hits it (docs/results.md, issue 13: "Doors taken square").
 AXIS_PENALTY = 6.0  # extra cost per metre travelled, per metre off the door's axis
 DOOR_EXIT = 1.2  # m: out of a classroom, the axis counts this close to the door (from 2.5 m it
 # squeezed between the desks near floor 1's doors: 62 % of to_hallway runs arrived)
