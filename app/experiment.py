@@ -476,7 +476,8 @@ def table_so_far(plan: Plan, train_spec: str, test_floors: list[str], trials: li
     """The table of the trainings driven so far (every one of the plan's, at the end of a
     run): the variants with trials, each with the seeds it was driven with."""
     driven = {(t["variant"], t["train_seed"]) for t in trials}
-    shown = replace(plan, variants=tuple(v for v in plan.variants if v in {d for d, _ in driven}))
+    with_trials = {v for v, _ in driven}
+    shown = replace(plan, variants=tuple(v for v in plan.variants if v in with_trials))
     table = summarize_table(shown, train_spec, test_floors, trials)
     table["trainings_driven"] = [len(driven), planned]
     return table

@@ -124,12 +124,11 @@ class Expert:
         xs, ys = self.grid.centres()
         return (xs - x) ** 2 + (ys - y) ** 2 <= radius * radius
 
-    def _off_axis(self, door) -> np.ndarray:
-        """Each cell's distance from the door's axis, the line across the opening through
-        its centre."""
-        xs, ys = self.grid.centres()
-        (ax, ay), (bx, by), (cx, cy) = door.start, door.end, door.center
-        return np.abs((xs - cx) * (bx - ax) + (ys - cy) * (by - ay)) / door.width
+    def _square_to(self, door, reach: float) -> np.ndarray:
+        """Extra cost per metre of each cell within `reach` of the door: AXIS_PENALTY per
+        metre off its axis (0 elsewhere)."""
+        cx, cy = door.center
+        return AXIS_PENALTY * np.where(self._disk(cx, cy, reach), door.off_axis(*self.grid.centres()), 0.0)
 
     def _start_region(self, pose) -> Region | None:
         return self.world.region_at(pose[0], pose[1])
@@ -213,10 +212,9 @@ class ToClassroomExpert(Expert):
             allowed = g.region_mask(halls + [i])
             goal = self._inside(room, i)
             cx, cy = room.door.center
-            near = self._disk(cx, cy, DOOR_APPROACH)
-            off_middle = np.where(near, 0.0, g.hallway_offset)
+            off_middle = np.where(self._disk(cx, cy, DOOR_APPROACH), 0.0, g.hallway_offset)
             field = g.field(goal, allowed, g.cost + CENTRE_PENALTY * off_middle
-                            + AXIS_PENALTY * np.where(near, self._off_axis(room.door), 0.0))
+                            + self._square_to(room.door, DOOR_APPROACH))
             d = float(field[g.cell(pose[0], pose[1])])
             ahead = math.cos(math.atan2(cy - pose[1], cx - pose[0]) - pose[2])
             score = d + (0.0 if ahead > 0 else 20.0)  # turning round costs
@@ -246,7 +244,7 @@ class ToHallwayExpert(Expert):
         halls = self._region_ids(lambda r: r.kind == "hallway")
         cx, cy = room.door.center
         goal = self._disk(cx, cy, 1.6) & g.region_mask(halls)
-        square = AXIS_PENALTY * np.where(self._disk(cx, cy, DOOR_EXIT), self._off_axis(room.door), 0.0)
+        square = self._square_to(room.door, DOOR_EXIT)
         self._set_goal(goal, g.region_mask(halls + [rid]), pose, g.cost + square)
 
 

@@ -59,6 +59,12 @@ class Door:
     def width(self) -> float:
         return math.dist(self.start, self.end)
 
+    def off_axis(self, x, y):
+        """Distance of the point(s) from the door's axis, the line across the opening
+        through its centre (scalars or arrays)."""
+        (ax, ay), (bx, by), (cx, cy) = self.start, self.end, self.center
+        return abs((x - cx) * (bx - ax) + (y - cy) * (by - ay)) / self.width
+
 
 @dataclass(frozen=True)
 class Region:

@@ -98,11 +98,9 @@ def _door_crossings(world, task: str, trials: int = 4) -> list[float]:
     for r in results:
         regions = [world.region_at(x, y) for x, y, _ in r.path]
         for (x, y, _), a, b in zip(r.path[1:], regions, regions[1:]):
-            if a is not None and b is not None and a is not b:
-                room = a if a.kind == "classroom" else b
-                (ax, ay), (bx, by), (cx, cy) = room.door.start, room.door.end, room.door.center
-                along = abs((x - cx) * (bx - ax) + (y - cy) * (by - ay)) / room.door.width
-                out.append(along / (room.door.width / 2 - world.robot_radius))
+            if a is not None and b is not None and (a.kind == "classroom") != (b.kind == "classroom"):
+                door = (a if a.kind == "classroom" else b).door
+                out.append(door.off_axis(x, y) / (door.width / 2 - world.robot_radius))
                 break
     assert len(out) == trials
     return out
