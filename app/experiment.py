@@ -519,7 +519,28 @@ def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials:
             "train_seeds": plan.train_seeds, "train_floors": [train_spec], "test_floors": test_floors,
             "variants": variants, "per_floor": per_floor, "per_train_seed": per_seed,
             "paper": {v: dict(zip(TASKS, PAPER[v])) for v in plan.variants if v in PAPER},
-            "plan": asdict(plan)}
+            "goal": goal_check(variants), "plan": asdict(plan)}
+
+
+def goal_check(variants: dict[str, dict[str, dict]]) -> dict[str, dict[str, bool]]:
+    """The issue's goal per task, read from the pooled cells: smil at or above the paper's
+    SMIL (by its rate, and by the lower end of its Wilson interval), and smil above multihead
+    above plain (by rate, and with the intervals apart), the order only where all three ran."""
+    goal: dict[str, dict[str, bool]] = {}
+    for task in next(iter(variants.values()), {}):
+        entry: dict[str, bool] = {}
+        if "smil" in variants:
+            paper, cell = PAPER["smil"][TASKS.index(task)], variants["smil"][task]
+            entry["smil_at_paper"] = cell["rate"] >= paper
+            entry["smil_at_paper_lower_end"] = cell["ci95"][0] >= paper
+        if all(v in variants for v in HEADLINE):
+            cells = [variants[v][task] for v in HEADLINE]
+            pairs = list(zip(cells, cells[1:]))
+            entry["ordered"] = all(a["rate"] > b["rate"] for a, b in pairs)
+            entry["ordered_apart"] = all(a["ci95"][0] > b["ci95"][1] for a, b in pairs)
+        if entry:
+            goal[task] = entry
+    return goal
 
 
 # the demonstrations' looks where they are not the default's (a third of the materials recoloured)
@@ -578,6 +599,35 @@ def _seeds_clause(table: dict) -> str:
     return "; ".join(f"{n} for {_spoken_list(names)}" for n, names in by_count.items())
 
 
+def _goal_lines(table: dict) -> list[str]:
+    """One line a task saying how table['goal'] was met (empty for a table written before it)."""
+    cells, lines = table["variants"], []
+    for task, goal in table.get("goal", {}).items():
+        said = []
+        if "smil_at_paper" in goal:
+            rate, low = cells["smil"][task]["rate"], cells["smil"][task]["ci95"][0]
+            paper = table["paper"]["smil"][task]
+            said.append(f"smil {100 * rate:.0f} % against the paper's {100 * paper:.0f} %: "
+                        + ("at or above it, the interval's lower end too" if goal["smil_at_paper_lower_end"]
+                           else f"at or above it, the interval's lower end ({100 * low:.0f} %) not"
+                           if goal["smil_at_paper"] else "below it"))
+        if "ordered" in goal:
+            said.append(" / ".join(f"{v} {100 * cells[v][task]['rate']:.0f}" for v in HEADLINE)
+                        + " %: " + ("in that order, the intervals apart" if goal["ordered_apart"]
+                                    else "in that order, the intervals overlapping" if goal["ordered"]
+                                    else "not in that order"))
+        lines.append(f"- {task}: " + "; ".join(said))
+    return lines
+
+
+def _floor_rows(table: dict, tasks: list[str]) -> list[str]:
+    rows = [f"| {floor} | {v} | " + " | ".join(f"{100 * cells[t]['rate']:.0f}" for t in tasks) + " |"
+            for floor, by_variant in table.get("per_floor", {}).items()
+            for v, cells in by_variant.items()]
+    return ["| floor | variant | " + " | ".join(tasks) + " |", "|---|---|" + "---|" * len(tasks),
+            *rows] if rows else []
+
+
 def table_markdown(table: dict) -> str:
     driven, planned = table.get("trainings_driven", (0, 0))
     tasks = list(next(iter(table["variants"].values())))
@@ -599,6 +649,9 @@ def table_markdown(table: dict) -> str:
                    f"({c['interventions_per_minute'] or 0:.1f} a minute), autonomy {c['autonomy'] or 0:.0%}"
                    for c in table.get("collection", []) if "interventions" in c]
     notes = "".join(f"\n{title}\n\n" + "\n".join(lines) + "\n" for title, lines in (
+        ("Against the paper, pooled over the test floors:", _goal_lines(table)),
+        (f"Per test floor (% of the trials, {table['trials_per_floor']} a training seed):",
+         _floor_rows(table, tasks)),
         ("Per training seed (pooled over the test floors):", seeds),
         ("HG-DAgger iterations of the collection (the expert as safety driver on the training "
          "floors):", corrections)) if lines)

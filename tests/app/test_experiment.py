@@ -219,6 +219,34 @@ def test_the_table_so_far_holds_the_trainings_driven_and_says_it_is_not_whole():
     assert "So far" not in table_markdown(whole)
 
 
+def test_the_table_says_per_task_whether_smil_meets_the_paper_and_leads_in_the_papers_order():
+    from app.experiment import Plan, summarize_table, table_markdown
+
+    def trials(variant, task, successes, n=50, floor="floor1"):
+        return [{"variant": variant, "task": task, "train_seed": 0, "floor": floor,
+                 "duration_s": 30.0, "success": i < successes} for i in range(n)]
+
+    plan = Plan(variants=("smil", "multihead", "plain"), tasks=("to_classroom", "to_hallway"))
+    rows = (trials("smil", "to_classroom", 48) + trials("multihead", "to_classroom", 30)
+            + trials("plain", "to_classroom", 5)  # 96 > 60 > 10 %, intervals apart
+            + trials("smil", "to_hallway", 31) + trials("multihead", "to_hallway", 31)
+            + trials("plain", "to_hallway", 0))  # smil 62 %: above the paper's 60, level with multihead
+    table = summarize_table(plan, "floor3", ["floor1"], rows)
+    assert table["goal"] == {
+        "to_classroom": {"smil_at_paper": True, "smil_at_paper_lower_end": True,
+                         "ordered": True, "ordered_apart": True},
+        "to_hallway": {"smil_at_paper": True, "smil_at_paper_lower_end": False,
+                       "ordered": False, "ordered_apart": False}}
+    md = table_markdown(table)
+    assert ("- to_classroom: smil 96 % against the paper's 70 %: at or above it, the interval's "
+            "lower end too; smil 96 / multihead 60 / plain 10 %: in that order, the intervals apart") in md
+    assert "- to_hallway: smil 62 % against the paper's 60 %: at or above it, the interval's lower end" in md
+    assert "smil 62 / multihead 62 / plain 0 %: not in that order" in md
+    assert "| floor1 | multihead | 60 | 62 |" in md  # the per-floor rates
+    alone = summarize_table(Plan(variants=("plain",)), "floor3", ["floor1"], trials("plain", "to_hallway", 1))
+    assert alone["goal"] == {} and "Against the paper" not in table_markdown(alone)
+
+
 def test_the_published_recipe_is_the_plan_of_the_published_table():
     import dataclasses
     from pathlib import Path
