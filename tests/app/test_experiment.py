@@ -398,13 +398,14 @@ def test_the_published_tables_can_be_checked_by_a_program(protocol):
     rate is its trials' share, inside its interval, and the paper's numbers sit beside it."""
     from pathlib import Path
 
-    from app.experiment import PAPER
+    from app.experiment import PAPER, goal_check
     from sim.tasks import TASKS
     from sim.trials import wilson
 
     path = Path(__file__).parents[2] / f"docs/results/table2-{protocol}.json"
     table = json.loads(path.read_text())
     assert table["protocol"] == protocol and table["test_floors"]
+    assert table["goal"] == goal_check(table["variants"])  # what it says of the goal is its cells'
     assert "floor1" in table["test_floors"]  # the floor the paper tested on, never trained on
     for variant, cells in table["variants"].items():
         assert list(cells) == list(TASKS) and table["paper"][variant] == dict(zip(TASKS, PAPER[variant]))
