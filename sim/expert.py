@@ -8,6 +8,7 @@ cost-to-go field and slows for turns and near obstacles.
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 
@@ -204,17 +205,9 @@ class ToClassroomExpert(Expert):
 
     def reset(self, pose) -> None:
         g = self.grid
-        halls = self._region_ids(lambda r: r.kind == "hallway")
         best = None
-        for i, room in enumerate(self.world.regions):
-            if room.kind != "classroom" or room.door is None:
-                continue
-            allowed = g.region_mask(halls + [i])
-            goal = self._inside(room, i)
+        for room, field in self.door_fields():
             cx, cy = room.door.center
-            off_middle = np.where(self._disk(cx, cy, DOOR_APPROACH), 0.0, g.hallway_offset)
-            field = g.field(goal, allowed, g.cost + CENTRE_PENALTY * off_middle
-                            + self._square_to(room.door, DOOR_APPROACH))
             d = float(field[g.cell(pose[0], pose[1])])
             ahead = math.cos(math.atan2(cy - pose[1], cx - pose[0]) - pose[2])
             score = d + (0.0 if ahead > 0 else 20.0)  # turning round costs
@@ -225,10 +218,31 @@ class ToClassroomExpert(Expert):
         else:
             self.field, self.reachable = best[1], True
 
+    def door_fields(self) -> list[tuple[Region, np.ndarray]]:
+        """Each classroom with a door and the cost to go into it from every cell; the
+        same for every start, so built once a world (a Dijkstra a classroom)."""
+        fields = _door_fields.get(self.world)
+        if fields is None:
+            g, fields = self.grid, []
+            halls = self._region_ids(lambda r: r.kind == "hallway")
+            for i, room in enumerate(self.world.regions):
+                if room.kind != "classroom" or room.door is None:
+                    continue
+                cx, cy = room.door.center
+                off_middle = np.where(self._disk(cx, cy, DOOR_APPROACH), 0.0, g.hallway_offset)
+                fields.append((room, g.field(self._inside(room, i), g.region_mask(halls + [i]),
+                                             g.cost + CENTRE_PENALTY * off_middle
+                                             + self._square_to(room.door, DOOR_APPROACH))))
+            _door_fields[self.world] = fields
+        return fields
+
     def _inside(self, room: Region, index: int) -> np.ndarray:
         """Goal cells: in the room, about a metre past the door."""
         (cx, cy), (nx, ny) = room.door.center, room.door_inward()
         return self._disk(cx + nx * 1.0, cy + ny * 1.0, 0.5) & (self.grid.region == index)
+
+
+_door_fields: weakref.WeakKeyDictionary[World, list] = weakref.WeakKeyDictionary()
 
 
 class ToHallwayExpert(Expert):

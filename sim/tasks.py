@@ -29,9 +29,10 @@ START_KIND: dict[str, str] = {
 }
 
 # Where collection starts the goal tasks: Table I's starts, anywhere in their start region
-# near the goal (sim/spread_starts.py), or each for half the episodes (mixed); evaluation
-# always uses Table I's.
-Starts = Literal["table1", "spread", "mixed"]
+# near the goal (sim/spread_starts.py), or each for half the episodes (mixed; passing: drawn
+# per episode, to_classroom's spread ones driving past a side opening); evaluation always
+# uses Table I's.
+Starts = Literal["table1", "spread", "mixed", "passing"]
 STARTS: tuple[str, ...] = typing.get_args(Starts)
 
 # Where collection finds the loose obstacles: where the map puts them, rearranged for each

@@ -43,7 +43,9 @@ def register(sub) -> None:
                    help="table1: the map's starts (as evaluation uses); spread: the goal tasks "
                         "start anywhere in their start region, heading along the expert's way, "
                         "so more of each episode turns into or out of a door (sim/spread_starts.py); "
-                        "mixed: half of each (odd seeds spread)")
+                        "mixed: half of each (odd seeds spread); passing: half of each, drawn per "
+                        "episode, to_classroom's spread starts driving past a side opening (a T's "
+                        "branch) where the floor has one")
     add_data_arg(p)
     p.set_defaults(run=run)
 

@@ -73,8 +73,9 @@ def register(sub) -> None:
     add_clutter_arg(t, default=argparse.SUPPRESS)
     t.add_argument("--starts", choices=STARTS,
                    help="where the demonstrations start (as smil collect): table1, spread the "
-                        "goal tasks over their start region near the goal, or mixed (half "
-                        "each); evaluation and "
+                        "goal tasks over their start region near the goal, mixed (half "
+                        "each) or passing (half each, to_classroom's spread ones driving past a "
+                        "side opening); evaluation and "
                         "HG-DAgger's runs always start at Table I's starts")
     t.add_argument("--epochs", type=positive_int, help="instead of the preset's")
     t.add_argument("--flip-tasks", type=flip_list, metavar="TASKS",
