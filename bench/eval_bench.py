@@ -17,19 +17,21 @@ from sim.mapfile import load_map
 from sim.tasks import ENVIRONMENTS, TASK_INDEX, TASKS
 from storage.training_view import Selection, training_view
 from trainer.config import make_config
+from trainer.ensemble import train_members
 from trainer.evaluate import RECORDED_CAMERA, policy_view
 from trainer.runtime import PolicyRuntime
-from trainer.train import train
 
 ROBOTS = 200  # the experiment's four tasks of 50 trials
 STEPS = 60
 
 
-# (input, camera rendered, exact): the preset's network from the default 320 x 240 camera
-# (fast and exact paths), and the 160 x 120 network of a 160 x 120 collection (docs/results.md,
-# "The network's input at 160 x 120"), rendered at its own size as the experiment drives it
-CASES = [(None, RECORDED_CAMERA, False), (None, RECORDED_CAMERA, True),
-         ((160, 120), (160, 120), False)]
+# (input, camera rendered, exact, members): the preset's network from the default 320 x 240
+# camera (fast and exact paths); the 160 x 120 network of a 160 x 120 collection
+# (docs/results.md, "The network's input at 160 x 120"), rendered at its own size as the
+# experiment drives it; and what `smil experiment table2 --recipe published` evaluates: an
+# ensemble of three of the preset's networks driven from its 160 x 120 camera
+CASES = [(None, RECORDED_CAMERA, False, 1), (None, RECORDED_CAMERA, True, 1),
+         ((160, 120), (160, 120), False, 1), (None, (160, 120), False, 3)]
 
 
 def bench_eval() -> list[Result]:
@@ -40,25 +42,29 @@ def bench_eval() -> list[Result]:
         data = _data(Path(tmp), per_task=64)
         world = as_world(load_map("floor1"))
         runtimes: dict = {}  # one network per input size, whichever camera drives it
-        for size, camera, exact in CASES:
-            if size not in runtimes:
-                cfg = make_config("smil", "cpu-quick", epochs=1, input_size=size)
+        for size, camera, exact, members in CASES:
+            if (size, members) not in runtimes:
+                cfg = make_config("smil", "cpu-quick", epochs=1, input_size=size, members=members)
                 view = training_view(data, Selection(), cfg.input_size, ENVIRONMENTS, 0.15, 0)
-                ckpt = train(view, cfg, Path(tmp) / f"p{len(runtimes)}.ckpt", progress=False,
-                             max_steps=1).checkpoint
-                runtimes[size] = PolicyRuntime.load(ckpt)
-            rt = runtimes[size]
+                ckpt = train_members(view, cfg, Path(tmp) / f"p{len(runtimes)}.ckpt",
+                                     progress=False, max_steps=1).checkpoint
+                runtimes[size, members] = PolicyRuntime.load(ckpt)
+            rt = runtimes[size, members]
             step_s, forward_s = _rates(rt, world, camera, exact)
             w, h = rt.width, rt.height
+            what = [f"input {w}x{h}"] if size is not None else []
+            what += [f"camera {camera[0]}x{camera[1]}"] if camera != RECORDED_CAMERA else []
+            what += [f"ensemble of {members}"] if members > 1 else []
             out.append(Result(f"trainer.eval step of {ROBOTS} robots ({'exact' if exact else 'fast'} "
-                              f"camera{'' if size is None else f', input {w}x{h}'})",
+                              f"camera{''.join(', ' + part for part in what)})",
                               ROBOTS / step_s, ROBOTS / forward_s, "robot-steps/s",
                               "the batched forward alone on a ready batch",
                               target=">= 0.8" if not exact else None,
                               details={"step_ms": round(1e3 * step_s, 2),
                                        "forward_ms": round(1e3 * forward_s, 2),
                                        "threads": torch.get_num_threads(),
-                                       "input": [w, h], "camera": list(camera)}))
+                                       "input": [w, h], "camera": list(camera),
+                                       "members": members}))
     return out
 
 
