@@ -106,7 +106,7 @@ class Plan:
     # the whole collection once in each, apart, then pooled for the variants' trainings
     appearance: str = "random"
     clutter: str = "fixed"  # random: the training floors' loose obstacles rearranged (sim/clutter.py)
-    starts: str = "table1"  # of the demos; spread, mixed: goal tasks near the goal (sim/spread_starts.py)
+    starts: str = "table1"  # of the demos: table1, spread, mixed, passing (sim/spread_starts.py)
     epochs: int | None = None
     flip_tasks: tuple[str, ...] | None = None  # None: the trainer's default
     steer_balance: float = TrainConfig.steer_balance  # turns drawn more often (trainer/sampler.py)
@@ -548,6 +548,16 @@ APPEARANCE_CLAUSES = {"fixed": "the demonstrations seen in the training floors' 
                       "wide": "every material of the training floors recoloured and repatterned "
                               "in each demonstration"}
 
+# where the goal tasks' demonstrations started, where not at the Table I starts (sim/spread_starts.py)
+STARTS_CLAUSES = {
+    "spread": "the goal tasks' demonstrations started anywhere in their start region near the goal",
+    "mixed": "half the goal tasks' demonstrations started at the Table I starts, half anywhere in "
+             "their start region near the goal (by the seed's parity)",
+    "passing": "half the goal tasks' demonstrations started at the Table I starts, half (drawn "
+               "per demonstration) in their start region near the goal, to_classroom's driving "
+               "past a side opening on the floors that have one",
+}
+
 
 def _plan_clauses(plan: dict) -> list[str]:
     """What the table's sentence says of a plan that is not the preset's."""
@@ -563,6 +573,8 @@ def _plan_clauses(plan: dict) -> list[str]:
                        "pooled")
     elif looks != ["random"]:
         clauses.append(APPEARANCE_CLAUSES[looks[0]])
+    if (starts := plan.get("starts", Plan.starts)) in STARTS_CLAUSES:
+        clauses.append(STARTS_CLAUSES[starts])
     if (members := plan.get("members", 1)) > 1:
         clauses.append(f"each training an ensemble of {members} networks trained apart, their "
                        "commands averaged")

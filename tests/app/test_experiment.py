@@ -283,7 +283,7 @@ def test_the_table_says_how_many_training_seeds_each_variant_it_holds_had():
         Plan(variants=("smil", "plain", "no_aug"), train_seeds=1))
 
 
-def test_the_demonstrations_looks_are_said_in_the_table_where_they_are_not_random():
+def test_the_demonstrations_looks_and_starts_are_said_in_the_table_where_not_the_defaults():
     from app.experiment import Plan, summarize_table, table_markdown
 
     def said(plan):
@@ -299,6 +299,10 @@ def test_the_demonstrations_looks_are_said_in_the_table_where_they_are_not_rando
     assert "no training image mirrored" in said(Plan(flip_tasks=()))
     assert "the training images of to_hallway mirrored" in said(Plan(flip_tasks=("to_hallway",)))
     assert "mirrored" not in said(Plan())
+    # and where the goal tasks' demonstrations started, where not at Table I's starts
+    assert "to_classroom's driving past a side opening" in said(Plan(starts="passing"))
+    assert "(by the seed's parity)" in said(Plan(starts="mixed"))
+    assert "demonstrations started" not in said(Plan())
     with pytest.raises(ValueError, match="fixed, random, wide"):
         Plan(appearance="sometimes")
 
