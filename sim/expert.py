@@ -8,7 +8,6 @@ cost-to-go field and slows for turns and near obstacles.
 from __future__ import annotations
 
 import math
-import weakref
 
 import numpy as np
 
@@ -16,7 +15,7 @@ from sim.actions import MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, STOP, Action
 from sim.dynamics import wrap_angle
 from sim.mapfile import Region
 from sim.planner import Grid, descend, grid_for
-from sim.world import World
+from sim.world import World, per_world
 
 CRUISE_SPEED = 0.42  # m/s
 TURN_GAIN = 2.5  # rad/s of turn rate per rad of heading error
@@ -220,20 +219,20 @@ class ToClassroomExpert(Expert):
 
     def door_fields(self) -> list[tuple[Region, np.ndarray]]:
         """Each classroom with a door and the cost to go into it from every cell; the
-        same for every start, so built once a world (a Dijkstra a classroom)."""
-        fields = _door_fields.get(self.world)
-        if fields is None:
-            g, fields = self.grid, []
-            halls = self._region_ids(lambda r: r.kind == "hallway")
-            for i, room in enumerate(self.world.regions):
-                if room.kind != "classroom" or room.door is None:
-                    continue
-                cx, cy = room.door.center
-                off_middle = np.where(self._disk(cx, cy, DOOR_APPROACH), 0.0, g.hallway_offset)
-                fields.append((room, g.field(self._inside(room, i), g.region_mask(halls + [i]),
-                                             g.cost + CENTRE_PENALTY * off_middle
-                                             + self._square_to(room.door, DOOR_APPROACH))))
-            _door_fields[self.world] = fields
+        same for every start, so built once a world (`_door_fields`)."""
+        return _door_fields(self.world)
+
+    def _build_door_fields(self) -> list[tuple[Region, np.ndarray]]:  # a Dijkstra a classroom
+        g, fields = self.grid, []
+        halls = self._region_ids(lambda r: r.kind == "hallway")
+        for i, room in enumerate(self.world.regions):
+            if room.kind != "classroom" or room.door is None:
+                continue
+            cx, cy = room.door.center
+            off_middle = np.where(self._disk(cx, cy, DOOR_APPROACH), 0.0, g.hallway_offset)
+            fields.append((room, g.field(self._inside(room, i), g.region_mask(halls + [i]),
+                                         g.cost + CENTRE_PENALTY * off_middle
+                                         + self._square_to(room.door, DOOR_APPROACH))))
         return fields
 
     def _inside(self, room: Region, index: int) -> np.ndarray:
@@ -242,7 +241,7 @@ class ToClassroomExpert(Expert):
         return self._disk(cx + nx * 1.0, cy + ny * 1.0, 0.5) & (self.grid.region == index)
 
 
-_door_fields: weakref.WeakKeyDictionary[World, list] = weakref.WeakKeyDictionary()
+_door_fields = per_world(lambda world: ToClassroomExpert(world)._build_door_fields())
 
 
 class ToHallwayExpert(Expert):

@@ -10,12 +10,11 @@ from __future__ import annotations
 import functools
 import heapq
 import math
-import weakref
 
 import numba
 import numpy as np
 
-from sim.world import World
+from sim.world import World, per_world
 
 RESOLUTION = 0.1  # m per cell
 MIN_CLEARANCE_MARGIN = 0.06  # m beyond the robot radius for a cell to be passable
@@ -75,15 +74,10 @@ class Grid:
         return np.where(halls, np.maximum(widest - self.clearance, 0.0), 0.0)
 
 
-_grids: weakref.WeakKeyDictionary[World, Grid] = weakref.WeakKeyDictionary()
-
-
+@per_world
 def grid_for(world: World) -> Grid:
     """One grid per world, built on first use (a fraction of a second for a floor)."""
-    g = _grids.get(world)
-    if g is None:
-        g = _grids[world] = Grid(world)
-    return g
+    return Grid(world)
 
 
 def _window_max(a: np.ndarray, k: int, axis: int) -> np.ndarray:

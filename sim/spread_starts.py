@@ -19,7 +19,6 @@ a T's side branch instead of going on to the door on floors it was trained on to
 from __future__ import annotations
 
 import math
-import weakref
 
 import numpy as np
 
@@ -27,7 +26,7 @@ from sim.env import START_CLEARANCE, start_pose
 from sim.expert import LOOKAHEAD, ToClassroomExpert, make_expert
 from sim.planner import descend, grid_for
 from sim.tasks import STARTS, Starts  # noqa: F401 - where the choice is named
-from sim.world import World
+from sim.world import World, per_world
 
 SPREAD_TASKS = ("to_classroom", "to_hallway")  # the traverse tasks keep the map's starts
 HEADING_JITTER = 0.6  # rad either side of the expert's way
@@ -106,21 +105,12 @@ def passing_start(world: World, task: str, seed: int) -> tuple[float, float, flo
     return spread_start(world, task, seed)
 
 
-_passing: weakref.WeakKeyDictionary[World, np.ndarray] = weakref.WeakKeyDictionary()
-
-
+@per_world
 def passing_cells(world: World) -> np.ndarray:
     """(row, col) of the hallway cells, on a lattice, whose way to the nearest classroom
     drives past a side opening; none on a floor without one. Screened once a floor on the
     way to the nearest door (the expert's own choice, which heeds the heading, is checked
     per start)."""
-    cells = _passing.get(world)
-    if cells is None:
-        cells = _passing[world] = _screen_passing(world)
-    return cells
-
-
-def _screen_passing(world: World) -> np.ndarray:
     grid = grid_for(world)
     halls = [i for i, r in enumerate(world.regions) if r.kind == "hallway"]
     fields = ToClassroomExpert(world).door_fields()
@@ -148,20 +138,14 @@ def _passes_opening(world: World, path: np.ndarray) -> bool:
                for i, near in _near_hallways(world).items() if i not in entered)
 
 
-_near: weakref.WeakKeyDictionary[World, dict] = weakref.WeakKeyDictionary()
-
-
+@per_world
 def _near_hallways(world: World) -> dict[int, np.ndarray]:
     """Each hallway's index: the cells within PASS_REACH of it through free space (so not
     through a wall); built once a floor."""
-    near = _near.get(world)
-    if near is None:
-        grid = grid_for(world)
-        ones = np.ones_like(grid.passable)
-        near = _near[world] = {
-            i: grid.field(grid.region_mask([i]), ones, np.ones_like(grid.cost)) <= PASS_REACH
+    grid = grid_for(world)
+    ones = np.ones_like(grid.passable)
+    return {i: grid.field(grid.region_mask([i]), ones, np.ones_like(grid.cost)) <= PASS_REACH
             for i, r in enumerate(world.regions) if r.kind == "hallway"}
-    return near
 
 
 def _steps(grid) -> int:

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import functools
+import weakref
+from collections.abc import Callable
+from typing import TypeVar
+
 import numba
 import numpy as np
 
@@ -119,3 +124,19 @@ def _clearance(xs, ys, segs, circles, boxes):
                 best = 0.0
         out[i] = best
     return out
+
+
+T = TypeVar("T")
+
+
+def per_world(build: Callable[[World], T]) -> Callable[[World], T]:
+    """`build(world)` once a world, kept while the world lives (a world's map does not
+    change: clutter and appearance make new worlds)."""
+    built: weakref.WeakKeyDictionary[World, T] = weakref.WeakKeyDictionary()
+
+    @functools.wraps(build)
+    def get(world: World) -> T:
+        if world not in built:
+            built[world] = build(world)
+        return built[world]
+    return get
