@@ -18,7 +18,7 @@ from sim.tasks import ENVIRONMENTS, TASK_INDEX, TASKS
 from storage.training_view import Selection, training_view
 from trainer.config import make_config
 from trainer.ensemble import train_members
-from trainer.evaluate import RECORDED_CAMERA, policy_view
+from trainer.evaluate import RECORDED_CAMERA, policy_actions, policy_view
 from trainer.runtime import PolicyRuntime
 
 ROBOTS = 200  # the experiment's four tasks of 50 trials
@@ -70,19 +70,21 @@ def bench_eval() -> list[Result]:
 
 def _rates(rt: PolicyRuntime, world, camera: tuple[int, int], exact: bool) -> tuple[float, float]:
     """Seconds per control step of ROBOTS robots kept driving (a finished one starts its
-    next trial), and per forward of the same batch; interleaved, medians of five blocks."""
-    render_at, see = policy_view(rt, camera, exact)
+    next trial; evaluation's own driver, trainer/evaluate.py), and per forward of the same
+    batch; interleaved, medians of five blocks."""
+    view = policy_view(rt, camera, exact)
     tasks = [TASKS[i % len(TASKS)] for i in range(ROBOTS)]
     task_idx = np.array([TASK_INDEX[t] for t in tasks])
-    env = VecEnv(world, ROBOTS, *render_at)
+    env = VecEnv(world, ROBOTS, *view.camera, binning=view.binning)
+    act = policy_actions(rt, view.see, task_idx)
     obs = env.reset(tasks, list(range(ROBOTS)))
-    ready = see(obs).copy()
+    ready = view.see(obs).copy()
     restarts = ROBOTS
     steps, forwards = [], []
     for _ in range(6):
         t = time.perf_counter()
         for _step in range(STEPS // 6):
-            obs, infos = env.step(rt.act_batch(see(obs), task_idx))
+            obs, infos = env.step(act(env, obs))
             for i, info in enumerate(infos):
                 if info.done:
                     env.reset_one(i, tasks[i], restarts)

@@ -74,16 +74,19 @@ def start_pose(world: World, task: str, seed: int | None) -> tuple[float, float,
 
 class VecEnv:
     """N simulated robots on one map. Observations are (N, H, W, 3) uint8, or None when
-    rendering is off (the scripted expert needs no pixels)."""
+    rendering is off (the scripted expert needs no pixels); with `binning=2` each camera of
+    width x height reads out 2x2 blocks as one pixel (sim/render.py), so H, W are half."""
 
     def __init__(self, map_: MapSpec | World | str | Path, n: int, width: int = 320,
-                 height: int = 240, dt: float = CONTROL_PERIOD, render: bool = True):
+                 height: int = 240, dt: float = CONTROL_PERIOD, render: bool = True,
+                 binning: int = 1):
         if n < 1:
             raise ValueError(f"need at least one environment, got {n}")
         self.world = as_world(map_)
         self.n, self.dt = n, dt
-        self.renderer = Renderer(self.world, width, height) if render else None
-        self._obs = np.zeros((n, height, width, 3), dtype=np.uint8) if render else None
+        self.renderer = Renderer(self.world, width, height, binning=binning) if render else None
+        self._obs = (np.zeros((n, height // binning, width // binning, 3), dtype=np.uint8)
+                     if render else None)
         self.poses = np.zeros((n, 3))
         self.t = np.zeros(n)
         self.collisions = np.zeros(n, dtype=np.int64)
@@ -106,7 +109,7 @@ class VecEnv:
         if self.renderer is None:
             return
         r = self.renderer
-        made = Renderer(spec or self.world.spec, r.width, r.height, look)
+        made = Renderer(spec or self.world.spec, r.width, r.height, look, r.binning)
         if robot is None:
             self.renderer, self._own_renderers = made, {}
         else:

@@ -54,14 +54,23 @@ DEFAULT_LOOK = Look()
 
 
 class Renderer:
-    """Renders the view from a pose: `render((x, y, yaw)) -> (H, W, 3) uint8`."""
+    """Renders the view from a pose: `render((x, y, yaw)) -> (H, W, 3) uint8`.
+
+    `binning=2` is a camera that reads out 2x2 blocks of its width x height pixels as one
+    (their rounded mean): the image is half its size each way. Evaluation renders the
+    policy's input that way, the blocks averaged on the render's own threads (no
+    full-size frame for every robot written out and read back)."""
 
     def __init__(self, world: World | MapSpec, width: int = 320, height: int = 240,
-                 look: Look = DEFAULT_LOOK):
+                 look: Look = DEFAULT_LOOK, binning: int = 1):
         if width < 8 or height < 8:
             raise UsageError(f"image size must be at least 8x8, got {width}x{height}")
+        if binning not in (1, 2) or width % binning or height % binning:
+            raise UsageError(f"binning is 1 or 2 and divides the image size, got {binning} "
+                             f"for {width}x{height}")
         self.world = world if isinstance(world, World) else World(world)
         self.width, self.height = width, height
+        self.binning = binning
         self.look = look
         self.focal = (width / 2) / math.tan(look.hfov / 2)
         light = np.asarray(look.light, dtype=np.float64)
@@ -78,6 +87,12 @@ class Renderer:
         self._hits_u = np.empty((width, MAX_HITS))
         self._hits_p = np.empty((width, MAX_HITS), dtype=np.int64)
         self._hits_n = np.empty(width, dtype=np.int64)
+        self._full = np.empty((height, width, 3), dtype=np.uint8) if binning > 1 else None
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        """(width, height) of the images it returns: the camera's over its binning."""
+        return self.width // self.binning, self.height // self.binning
 
     def _build_primitives(self, spec: MapSpec, index: dict[str, int]) -> None:
         segs, heights, mats, onesided = [], [], [], []
@@ -111,22 +126,26 @@ class Renderer:
 
     def render(self, pose, out: np.ndarray | None = None) -> np.ndarray:
         if out is None:
-            out = np.empty((self.height, self.width, 3), dtype=np.uint8)
+            w, h = self.image_size
+            out = np.empty((h, w, 3), dtype=np.uint8)
         x, y, yaw = (float(v) for v in pose)
-        _render(out, x, y, yaw, *self._scene(), self._hits_s, self._hits_u, self._hits_p,
+        full = out if self._full is None else self._full
+        _render(full, x, y, yaw, *self._scene(), self._hits_s, self._hits_u, self._hits_p,
                 self._hits_n)
         if self.look.graded:
-            _grade(out, self.look)
+            _grade(full, self.look)
+        if self._full is not None:
+            _bin2(full, out)
         return out
 
     def render_many(self, poses: np.ndarray, out: np.ndarray, which: np.ndarray) -> None:
         """Render robot `which[j]`'s view from `poses[which[j]]` into `out[which[j]]`, the
         robots spread over numba's threads (the same pixels as `render`, one by one)."""
         which = np.ascontiguousarray(which, dtype=np.int64)
-        _render_many(out, np.ascontiguousarray(poses, dtype=np.float64), which, *self._scene())
-        if self.look.graded:
-            for i in which:
-                _grade(out[i], self.look)
+        look = self.look
+        _render_many(out, np.ascontiguousarray(poses, dtype=np.float64), which, self.binning,
+                     look.graded, look.contrast,
+                     look.brightness * np.asarray(look.tint, dtype=np.float64), *self._scene())
 
     def _scene(self) -> tuple:
         """`_render`'s arguments after the pose: the camera and the floor's primitives."""
@@ -141,6 +160,17 @@ class Renderer:
 def _grade(img: np.ndarray, look: Look) -> None:
     """Brightness, contrast (about the image's mean) and tint, in place."""
     _grade_pixels(img, look.contrast, look.brightness * np.asarray(look.tint, dtype=np.float64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _bin2(src, dst):
+    """dst[y, x] = the rounded mean of src's 2x2 block at (2y, 2x)."""
+    for y in range(dst.shape[0]):
+        for x in range(dst.shape[1]):
+            for k in range(3):
+                s = (np.uint16(src[2 * y, 2 * x, k]) + src[2 * y, 2 * x + 1, k]
+                     + src[2 * y + 1, 2 * x, k] + src[2 * y + 1, 2 * x + 1, k])
+                dst[y, x, k] = (s + 2) >> 2
 
 
 @numba.njit(cache=True, nogil=True)
@@ -364,17 +394,23 @@ def _render(out, x, y, yaw, f, cam_h, wall_h, segs, seg_h, seg_mat, seg_onesided
 
 
 @numba.njit(cache=True, parallel=True)
-def _render_many(out, poses, which, f, cam_h, wall_h, segs, seg_h, seg_mat, seg_onesided,
-                 seg_shade, circ, circ_mat, tex, tex_ppm, ceil_mat, floor_img, fx0, fy0, f_ppm,
-                 floor_z, floor_fog, ceil_z, ceil_fog, fog_k, fog_color, lx, ly):
-    W = out.shape[2]
+def _render_many(out, poses, which, binning, graded, contrast, gain, f, cam_h, wall_h, segs,
+                 seg_h, seg_mat, seg_onesided, seg_shade, circ, circ_mat, tex, tex_ppm, ceil_mat,
+                 floor_img, fx0, fy0, f_ppm, floor_z, floor_fog, ceil_z, ceil_fog, fog_k,
+                 fog_color, lx, ly):
+    H, W = out.shape[1] * binning, out.shape[2] * binning
     for j in numba.prange(which.shape[0]):
         i = which[j]
         hs = np.empty((W, MAX_HITS))  # each robot its own column buffers: threads share none
         hu = np.empty((W, MAX_HITS))
         hp = np.empty((W, MAX_HITS), dtype=np.int64)
         hn = np.empty(W, dtype=np.int64)
-        _render(out[i], poses[i, 0], poses[i, 1], poses[i, 2], f, cam_h, wall_h, segs, seg_h,
+        full = out[i] if binning == 1 else np.empty((H, W, 3), dtype=np.uint8)
+        _render(full, poses[i, 0], poses[i, 1], poses[i, 2], f, cam_h, wall_h, segs, seg_h,
                 seg_mat, seg_onesided, seg_shade, circ, circ_mat, tex, tex_ppm, ceil_mat,
                 floor_img, fx0, fy0, f_ppm, floor_z, floor_fog, ceil_z, ceil_fog, fog_k,
                 fog_color, lx, ly, hs, hu, hp, hn)
+        if graded:
+            _grade_pixels(full, contrast, gain)
+        if binning == 2:
+            _bin2(full, out[i])

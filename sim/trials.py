@@ -32,12 +32,15 @@ class TrialResult:
 
 def run_trials(world: World, task: str | list[str], seeds: list[int],
                act: Callable[[VecEnv, np.ndarray | None], list], camera: tuple[int, int] | None = None,
-               on_done: Callable[[TrialResult], None] | None = None) -> list[TrialResult]:
+               on_done: Callable[[TrialResult], None] | None = None, binning: int = 1
+               ) -> list[TrialResult]:
     """One episode per seed, all at once in a VecEnv, until every one is done. `task` is one
     for all or one per seed. `act` gets the env and its observations (None without a
-    camera) and returns one action each (a finished robot's is ignored: see env.done)."""
+    camera; read out with `binning`, sim/render.py) and returns one action each (a
+    finished robot's is ignored: see env.done)."""
     tasks = [task] * len(seeds) if isinstance(task, str) else list(task)
-    env = VecEnv(world, len(seeds), *(camera or (320, 240)), render=camera is not None)
+    env = VecEnv(world, len(seeds), *(camera or (320, 240)), render=camera is not None,
+                 binning=binning)
     obs = env.reset(tasks, seeds)
     finished: dict[int, TrialResult] = {}
     while len(finished) < len(seeds):

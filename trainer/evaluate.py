@@ -7,12 +7,12 @@ simulator, is what evaluation costs (`smil bench --only trainer.eval`).
 What the policy sees. Training images are the recorded JPEGs (320x240 by default; the
 checkpoint keeps the size its frames were recorded at, `recorded_camera`) decoded at the
 policy's size (`decode_resize`: libjpeg's 1/2, 1/4, 1/8 scaling, a Pillow resize for the
-rest). By default evaluation renders a camera twice the policy's size and averages 2x2
-blocks where the recorded camera is an exact multiple of the input (cpu-quick's 80x60 is a
-quarter of 320x240), or renders the recorded camera and resizes as the cache does: no JPEG
-round trip. The actions differ from the exact path's by about 0.001 in steering
-(tests/trainer/test_evaluate.py); `exact=True` renders the recorded camera and goes
-through the JPEG.
+rest). By default evaluation renders a camera twice the policy's size read out in 2x2
+blocks (the renderer's `binning`, on its own threads) where the recorded camera is an
+exact multiple of the input (cpu-quick's 80x60 is a quarter of 320x240), or renders the
+recorded camera and resizes as the cache does: no JPEG round trip. The actions differ
+from the exact path's by about 0.001 in steering (tests/trainer/test_evaluate.py);
+`exact=True` renders the recorded camera and goes through the JPEG.
 """
 
 from __future__ import annotations
@@ -20,11 +20,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
-import numba
 import numpy as np
 
 from sim.actions import Action
+from sim.env import VecEnv
 from sim.expert import make_expert
 from sim.safety_driver import SafetyDriver, SafetySettings
 from sim.tasks import TASK_INDEX, TASKS
@@ -45,36 +46,34 @@ def recorded_camera(runtime: PolicyRuntime) -> tuple[int, int]:
     return tuple(cameras[0]) if len(cameras) == 1 else RECORDED_CAMERA
 
 
+class PolicyView(NamedTuple):
+    """How evaluation shows the policy the world: the camera to render, read out with
+    `binning` (sim/render.py), and what turns those frames into the policy's input."""
+
+    camera: tuple[int, int]
+    binning: int
+    see: Preprocess
+
+
 def policy_view(runtime: PolicyRuntime, camera: tuple[int, int] | None = None,
-                exact: bool = False) -> tuple[tuple[int, int], Preprocess]:
+                exact: bool = False) -> PolicyView:
     """The camera size to render and how its frames become the policy's input; `camera`:
     the recorded camera to stand for (default: the one the network was trained from)."""
     w, h = runtime.width, runtime.height
     camera = camera or recorded_camera(runtime)
     if exact:  # the runtime's own path: the recorder's JPEG, then the cache's decode
-        return camera, lambda obs: np.stack([runtime.preprocess(rgb=o) for o in obs])
+        return PolicyView(camera, 1, lambda obs: np.stack([runtime.preprocess(rgb=o) for o in obs]))
     cw, ch = camera
     factor = cw // w
     if cw % w == 0 and ch % h == 0 and ch // h == factor and factor >= 2:
-        return (2 * w, 2 * h), _box2
+        return PolicyView((2 * w, 2 * h), 2, _as_is)  # the render's 2x2 blocks are the input
     if (cw, ch) == (w, h):
-        return camera, lambda obs: obs
-    return camera, lambda obs: np.stack([resize(o, w, h) for o in obs])
+        return PolicyView(camera, 1, _as_is)
+    return PolicyView(camera, 1, lambda obs: np.stack([resize(o, w, h) for o in obs]))
 
 
-@numba.njit(cache=True, parallel=True)
-def _box2(obs: np.ndarray) -> np.ndarray:
-    """The rounded mean of each 2x2 block (numpy's strided sum took a third of a forward)."""
-    n, hh, ww, c = obs.shape
-    out = np.empty((n, hh // 2, ww // 2, c), dtype=np.uint8)
-    for i in numba.prange(n):
-        for y in range(hh // 2):
-            for x in range(ww // 2):
-                for k in range(c):
-                    s = (np.uint16(obs[i, 2 * y, 2 * x, k]) + obs[i, 2 * y, 2 * x + 1, k]
-                         + obs[i, 2 * y + 1, 2 * x, k] + obs[i, 2 * y + 1, 2 * x + 1, k])
-                    out[i, y, x, k] = (s + 2) >> 2
-    return out
+def _as_is(obs: np.ndarray) -> np.ndarray:
+    return obs
 
 
 def _trial_plan(tasks, trials: int, seed: int) -> tuple[list[str], list[int], np.ndarray]:
@@ -91,16 +90,26 @@ def evaluate(runtime: PolicyRuntime, world: World, trials: int, seed: int = 0,
     """`trials` seeded starts per task (seeds seed, seed + 1, ...), all driven at once;
     the results in task order, then seed order."""
     task_of, seeds, task_idx = _trial_plan(tasks, trials, seed)
-    render_at, see = policy_view(runtime, camera, exact)
+    view = policy_view(runtime, camera, exact)
+    act = policy_actions(runtime, view.see, task_idx)
+    return run_trials(world, task_of, seeds, act, view.camera, on_done, view.binning)
 
-    def act(env, obs):
+
+def policy_actions(runtime: PolicyRuntime, see: Preprocess, task_idx: np.ndarray
+                   ) -> Callable[[VecEnv, np.ndarray], np.ndarray]:
+    """`run_trials`' driver: one batched forward over the robots still driving (a finished
+    robot's action is ignored; its row is zero)."""
+
+    def act(env: VecEnv, obs: np.ndarray) -> np.ndarray:
         actions = np.zeros((env.n, 2))
         live = np.flatnonzero(~env.done)
-        if len(live):
+        if len(live) == env.n:  # no copy of the batch while every robot still drives
+            actions[:] = runtime.act_batch(see(obs), task_idx)
+        elif len(live):
             actions[live] = runtime.act_batch(see(obs[live]), task_idx[live])
         return actions
 
-    return run_trials(world, task_of, seeds, act, render_at, on_done)
+    return act
 
 
 @dataclass
@@ -124,7 +133,7 @@ def evaluate_with_safety_driver(runtime: PolicyRuntime, world: World, trials: in
     the policy goes wrong (sim/safety_driver.py): the rates are those of the policy with
     its safety driver, and each trial's record says how much the driver did."""
     task_of, seeds, task_idx = _trial_plan(tasks, trials, seed)
-    render_at, see = policy_view(runtime, camera)
+    view = policy_view(runtime, camera)
     drivers: list[SafetyDriver] = []
     records = [SafetyRecord() for _ in task_of]
     last = np.zeros((len(task_of), 3))
@@ -139,7 +148,7 @@ def evaluate_with_safety_driver(runtime: PolicyRuntime, world: World, trials: in
         actions = np.zeros((env.n, 2))
         live = np.flatnonzero(~env.done)
         if len(live):
-            proposed = runtime.act_batch(see(obs[live]), task_idx[live])
+            proposed = runtime.act_batch(view.see(obs[live]), task_idx[live])
             for i, (steer, throttle) in zip(live, proposed):
                 r = records[i]
                 r.distance_m += math.dist(env.poses[i, :2], last[i, :2])
@@ -153,7 +162,7 @@ def evaluate_with_safety_driver(runtime: PolicyRuntime, world: World, trials: in
         last[:] = env.poses
         return actions
 
-    return run_trials(world, task_of, seeds, act, render_at, on_done), records
+    return run_trials(world, task_of, seeds, act, view.camera, on_done, view.binning), records
 
 
 def safety_summary(records: list[SafetyRecord]) -> dict:

@@ -284,7 +284,7 @@ def evaluate(args) -> int:
             results += rs
             if args.trace:
                 write_traces(args.trace, f"trace-{floor.label}", spec, rs)
-    rendered, _ = policy_view(rt, camera, args.exact_camera)
+    rendered = policy_view(rt, camera, args.exact_camera).camera
     summary = {"map": ",".join(per_floor), "checkpoint": str(args.checkpoint),
                "seed": args.seed, "camera": list(camera), "rendered": list(rendered),
                "input": [rt.width, rt.height], "tasks": summarize(results), "floors": per_floor}

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from errors import UsageError
 from sim.env import as_world, start_pose
 from sim.render import Renderer
 
@@ -78,3 +79,37 @@ def test_many_robots_rendered_at_once_see_what_each_sees_alone(straight_world):
         r.render_many(poses, many, np.array([0, 2, 3, 5]))
         assert np.array_equal(many[[0, 2, 3, 5]], alone[[0, 2, 3, 5]])
         assert (many[[1, 4]] == 7).all()
+
+
+def test_a_binned_camera_reads_out_the_rounded_mean_of_each_2x2_block(straight_world):
+    """binning=2 (what evaluation renders the policy's input with): each pixel is the
+    rounded mean of a 2x2 block of the full camera's, graded first, drawn one by one, many
+    at once, or in a VecEnv with a robot of its own look."""
+    from sim.env import VecEnv
+    from sim.render import Look
+
+    def blocks(img):
+        s = img.reshape(img.shape[0] // 2, 2, img.shape[1] // 2, 2, 3).astype(int).sum(axis=(1, 3))
+        return ((s + 2) >> 2).astype(np.uint8)
+
+    poses = np.array([(3.0 + i, 1.5 + 0.1 * i, 0.3 * i) for i in range(4)])
+    for look in (Look(), Look(brightness=1.2, contrast=0.9, tint=(1.0, 0.95, 1.05))):
+        full = Renderer(straight_world, 64, 48, look)
+        binned = Renderer(straight_world, 64, 48, look, binning=2)
+        assert binned.image_size == (32, 24)
+        want = np.stack([blocks(full.render(p)) for p in poses])
+        assert np.array_equal(np.stack([binned.render(p) for p in poses]), want)
+        many = np.zeros_like(want)
+        binned.render_many(poses, many, np.arange(len(poses)))
+        assert np.array_equal(many, want)
+    env = VecEnv(straight_world, 2, 64, 48, binning=2)
+    env.set_look(look=Look(brightness=1.2, contrast=0.9, tint=(1.0, 0.95, 1.05)), robot=1)
+    for i, pose in enumerate(poses[:2]):
+        env.reset_one(i, None, pose=tuple(pose))
+    obs = env.observe()
+    assert obs.shape == (2, 24, 32, 3)
+    own = want[1]  # the graded look's, the loop's last
+    assert np.array_equal(obs[0], blocks(Renderer(straight_world, 64, 48).render(poses[0])))
+    assert np.array_equal(obs[1], own)
+    with pytest.raises(UsageError, match="binning"):
+        Renderer(straight_world, 64, 48, binning=3)

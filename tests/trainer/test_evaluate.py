@@ -61,13 +61,16 @@ def test_the_fast_camera_shows_the_policy_what_the_recorded_jpeg_shows(runtime, 
     from trainer.evaluate import policy_view
 
     world = World(load_map("floor1"))
-    fast_cam, fast = policy_view(runtime, camera)
-    exact_cam, exact = policy_view(runtime, camera, exact=True)
-    assert exact_cam == camera and (fast_cam == (64, 48) if camera == (320, 240) else True)
+    fast = policy_view(runtime, camera)
+    exact = policy_view(runtime, camera, exact=True)
+    assert exact.camera == camera and exact.binning == 1
+    if camera == (320, 240):  # an exact multiple of the input: twice it, read out in 2x2 blocks
+        assert fast.camera == (64, 48) and fast.binning == 2
     poses = [start_pose(world, t, s) for t in TASKS for s in range(3)]
     tasks = np.array([TASK_INDEX[t] for t in TASKS for _ in range(3)])
-    a = fast(np.stack([Renderer(world, *fast_cam).render(p) for p in poses]))
-    b = exact(np.stack([Renderer(world, *exact_cam).render(p) for p in poses]))
+    a = fast.see(np.stack([Renderer(world, *fast.camera, binning=fast.binning).render(p)
+                           for p in poses]))
+    b = exact.see(np.stack([Renderer(world, *exact.camera).render(p) for p in poses]))
     assert a.shape == b.shape == (len(poses), runtime.height, runtime.width, 3)
     assert np.abs(a.astype(int) - b).mean() < 4  # of 255: JPEG and filtering differences
     assert np.abs(a.astype(int) - b[:, :, ::-1]).mean() > 8  # a mirrored view would not pass
