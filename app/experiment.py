@@ -187,12 +187,15 @@ class Plan:
 @dataclass
 class Steps:
     """Finished steps as JSON files; `run(name, fn)` does fn only if `name` is not done.
-    Each finished step is a line on the log, so a run in the background can be followed."""
+    Each finished step is a line on the log, so a run in the background can be followed,
+    and keeps what it took (`seconds`), so a resumed run still says where the whole run's
+    time went (`timing`)."""
 
     folder: Path
     total: int
     log: object = sys.stderr
     spent: dict[str, float] = field(default_factory=dict)  # step kind -> seconds this run
+    seconds: dict[str, float | None] = field(default_factory=dict)  # step -> its time, any run
     resumed: int = 0
     done: int = 0
 
@@ -201,13 +204,17 @@ class Steps:
         self.done += 1
         if path.is_file():
             self.resumed += 1
-            return json.loads(path.read_text())
+            result = json.loads(path.read_text())
+            self.seconds[name] = result.get("seconds")  # None: a step from before they were kept
+            return result
         t = time.perf_counter()
         print(f"table2: step {self.done}/{self.total} {name} ...", file=self.log, flush=True)
         result = fn()
         took = time.perf_counter() - t
         kind = name.split("-")[0]
         self.spent[kind] = self.spent.get(kind, 0.0) + took
+        self.seconds[name] = round(took, 1)
+        result = result | {"seconds": round(took, 1)}
         self.folder.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(result))
@@ -215,6 +222,18 @@ class Steps:
         print(f"table2: step {self.done}/{self.total} {name} done in {took:.0f} s", file=self.log,
               flush=True)
         return result
+
+    def timing(self) -> dict:
+        """The steps met so far, this run's and earlier runs': seconds per kind of step
+        (collect, dagger, pool, train, eval) and in all, and how many steps kept no time."""
+        kinds: dict[str, float] = {}
+        for name, took in self.seconds.items():
+            if took is not None:
+                kind = name.split("-")[0]
+                kinds[kind] = round(kinds.get(kind, 0.0) + took, 1)
+        return {"seconds": kinds, "total_s": round(sum(kinds.values()), 1),
+                "steps": len(self.seconds),
+                "untimed_steps": sum(took is None for took in self.seconds.values())}
 
 
 def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
@@ -236,7 +255,8 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
     started = time.perf_counter()
     for name, fn in collect:
         steps.run(name, fn)
-    collection = [json.loads((out / "steps" / f"{n}.json").read_text()) for n, _ in collect]
+    collection = [_without_time(json.loads((out / "steps" / f"{n}.json").read_text()))
+                  for n, _ in collect]  # each step's time is in the table's `time`
     trials: list[dict] = []
     labels = [f.label for f in test_floors]
     # other sizes' and ensembles' steps are their own: one out folder compares them on one collection
@@ -257,10 +277,12 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
         if steps.resumed - resumed < 1 + len(test_floors) or i == len(runs) - 1:
             table = table_so_far(plan, train_spec, labels, trials, len(runs))
             table["collection"] = collection
+            table["time"] = steps.timing()
             _write_table(table, out)
     spent = ", ".join(f"{k} {v:.0f} s" for k, v in sorted(steps.spent.items())) or "nothing"
     print(f"table2: {steps.resumed} steps were already done; this run spent {spent} "
-          f"({time.perf_counter() - started:.0f} s in all); tables in {out}", file=log)
+          f"({time.perf_counter() - started:.0f} s in all); {_time_clause(steps.timing())}; "
+          f"tables in {out}", file=log)
     return table
 
 
@@ -640,6 +662,26 @@ def _floor_rows(table: dict, tasks: list[str]) -> list[str]:
             *rows] if rows else []
 
 
+def _without_time(step: dict) -> dict:
+    return {k: v for k, v in step.items() if k != "seconds"}
+
+
+def _time_clause(timing: dict) -> str:
+    """Where the whole run's time went, over every run that made its steps."""
+    kinds = ", ".join(f"{k} {_minutes(v)}" for k, v in timing["seconds"].items())
+    untimed = timing["untimed_steps"]
+    return (f"the whole run's steps took {_minutes(timing['total_s'])} ({kinds or 'nothing timed'}"
+            + (f"; {untimed} of {timing['steps']} steps from before step times were kept"
+               if untimed else "") + ")")
+
+
+def _minutes(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    h, m = divmod(round(seconds / 60), 60)
+    return f"{h} h {m} min" if h else f"{m} min"
+
+
 def table_markdown(table: dict) -> str:
     driven, planned = table.get("trainings_driven", (0, 0))
     tasks = list(next(iter(table["variants"].values())))
@@ -677,4 +719,5 @@ def table_markdown(table: dict) -> str:
             "quote when trials on a floor end alike}.\n\n"
             + (f"So far {driven} of {planned} trainings trained and driven: the run goes on, "
                "or was stopped (the same command resumes it).\n\n" if driven < planned else "")
-            + head + "\n".join(rows) + "\n" + notes)
+            + head + "\n".join(rows) + "\n" + notes
+            + (f"\nTime: {_time_clause(table['time'])}.\n" if "time" in table else ""))

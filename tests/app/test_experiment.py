@@ -80,21 +80,41 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert load_checkpoint(data / policy.path).config.flip_tasks == DEFAULT_FLIP_TASKS
     assert "DAgger 1: 4 runs" in (out / "table2.md").read_text()
 
+    # where the time went: every step keeps what it took, the table sums them by kind
+    timing = table["time"]
+    assert set(timing["seconds"]) == {"collect", "dagger", "train", "eval"}
+    assert all(v > 0 for v in timing["seconds"].values()) and timing["untimed_steps"] == 0
+    assert timing["total_s"] == pytest.approx(sum(timing["seconds"].values()), abs=0.2)
+    assert timing["steps"] == 5  # two DART iterations, one HG-DAgger, one training, one evaluation
+    assert json.loads((out / "steps" / "train-smil-0-32x24.json").read_text())["seconds"] > 0
+    assert "Time: the whole run's steps took" in (out / "table2.md").read_text()
+    assert "the whole run's steps took" in p.stderr
+
     # as if it was stopped while the policy drove under watch, and again while evaluating:
     # the attempt's runs are set aside (restorable), the step is done again; and another
     # variant asked for on the way trains on the same data in steps of its own
     (out / "steps" / "dagger-1.json").unlink()
     (out / "steps" / "eval-smil-0-32x24-floor1.json").unlink()
+    # and a step from before step times were kept
+    older = out / "steps" / "collect-1.json"
+    older.write_text(json.dumps({k: v for k, v in json.loads(older.read_text()).items()
+                                 if k != "seconds"}))
     again = smil("experiment", "table2", *TINY, "--variants", "smil,plain", "--data", str(data),
                  "--out", str(out), "--json")
     assert again.returncode == 0, again.stderr
     assert "DAgger 1: 4 episodes of an unfinished collection set aside" in again.stderr
-    spent = again.stderr.split("this run spent")[1]
+    spent = again.stderr.split("this run spent")[1].split(";")[0]
     assert "3 steps were already done; this run spent dagger" in again.stderr
     assert "collect" not in spent and "train" in spent  # smil's training kept, plain's done
     both = json.loads(again.stdout)
     assert list(both["variants"]) == ["smil", "plain"]
     assert both["variants"]["smil"] == table["variants"]["smil"]  # the same starts, same policy
+    # the whole run's time: the kept steps' from the first run, the redone and new ones' now
+    kept_time, now = table["time"]["seconds"], both["time"]
+    assert now["steps"] == 7 and now["untimed_steps"] == 1  # smil's 5, plain's training and evaluation
+    assert 0 < now["seconds"]["collect"] < kept_time["collect"]  # collect-1's time is not known
+    assert now["seconds"]["train"] > kept_time["train"]  # plain's training beside smil's
+    assert "1 of 7 steps from before step times were kept" in again.stderr
     catalog = DataDir(data).catalog
     assert all(catalog.episode(e.id).deleted for e in runs)
     assert len([e for e in catalog.episodes(deleted=False) if e.mode == "autonomous"]) == 4
@@ -376,7 +396,7 @@ def test_several_looks_are_collected_apart_then_pooled_for_every_variant(tmp_pat
     again = smil("experiment", "table2", *LOOKS, "--data", str(data), "--out", str(out))
     assert again.returncode == 0, again.stderr
     assert "table2: 4 episodes of an unfinished collection set aside" in again.stderr
-    spent = again.stderr.split("this run spent")[1].split(";")[0]
+    spent = again.stderr.split("this run spent")[1].split(";")[0].split(";")[0]
     assert spent.startswith(" collect") and "pool" in spent and "train" not in spent
     wide = {e.id for e in DataDir(data / "wide").catalog.episodes(deleted=False)}
     assert len(wide) == 4 and not wide & kept["wide"]
