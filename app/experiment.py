@@ -80,6 +80,8 @@ RECIPES: dict[str, dict] = {
                   "starts": "mixed", "members": 3, "steer_weight": 4.0, "flip_tasks": TASKS,
                   "appearance": "random,wide"},
 }
+TASK_SHORT = {"traverse_hallway": "th", "traverse_classroom": "tc", "to_classroom": "toc",
+              "to_hallway": "toh"}  # in step names
 EVAL_SEED = 100_000  # every checkpoint meets the same starts: the comparison is paired
 MAX_TASK_WEIGHT = 10
 
@@ -117,6 +119,8 @@ class Plan:
     input_size: tuple[int, int] | None = None  # the networks' input (width, height); None: the preset's
     backbone: str | None = None  # the networks' convolutions (trainer/config.BACKBONES); None: the preset's
     tasks: tuple[str, ...] = TASKS  # evaluated (every task is collected and trained)
+    # evaluated with the command averaged with the mirror image's (trainer/runtime.py)
+    mirror_tasks: tuple[str, ...] = ()
     size: tuple[int, int] = (320, 240)
 
     def __post_init__(self):
@@ -171,6 +175,14 @@ class Plan:
         sized = self.input_size and tuple(self.input_size) != tuple(preset["input_size"])
         size = f"-{self.input_size[0]}x{self.input_size[1]}" if sized else ""
         return backbone + size + (f"-x{self.members}" if self.members > 1 else "")
+
+    @property
+    def evaluation_kind(self) -> str:
+        """What an evaluation's name adds to its training's: the tasks driven with the mirror
+        image's second opinion ("-mirror-tc-toc-toh"), so they are steps of their own beside
+        the plain ones."""
+        return "".join(["-mirror"] + [f"-{TASK_SHORT[t]}" for t in TASKS if t in self.mirror_tasks]
+                       if self.mirror_tasks else [])
 
     def episodes_of(self, task: str) -> int:
         """The task's demonstrations over all DART iterations."""
@@ -267,7 +279,7 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
         steps.run(f"train-{variant}-{seed}{kind}",
                   lambda v=variant, s=seed, c=ckpt: _train(plan, data_dir, train_spec, v, s, c))
         for floor in test_floors:
-            name = f"eval-{variant}-{seed}{kind}-{floor.name}"
+            name = f"eval-{variant}-{seed}{kind}{plan.evaluation_kind}-{floor.name}"
             r = steps.run(name, lambda c=ckpt, f=floor, n=name:
                           _evaluate(plan, data_dir, c, f, log, out / "traces", n))
             trials += [t | {"variant": variant, "train_seed": seed, "floor": floor.label}
@@ -287,12 +299,13 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
 
 
 # each training has steps of its own (Plan.training_kind)
-SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "backbone")
+SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "backbone",
+                       "mirror_tasks")
 # Fields a plan file written before they existed lacks, with what such a run did then.
 BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "crop_shift_x": 0.08, "steer_weight": 1.0,
                        "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed", "ema": 0.0,
                        "starts": "table1", "members": 1, "input_size": None, "backbone": None,
-                       "task_weights": {}}
+                       "task_weights": {}, "mirror_tasks": []}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -473,7 +486,8 @@ def _evaluate(plan: Plan, data_dir: Path, ckpt: Path, floor, log, traces: Path, 
     world = as_world(floor.load(cache=data_dir / "maps"))
     with tqdm(total=plan.trials * len(plan.tasks), desc=f"drive {floor.name}", unit="trial",
               file=log, disable=None) as bar:
-        results = evaluate(PolicyRuntime.load(ckpt), world, plan.trials, EVAL_SEED, plan.tasks,
+        results = evaluate(PolicyRuntime.load(ckpt, mirror_tasks=plan.mirror_tasks), world,
+                           plan.trials, EVAL_SEED, plan.tasks,
                            camera=plan.size, on_done=lambda _r: bar.update())
     save_traces(world.spec, results, traces, name)
     return {"trials": [{"task": r.task, "seed": r.seed, "success": r.success,
@@ -617,6 +631,9 @@ def _plan_clauses(plan: dict) -> list[str]:
     if weights := plan.get("task_weights"):
         clauses.append("demonstrations and HG-DAgger runs weighted "
                        + ", ".join(f"{t} × {w}" for t, w in weights.items()))
+    if mirror := plan.get("mirror_tasks"):
+        clauses.append(f"driven with the command of {_spoken_list(list(mirror))} averaged with "
+                       "the mirror image's")
     return clauses
 
 

@@ -36,11 +36,24 @@ class ExportWrapper(nn.Module):
 
 
 class PolicyRuntime:
-    def __init__(self, ckpt: LoadedCheckpoint, backend: str = "eager", export_path: Path | None = None):
+    """`mirror_tasks`: tasks whose command is the mean of the network's on the frame and on
+    its mirror image (that one's steering negated back): a second opinion at the cost of a
+    forward, for networks trained with those tasks' images mirrored. Sound where the scene
+    decides the command (which side the door is on); where the demonstrations went either
+    way between mirror-image choices (a junction open both ways) it averages the two into
+    neither, so it is asked for by task."""
+
+    def __init__(self, ckpt: LoadedCheckpoint, backend: str = "eager", export_path: Path | None = None,
+                 mirror_tasks: tuple[str, ...] = ()):
         if backend not in BACKENDS:
             raise UsageError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+        unknown = [t for t in mirror_tasks if t not in TASK_INDEX]
+        if unknown:
+            raise UsageError(f"unknown task to mirror: {', '.join(unknown)}")
         self.ckpt = ckpt
         self.backend = backend
+        self.mirror_tasks = tuple(t for t in TASK_INDEX if t in mirror_tasks)
+        self._mirrored = np.array([t in mirror_tasks for t in TASK_INDEX])  # by task index
         self.width, self.height = ckpt.config.input_size
         self._wrapper = ExportWrapper(ckpt.model()).eval()
         self._infer = {"eager": self._eager, "torchscript": self._eager,
@@ -60,8 +73,10 @@ class PolicyRuntime:
 
     @classmethod
     def load(cls, checkpoint: Path | str, backend: str = "eager",
-             export_path: Path | str | None = None) -> PolicyRuntime:
-        return cls(load_checkpoint(checkpoint), backend, Path(export_path) if export_path else None)
+             export_path: Path | str | None = None, mirror_tasks: tuple[str, ...] = ()
+             ) -> PolicyRuntime:
+        return cls(load_checkpoint(checkpoint), backend, Path(export_path) if export_path else None,
+                   mirror_tasks)
 
     @property
     def metadata(self) -> dict:
@@ -84,8 +99,17 @@ class PolicyRuntime:
 
     def act_batch(self, images: np.ndarray, tasks: np.ndarray) -> np.ndarray:
         """(N, H, W, 3) uint8 preprocessed images and (N,) task indices -> (N, 2) actions."""
-        return self._infer(np.require(images, np.uint8, ["C", "W"]),
-                           np.require(tasks, np.int64, ["C", "W"]))
+        tasks = np.require(tasks, np.int64, ["C", "W"])
+        which = np.flatnonzero(self._mirrored[tasks]) if self.mirror_tasks else ()
+        if not len(which):
+            return self._infer(np.require(images, np.uint8, ["C", "W"]), tasks)
+        # one forward: the frames, then the mirror images of those whose task asks for it
+        both = np.concatenate([images, images[which, :, ::-1]]).astype(np.uint8, copy=False)
+        out = self._infer(both, np.concatenate([tasks, tasks[which]]))
+        actions, mirrored = out[: len(tasks)].copy(), out[len(tasks):]
+        actions[which, 0] = (actions[which, 0] - mirrored[:, 0]) / 2
+        actions[which, 1] = (actions[which, 1] + mirrored[:, 1]) / 2
+        return actions
 
     @torch.inference_mode()
     def _eager(self, images, tasks):

@@ -116,6 +116,12 @@ FLIP_HELP = ("tasks whose training images are mirrored (steering negated): all, 
              "by commas; default: the traverse tasks (trainer/config.py says why)")
 
 
+MIRROR_HELP = ("tasks whose command is the mean of the policy's on the frame and on its mirror "
+               "image (steering negated back): all, none or names by commas; default none. "
+               "For networks trained with those tasks mirrored (trainer/runtime.py says where "
+               "it helps and where it cannot)")
+
+
 def int_list(text: str) -> tuple[int, ...]:
     """Numbers separated by commas, e.g. DART iterations `0,1,2` (an argparse type)."""
     try:

@@ -10,6 +10,7 @@ from pathlib import Path
 from app.commands.common import (
     APPEARANCE_HELP,
     FLIP_HELP,
+    MIRROR_HELP,
     add_clutter_arg,
     appearance_list,
     flip_list,
@@ -103,6 +104,10 @@ def register(sub) -> None:
     t.add_argument("--backbone", choices=BACKBONES,
                    help="the networks' convolutions (as smil train --backbone; default: the "
                         "preset's); the collection's own policies keep the preset's")
+    t.add_argument("--mirror-tasks", type=flip_list, metavar="TASKS",
+                   help="evaluation: " + MIRROR_HELP + ". The trainings are the same, so a run "
+                   "with other mirror tasks in the same --out drives the trained checkpoints "
+                   "again and trains nothing")
     t.add_argument("--tasks", type=task_list, help="tasks to evaluate: all (default), or some")
     t.add_argument("--size", type=image_size, metavar="WxH")
     t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")

@@ -12,6 +12,7 @@ from tqdm import tqdm
 
 from app.commands.common import (
     FLIP_HELP,
+    MIRROR_HELP,
     add_data_arg,
     flip_list,
     image_size,
@@ -111,6 +112,7 @@ def register(sub) -> None:
                         "where it is an exact multiple of the policy's input, twice the input "
                         "is rendered and averaged down, else this size is rendered and "
                         "resized as the training view resized the recordings")
+    e.add_argument("--mirror-tasks", type=flip_list, default=(), metavar="TASKS", help=MIRROR_HELP)
     e.add_argument("--exact-camera", action="store_true",
                    help="render the recorded camera (--camera) and pass every frame through "
                         "its JPEG, as on the robot (slower; the default renders at the "
@@ -247,7 +249,7 @@ def evaluate(args) -> int:
 
     floors = parse_floor_spec(args.floors) if args.floors else [Floor(source=args.map)]
     specs = load_floors(floors, Path(args.data) / "maps")
-    rt = PolicyRuntime.load(args.checkpoint, args.backend, args.export)
+    rt = PolicyRuntime.load(args.checkpoint, args.backend, args.export, args.mirror_tasks)
     camera = args.camera or recorded_camera(rt)  # what the demonstrations were recorded at
     trained = rt.ckpt.trained_tasks
     tasks = args.tasks or tuple(t for t in TASKS if t in trained)
@@ -287,7 +289,8 @@ def evaluate(args) -> int:
     rendered = policy_view(rt, camera, args.exact_camera).camera
     summary = {"map": ",".join(per_floor), "checkpoint": str(args.checkpoint),
                "seed": args.seed, "camera": list(camera), "rendered": list(rendered),
-               "input": [rt.width, rt.height], "tasks": summarize(results), "floors": per_floor}
+               "input": [rt.width, rt.height], "mirror_tasks": list(rt.mirror_tasks),
+               "tasks": summarize(results), "floors": per_floor}
     if args.safety_driver:  # the rates above are then those of the policy with its driver
         summary["safety_driver"] = {"driver": args.safety_driver, **safety_summary(safety),
                                     "floors": safety_per_floor}

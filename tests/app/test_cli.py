@@ -121,8 +121,9 @@ def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpo
     assert policy_view(rt)[0] == (64, 48) and policy_view(rt, (48, 36))[0] == (48, 36)
     run = smil("eval", "--checkpoint", str(tmp_path / "b.ckpt"), "--map", "floor1", "--trials", "1",
                "--tasks", "traverse_hallway", "--json", "--camera", "192x144",
-               "--trace", str(tmp_path / "trace"))
+               "--trace", str(tmp_path / "trace"), "--mirror-tasks", "traverse_hallway")
     shown = json.loads(run.stdout)
+    assert shown["mirror_tasks"] == ["traverse_hallway"]
     assert shown["camera"] == [192, 144] and shown["rendered"] == [96, 72]
     assert shown["input"] == [48, 36]
     assert shown["tasks"]["traverse_hallway"]["trials"] == 1

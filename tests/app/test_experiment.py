@@ -120,6 +120,17 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert len([e for e in catalog.episodes(deleted=False) if e.mode == "autonomous"]) == 4
     assert [r.iteration for r in catalog.dagger_iterations()] == [1]  # replaced, not doubled
 
+    # the same trainings driven with the mirror image's second opinion: evaluations of their own
+    mirror = smil("experiment", "table2", *TINY, "--mirror-tasks", "to_hallway", "--data", str(data),
+                  "--out", str(out), "--json")
+    assert mirror.returncode == 0, mirror.stderr
+    spent = mirror.stderr.split("this run spent")[1].split(";")[0]
+    assert spent.startswith(" eval") and "train" not in spent  # the trained checkpoint, driven again
+    assert (out / "steps" / "eval-smil-0-32x24-mirror-toh-floor1.json").is_file()
+    assert "driven with the command of to_hallway averaged with the mirror image's" in \
+        (out / "table2.md").read_text()
+    assert json.loads(mirror.stdout)["plan"]["mirror_tasks"] == ["to_hallway"]
+
     first_config = load_checkpoint(out / "checkpoints" / "smil-0-32x24.safetensors").config
     assert first_config.members == 1 and first_config.crop_shift_x == 0.0  # the plan's crop
     assert first_config.steer_weight == 2.0  # and loss
@@ -144,6 +155,9 @@ def test_each_network_of_a_plan_has_steps_of_its_own():
     # the preset's own network named out loud reuses the preset's steps
     assert Plan(backbone="compact", input_size=(80, 60)).training_kind == ""
     assert Plan(preset="paper", backbone="compact").training_kind == "-compact"
+    # evaluations with the mirror image's second opinion are steps of their own, trainings not
+    assert Plan().evaluation_kind == ""
+    assert Plan(mirror_tasks=("to_hallway", "traverse_classroom")).evaluation_kind == "-mirror-tc-toh"
     with pytest.raises(ValueError, match="--backbone must be one of compact, lite, resnet18"):
         Plan(backbone="tiny")
 
@@ -273,7 +287,7 @@ def test_the_published_recipe_is_the_plan_of_the_published_table():
 
     from app.cli import build_parser
     from app.commands.experiment_cmd import plan_of
-    from app.experiment import Plan
+    from app.experiment import BEFORE_THEY_EXISTED, Plan
 
     def plan(*flags):
         return plan_of(build_parser().parse_args(["experiment", "table2", *flags,
@@ -281,7 +295,10 @@ def test_the_published_recipe_is_the_plan_of_the_published_table():
 
     published = json.loads((Path(__file__).parents[2] / "docs/results/table2-paper.json").read_text())
     recipe = plan("--recipe", "published", "--variants", "smil,multihead,plain")
-    assert json.loads(json.dumps(dataclasses.asdict(recipe))) == published["plan"]
+    mine = json.loads(json.dumps(dataclasses.asdict(recipe)))
+    newer = {k: mine.pop(k) for k in set(mine) - set(published["plan"])}
+    assert mine == published["plan"]
+    assert newer == {k: BEFORE_THEY_EXISTED[k] for k in newer}  # fields since: as the run did
     assert plan() == Plan()  # no flag: the plan's own defaults
     beside = plan("--recipe", "published", "--members", "1", "--clutter", "fixed")
     assert (beside.members, beside.clutter, beside.episodes) == (1, "fixed", 16)  # a flag wins

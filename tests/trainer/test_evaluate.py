@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from errors import UsageError
 from sim.mapfile import parse_map
 from sim.trials import summarize
 from sim.world import World
@@ -76,3 +77,29 @@ def test_the_fast_camera_shows_the_policy_what_the_recorded_jpeg_shows(runtime, 
     assert np.abs(a.astype(int) - b[:, :, ::-1]).mean() > 8  # a mirrored view would not pass
     steer = runtime.act_batch(a, tasks)[:, 0] - runtime.act_batch(b, tasks)[:, 0]
     assert np.abs(steer).max() < 0.02
+
+
+def test_mirror_tasks_average_the_command_with_the_mirror_images(runtime):
+    """For the tasks named, the command is the mean of the network's on the frame and on its
+    mirror image with that one's steering negated back: a frame that is its own mirror image
+    steers straight ahead. Other tasks' commands are exactly as without."""
+    from sim.tasks import TASK_INDEX
+
+    mirrored = PolicyRuntime(runtime.ckpt, mirror_tasks=("to_classroom", "to_hallway"))
+    assert mirrored.mirror_tasks == ("to_classroom", "to_hallway")
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 256, (8, runtime.height, runtime.width, 3), dtype=np.uint8)
+    tasks = np.array([TASK_INDEX[t] for t in ("traverse_hallway", "to_classroom", "to_hallway",
+                                              "traverse_classroom")] * 2)
+    plain, both = runtime.act_batch(images, tasks), mirrored.act_batch(images, tasks)
+    flipped = runtime.act_batch(np.ascontiguousarray(images[:, :, ::-1]), tasks)
+    asked = np.isin(tasks, [TASK_INDEX["to_classroom"], TASK_INDEX["to_hallway"]])
+    assert np.array_equal(both[~asked], plain[~asked])
+    np.testing.assert_allclose(both[asked, 0], (plain[asked, 0] - flipped[asked, 0]) / 2, atol=1e-6)
+    np.testing.assert_allclose(both[asked, 1], (plain[asked, 1] + flipped[asked, 1]) / 2, atol=1e-6)
+    assert np.abs(plain[asked, 0] - both[asked, 0]).max() > 1e-4  # a second opinion, not a copy
+    symmetric = np.concatenate([images[:, :, : runtime.width // 2],
+                                images[:, :, : runtime.width // 2][:, :, ::-1]], axis=2)
+    assert np.abs(mirrored.act_batch(symmetric, tasks)[asked, 0]).max() < 1e-6
+    with pytest.raises(UsageError, match="unknown task to mirror: fly"):
+        PolicyRuntime(runtime.ckpt, mirror_tasks=("fly",))
