@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import time
 
+import numba
 import numpy as np
 
 from bench import Benchmark, Result, rate
@@ -12,6 +14,7 @@ from sim.dynamics import wrap_angle
 from sim.env import SimEnv, VecEnv
 from sim.mapfile import load_map, parse_map
 from sim.render import Renderer
+from sim.tasks import TASKS
 from sim.world import World
 
 RENDER_TARGETS = {(160, 120): 1000, (320, 240): 300}  # frames/s, issue 2
@@ -126,4 +129,55 @@ def _step_result(render: bool, n: int = 16) -> Result:
                   "robot-steps/s", f"single SimEnv ({label})")
 
 
-BENCHMARKS = [Benchmark("sim.render", bench_render), Benchmark("sim.step", bench_step)]
+def bench_binning() -> list[Result]:
+    """What evaluation renders for the published recipe's 80 x 60 input: 200 robots' 160 x 120
+    cameras read out in 2 x 2 blocks by the renderer (binning=2) against the way it was
+    done before, every full frame drawn into one batch and then averaged down by a parallel
+    kernel of its own; interleaved blocks, medians."""
+    world = World(load_map("floor1"))
+    n = 200
+    vec = VecEnv(world, n, 160, 120, render=False)
+    vec.reset([TASKS[i % len(TASKS)] for i in range(n)], list(range(n)))
+    poses, which = vec.poses.copy(), np.arange(n)
+    full, binned = Renderer(world, 160, 120), Renderer(world, 160, 120, binning=2)
+    frames, small = np.zeros((n, 120, 160, 3), np.uint8), np.zeros((n, 60, 80, 3), np.uint8)
+
+    def before():
+        full.render_many(poses, frames, which)
+        _box2_batch(frames)
+
+    def now():
+        binned.render_many(poses, small, which)
+
+    times = {before: [], now: []}
+    for fn in (before, now):
+        fn()  # compiles
+    for _ in range(7):
+        for fn, seen in times.items():
+            t = time.perf_counter()
+            fn()
+            fn()
+            seen.append((time.perf_counter() - t) / 2)
+    ms = {fn.__name__: float(np.median(seen)) for fn, seen in times.items()}
+    return [Result("sim.render 200 robots 160x120 binned to 80x60 (floor 1)", n / ms["now"],
+                   n / ms["before"], "frames/s", "full frames, then a 2x2 mean of the batch",
+                   details={k: round(1e3 * v, 2) for k, v in ms.items()})]
+
+
+@numba.njit(cache=True, parallel=True)
+def _box2_batch(obs: np.ndarray) -> np.ndarray:
+    """Evaluation's 2 x 2 mean before the renderer binned (trainer/evaluate.py at e22b586)."""
+    n, hh, ww, c = obs.shape
+    out = np.empty((n, hh // 2, ww // 2, c), dtype=np.uint8)
+    for i in numba.prange(n):
+        for y in range(hh // 2):
+            for x in range(ww // 2):
+                for k in range(c):
+                    s = (np.uint16(obs[i, 2 * y, 2 * x, k]) + obs[i, 2 * y, 2 * x + 1, k]
+                         + obs[i, 2 * y + 1, 2 * x, k] + obs[i, 2 * y + 1, 2 * x + 1, k])
+                    out[i, y, x, k] = (s + 2) >> 2
+    return out
+
+
+BENCHMARKS = [Benchmark("sim.render", bench_render), Benchmark("sim.step", bench_step),
+              Benchmark("sim.binning", bench_binning)]
