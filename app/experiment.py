@@ -126,6 +126,8 @@ class Plan:
     def __post_init__(self):
         if not self.variants:
             raise UsageError("--variants names no variant")
+        if unknown := [t for t in self.mirror_tasks if t not in TASKS]:
+            raise UsageError(f"--mirror-tasks: unknown task {', '.join(unknown)}")
         for name in self.appearances:
             check_appearance(name, "--appearance")
         if len(set(self.appearances)) < len(self.appearances):
@@ -181,8 +183,9 @@ class Plan:
         """What an evaluation's name adds to its training's: the tasks driven with the mirror
         image's second opinion ("-mirror-tc-toc-toh"), so they are steps of their own beside
         the plain ones."""
-        return "".join(["-mirror"] + [f"-{TASK_SHORT[t]}" for t in TASKS if t in self.mirror_tasks]
-                       if self.mirror_tasks else [])
+        if not self.mirror_tasks:
+            return ""
+        return "-mirror" + "".join(f"-{TASK_SHORT[t]}" for t in TASKS if t in self.mirror_tasks)
 
     def episodes_of(self, task: str) -> int:
         """The task's demonstrations over all DART iterations."""

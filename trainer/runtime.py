@@ -14,7 +14,7 @@ import torch.nn as nn
 
 from errors import UsageError
 from sim.actions import Action
-from sim.tasks import TASK_INDEX
+from sim.tasks import TASK_INDEX, TASKS
 from storage.images import decode_resize
 from storage.schema import JPEG_QUALITY
 from trainer.checkpoint import LoadedCheckpoint, load_checkpoint
@@ -52,8 +52,8 @@ class PolicyRuntime:
             raise UsageError(f"unknown task to mirror: {', '.join(unknown)}")
         self.ckpt = ckpt
         self.backend = backend
-        self.mirror_tasks = tuple(t for t in TASK_INDEX if t in mirror_tasks)
-        self._mirrored = np.array([t in mirror_tasks for t in TASK_INDEX])  # by task index
+        self.mirror_tasks = tuple(t for t in TASKS if t in mirror_tasks)
+        self._mirrored = np.array([t in mirror_tasks for t in TASKS])  # by task index
         self.width, self.height = ckpt.config.input_size
         self._wrapper = ExportWrapper(ckpt.model()).eval()
         self._infer = {"eager": self._eager, "torchscript": self._eager,
@@ -103,7 +103,8 @@ class PolicyRuntime:
         which = np.flatnonzero(self._mirrored[tasks]) if self.mirror_tasks else ()
         if not len(which):
             return self._infer(np.require(images, np.uint8, ["C", "W"]), tasks)
-        # one forward: the frames, then the mirror images of those whose task asks for it
+        # one forward: the frames, then the mirror images of those whose task asks for it (the
+        # others' commands are as without, to the float rounding of a larger batch)
         both = np.concatenate([images, images[which, :, ::-1]]).astype(np.uint8, copy=False)
         out = self._infer(both, np.concatenate([tasks, tasks[which]]))
         actions, mirrored = out[: len(tasks)].copy(), out[len(tasks):]

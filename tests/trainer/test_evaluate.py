@@ -94,7 +94,7 @@ def test_mirror_tasks_average_the_command_with_the_mirror_images(runtime):
     plain, both = runtime.act_batch(images, tasks), mirrored.act_batch(images, tasks)
     flipped = runtime.act_batch(np.ascontiguousarray(images[:, :, ::-1]), tasks)
     asked = np.isin(tasks, [TASK_INDEX["to_classroom"], TASK_INDEX["to_hallway"]])
-    assert np.array_equal(both[~asked], plain[~asked])
+    np.testing.assert_allclose(both[~asked], plain[~asked], atol=1e-6)
     np.testing.assert_allclose(both[asked, 0], (plain[asked, 0] - flipped[asked, 0]) / 2, atol=1e-6)
     np.testing.assert_allclose(both[asked, 1], (plain[asked, 1] + flipped[asked, 1]) / 2, atol=1e-6)
     assert np.abs(plain[asked, 0] - both[asked, 0]).max() > 1e-4  # a second opinion, not a copy
