@@ -38,10 +38,10 @@ class ExportWrapper(nn.Module):
 class PolicyRuntime:
     """`mirror_tasks`: tasks whose command is the mean of the network's on the frame and on
     its mirror image (that one's steering negated back): a second opinion at the cost of a
-    forward, for networks trained with those tasks' images mirrored. Sound where the scene
-    decides the command (which side the door is on); where the demonstrations went either
-    way between mirror-image choices (a junction open both ways) it averages the two into
-    neither, so it is asked for by task."""
+    forward, for networks trained with those tasks' images mirrored. Where the two opinions
+    are two different choices their mean is neither, so it is asked for by task; measured,
+    it helped one network on some tasks and hurt it on others, and did not help an
+    ensemble (docs/results.md, session 35)."""
 
     def __init__(self, ckpt: LoadedCheckpoint, backend: str = "eager", export_path: Path | None = None,
                  mirror_tasks: tuple[str, ...] = ()):

@@ -118,8 +118,8 @@ FLIP_HELP = ("tasks whose training images are mirrored (steering negated): all, 
 
 MIRROR_HELP = ("tasks whose command is the mean of the policy's on the frame and on its mirror "
                "image (steering negated back): all, none or names by commas; default none. "
-               "For networks trained with those tasks mirrored (trainer/runtime.py says where "
-               "it helps and where it cannot)")
+               "For networks trained with those tasks mirrored (docs/results.md, session 35: "
+               "where it helped and where it hurt)")
 
 
 def int_list(text: str) -> tuple[int, ...]:
