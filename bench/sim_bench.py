@@ -13,7 +13,7 @@ from bench.numpy_caster import NumpyCaster
 from sim.dynamics import wrap_angle
 from sim.env import SimEnv, VecEnv
 from sim.mapfile import load_map, parse_map
-from sim.render import Renderer
+from sim.render import Renderer, _bin2
 from sim.tasks import TASKS
 from sim.world import World
 
@@ -166,16 +166,12 @@ def bench_binning() -> list[Result]:
 
 @numba.njit(cache=True, parallel=True)
 def _box2_batch(obs: np.ndarray) -> np.ndarray:
-    """Evaluation's 2 x 2 mean before the renderer binned (trainer/evaluate.py at e22b586)."""
+    """Evaluation's 2 x 2 mean before the renderer binned: a second parallel pass over the
+    batch of full frames (trainer/evaluate.py at e22b586), the same mean as binning's."""
     n, hh, ww, c = obs.shape
     out = np.empty((n, hh // 2, ww // 2, c), dtype=np.uint8)
     for i in numba.prange(n):
-        for y in range(hh // 2):
-            for x in range(ww // 2):
-                for k in range(c):
-                    s = (np.uint16(obs[i, 2 * y, 2 * x, k]) + obs[i, 2 * y, 2 * x + 1, k]
-                         + obs[i, 2 * y + 1, 2 * x, k] + obs[i, 2 * y + 1, 2 * x + 1, k])
-                    out[i, y, x, k] = (s + 2) >> 2
+        _bin2(obs[i], out[i])
     return out
 
 

@@ -49,6 +49,11 @@ class Look:
     def graded(self) -> bool:
         return (self.brightness, self.contrast, self.tint) != (1.0, 1.0, (1.0, 1.0, 1.0))
 
+    @property
+    def gain(self) -> np.ndarray:
+        """Each channel's factor after the contrast: brightness times tint."""
+        return self.brightness * np.asarray(self.tint, dtype=np.float64)
+
 
 DEFAULT_LOOK = Look()
 
@@ -133,7 +138,7 @@ class Renderer:
         _render(full, x, y, yaw, *self._scene(), self._hits_s, self._hits_u, self._hits_p,
                 self._hits_n)
         if self.look.graded:
-            _grade(full, self.look)
+            _grade_pixels(full, self.look.contrast, self.look.gain)
         if self._full is not None:
             _bin2(full, out)
         return out
@@ -144,8 +149,7 @@ class Renderer:
         which = np.ascontiguousarray(which, dtype=np.int64)
         look = self.look
         _render_many(out, np.ascontiguousarray(poses, dtype=np.float64), which, self.binning,
-                     look.graded, look.contrast,
-                     look.brightness * np.asarray(look.tint, dtype=np.float64), *self._scene())
+                     look.graded, look.contrast, look.gain, *self._scene())
 
     def _scene(self) -> tuple:
         """`_render`'s arguments after the pose: the camera and the floor's primitives."""
@@ -155,11 +159,6 @@ class Renderer:
                 self._circ, self._circ_mat, self._tex, TEXELS_PER_METRE, self._ceiling,
                 self._floor, self._floor_origin[0], self._floor_origin[1], 1.0 / FLOOR_RASTER_RES,
                 *self._rows, look.fog_per_metre, self._fog_color, self._light[0], self._light[1])
-
-
-def _grade(img: np.ndarray, look: Look) -> None:
-    """Brightness, contrast (about the image's mean) and tint, in place."""
-    _grade_pixels(img, look.contrast, look.brightness * np.asarray(look.tint, dtype=np.float64))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -175,6 +174,7 @@ def _bin2(src, dst):
 
 @numba.njit(cache=True, nogil=True)
 def _grade_pixels(img, contrast, gain):
+    """Brightness, contrast (about the image's mean) and tint (`Look.gain`), in place."""
     H, W = img.shape[0], img.shape[1]
     total = 0.0
     for r in range(H):
