@@ -170,13 +170,15 @@ class Plan:
         """What the names of this plan's trainings and evaluations end with: other backbones,
         input sizes and ensembles have steps of their own, so one out folder compares them on
         one collection ("-lite-160x120-x3": ensembles of three lite networks at 160 x 120;
-        "": the preset's network). Naming the preset's own backbone or input size is no
-        change, so such a run reuses the preset's steps instead of training them again."""
+        "-ema0.998": the weights' moving average saved; "": the preset's network). Naming the
+        preset's own backbone or input size is no change, so such a run reuses the preset's
+        steps instead of training them again."""
         preset = PRESETS[self.preset]
         backbone = f"-{self.backbone}" if self.backbone not in (None, preset["backbone"]) else ""
         sized = self.input_size and tuple(self.input_size) != tuple(preset["input_size"])
         size = f"-{self.input_size[0]}x{self.input_size[1]}" if sized else ""
-        return backbone + size + (f"-x{self.members}" if self.members > 1 else "")
+        ema = f"-ema{self.ema:g}" if self.ema else ""
+        return backbone + size + ema + (f"-x{self.members}" if self.members > 1 else "")
 
     @property
     def evaluation_kind(self) -> str:
@@ -302,7 +304,7 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
 
 
 # each training has steps of its own (Plan.training_kind)
-SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "backbone",
+SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "backbone", "ema",
                        "mirror_tasks")
 # Fields a plan file written before they existed lacks, with what such a run did then.
 BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "crop_shift_x": 0.08, "steer_weight": 1.0,
@@ -434,9 +436,10 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     path = checkpoint_path(data, checkpoint_id)
     path.parent.mkdir(parents=True, exist_ok=True)
     # one network of the preset's, flipping what the trainer flips, whatever --members,
-    # --input-size, --backbone and --flip-tasks say: the collection, and so every variant's
-    # and ensemble's demonstrations, stay those of the plan without them
-    metrics = _train(replace(plan, input_size=None, members=1, backbone=None, flip_tasks=None),
+    # --input-size, --backbone, --ema and --flip-tasks say: the collection, and so every
+    # variant's and ensemble's demonstrations, stay those of the plan without them
+    metrics = _train(replace(plan, input_size=None, members=1, backbone=None, flip_tasks=None,
+                             ema=0.0),
                      data_dir, spec, "smil", 0, path)["metrics"]
     register_checkpoint(data, path, "trained", checkpoint_id)
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1,
@@ -617,6 +620,8 @@ def _plan_clauses(plan: dict) -> list[str]:
     if (members := plan.get("members", 1)) > 1:
         clauses.append(f"each training an ensemble of {members} networks trained apart, their "
                        "commands averaged")
+    if ema := plan.get("ema"):
+        clauses.append(f"each network saved as its weights' moving average (decay {ema:g} a step)")
     if size := plan.get("input_size"):
         clauses.append(f"the networks' input {size[0]} × {size[1]}")
     if backbone := plan.get("backbone"):

@@ -130,6 +130,13 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert "driven with the command of to_hallway averaged with the mirror image's" in \
         (out / "table2.md").read_text()
     assert json.loads(mirror.stdout)["plan"]["mirror_tasks"] == ["to_hallway"]
+    # the weights' moving average is another network: trained and driven beside, nothing collected
+    averaged = smil("experiment", "table2", *TINY, "--ema", "0.9", "--variants", "smil",
+                    "--data", str(data), "--out", str(out))
+    assert averaged.returncode == 0, averaged.stderr
+    spent = averaged.stderr.split("this run spent")[1].split(";")[0]
+    assert "train" in spent and "collect" not in spent and "dagger" not in spent
+    assert load_checkpoint(out / "checkpoints" / "smil-0-32x24-ema0.9.safetensors").config.ema == 0.9
 
     first_config = load_checkpoint(out / "checkpoints" / "smil-0-32x24.safetensors").config
     assert first_config.members == 1 and first_config.crop_shift_x == 0.0  # the plan's crop
@@ -155,6 +162,7 @@ def test_each_network_of_a_plan_has_steps_of_its_own():
     # the preset's own network named out loud reuses the preset's steps
     assert Plan(backbone="compact", input_size=(80, 60)).training_kind == ""
     assert Plan(preset="paper", backbone="compact").training_kind == "-compact"
+    assert Plan(ema=0.998, members=3).training_kind == "-ema0.998-x3"  # the average is another network
     # evaluations with the mirror image's second opinion are steps of their own, trainings not
     assert Plan().evaluation_kind == ""
     assert Plan(mirror_tasks=("to_hallway", "traverse_classroom")).evaluation_kind == "-mirror-tc-toh"
@@ -340,6 +348,8 @@ def test_the_demonstrations_looks_and_starts_are_said_in_the_table_where_not_the
     assert "to_classroom's driving past a side opening" in said(Plan(starts="passing"))
     assert "(by the seed's parity)" in said(Plan(starts="mixed"))
     assert "demonstrations started" not in said(Plan())
+    assert "saved as its weights' moving average (decay 0.998 a step)" in said(Plan(ema=0.998))
+    assert "moving average" not in said(Plan())
     with pytest.raises(ValueError, match="fixed, random, wide"):
         Plan(appearance="sometimes")
 
