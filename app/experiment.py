@@ -73,12 +73,17 @@ PAPER = {  # Table II of the paper: traverse hallway, traverse classroom, to cla
 # Named plans: the settings behind a published table, so running it again is one command
 # (`--recipe NAME`; a flag given beside it wins). Which variants, seeds and floors stay the
 # command's own.
+# docs/results/table2-paper.json: trained on floor 3, SMIL at or above the paper on floor 1
+_PUBLISHED = {"episodes": 16, "dart_iterations": 2, "dart_epochs": 2, "dagger_iterations": 2,
+              "dagger_runs": 6, "epochs": 4, "size": (160, 120), "clutter": "random",
+              "starts": "mixed", "members": 3, "steer_weight": 4.0, "flip_tasks": TASKS,
+              "appearance": "random,wide"}
 RECIPES: dict[str, dict] = {
-    # docs/results/table2-paper.json: trained on floor 3, SMIL at or above the paper on floor 1
-    "published": {"episodes": 16, "dart_iterations": 2, "dart_epochs": 2, "dagger_iterations": 2,
-                  "dagger_runs": 6, "epochs": 4, "size": (160, 120), "clutter": "random",
-                  "starts": "mixed", "members": 3, "steer_weight": 4.0, "flip_tasks": TASKS,
-                  "appearance": "random,wide"},
+    "published": _PUBLISHED,
+    # docs/results/table2-generated-members1-ema/: the same collection and training with one
+    # network a training, saved as its weights' moving average: a third of the ensembles'
+    # training and driving, and smil at the paper's rates on the generated protocol
+    "one-network": _PUBLISHED | {"members": 1, "ema": 0.998},
 }
 TASK_SHORT = {"traverse_hallway": "th", "traverse_classroom": "tc", "to_classroom": "toc",
               "to_hallway": "toh"}  # in step names

@@ -311,6 +311,13 @@ def test_the_published_recipe_is_the_plan_of_the_published_table():
     beside = plan("--recipe", "published", "--members", "1", "--clutter", "fixed")
     assert (beside.members, beside.clutter, beside.episodes) == (1, "fixed", 16)  # a flag wins
     assert plan("--dagger-iterations", "1", "--json").dagger_iterations == 1
+    # the one-network recipe is the plan of its published table, given that table's floors
+    one = json.loads((Path(__file__).parents[2] /
+                      "docs/results/table2-generated-members1-ema/table2.json").read_text())
+    recipe = plan("--recipe", "one-network", "--protocol", "generated", "--train-floors",
+                  "generated:0-15", "--task-weights", "to_classroom=2,to_hallway=2",
+                  "--variants", "smil,multihead,plain")
+    assert json.loads(json.dumps(dataclasses.asdict(recipe))) == one["plan"]
 
 
 def test_the_table_says_how_many_training_seeds_each_variant_it_holds_had():
