@@ -39,7 +39,7 @@ def register(sub) -> None:
                    help="the settings of a published table (published: docs/results/"
                         "table2-paper.json's: about 4 h 45 min on 2 cores for smil, multihead and "
                         "plain with three seeds each; one-network: the same with one network a "
-                        "training saved as its weights' moving average, a third of the time); "
+                        "training saved as its weights' moving average, a third of the training); "
                         "flags given beside it win")
     t.add_argument("--protocol", choices=list(PROTOCOLS),
                    help="paper: train on floor3, test on floor1; generated: train on generated "
