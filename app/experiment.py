@@ -82,7 +82,8 @@ RECIPES: dict[str, dict] = {
     "published": _PUBLISHED,
     # docs/results/table2-generated-members1-ema/: the same collection and training with one
     # network a training, saved as its weights' moving average: a third of the ensembles'
-    # training and driving, and smil at the paper's rates on the generated protocol
+    # training (and less of their driving), and smil at the paper's rates on the generated
+    # protocol
     "one-network": _PUBLISHED | {"members": 1, "ema": 0.998},
 }
 TASK_SHORT = {"traverse_hallway": "th", "traverse_classroom": "tc", "to_classroom": "toc",
