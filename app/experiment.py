@@ -48,7 +48,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from errors import UsageError
-from sim.tasks import TASKS, check_appearance
+from sim.tasks import TASKS, check_appearance, check_task_names
 from sim.trials import cluster_interval, wilson
 from trainer.config import (
     BACKBONES,
@@ -86,6 +86,18 @@ RECIPES: dict[str, dict] = {
     # protocol
     "one-network": _PUBLISHED | {"members": 1, "ema": 0.998},
 }
+# a recipe's fields that are its trainings' (`smil train` flags; the page's training form
+# fills them in): the rest say how the experiment collects
+TRAINING_FIELDS = ("epochs", "members", "steer_weight", "flip_tasks", "ema")
+
+
+def training_recipe(name: str) -> dict:
+    """RECIPES[name]'s training fields, as JSON."""
+    recipe = RECIPES[name]
+    return {k: list(v) if isinstance(v, tuple) else v for k in TRAINING_FIELDS
+            if (v := recipe.get(k)) is not None}
+
+
 TASK_SHORT = {"traverse_hallway": "th", "traverse_classroom": "tc", "to_classroom": "toc",
               "to_hallway": "toh"}  # in step names
 EVAL_SEED = 100_000  # every checkpoint meets the same starts: the comparison is paired
@@ -132,8 +144,7 @@ class Plan:
     def __post_init__(self):
         if not self.variants:
             raise UsageError("--variants names no variant")
-        if unknown := [t for t in self.mirror_tasks if t not in TASKS]:
-            raise UsageError(f"--mirror-tasks: unknown task {', '.join(unknown)}")
+        check_task_names(self.mirror_tasks, "--mirror-tasks")
         for name in self.appearances:
             check_appearance(name, "--appearance")
         if len(set(self.appearances)) < len(self.appearances):

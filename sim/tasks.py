@@ -61,6 +61,15 @@ def task_index(name: str) -> int:
         raise UnknownTask(f"unknown task {name!r}; expected one of {', '.join(TASKS)}") from None
 
 
+def check_task_names(names, what: str) -> tuple[str, ...]:
+    """`names` in TASKS' order if each is a task; UnknownTask saying which are not, and
+    `what` they were given as (a flag, a field), otherwise."""
+    if unknown := [t for t in names if t not in TASK_INDEX]:
+        raise UnknownTask(f"{what}: unknown task {', '.join(map(str, unknown))}; expected some "
+                          f"of {', '.join(TASKS)}")
+    return tuple(t for t in TASKS if t in names)
+
+
 class UnknownAppearance(SmilError, ValueError):
     """An appearance name that is not one of APPEARANCE."""
 

@@ -7,7 +7,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from errors import SmilError
-from sim.tasks import TASKS
+from sim.tasks import TASKS, check_task_names
 
 # Flipping a goal-directed task's image swaps the side its goal is on (a door on the left
 # becomes a door on the right that the floor does not have), so only the traverse tasks,
@@ -176,9 +176,7 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
                           f"{cfg.crop_shift} and {cfg.crop_shift_x}")
     if not 0.0 < cfg.correction_weight <= 100.0:
         raise ConfigError(f"correction_weight must be in (0, 100], got {cfg.correction_weight}")
-    bad = [t for t in cfg.flip_tasks if t not in TASKS]
-    if bad:
-        raise ConfigError(f"unknown task in flip_tasks: {', '.join(bad)}")
+    check_task_names(cfg.flip_tasks, "flip_tasks")
     if cfg.balanced_batches and cfg.batch_size % len(TASKS):
         raise ConfigError(f"balanced batches need a batch size divisible by {len(TASKS)}, "
                          f"got {cfg.batch_size}")

@@ -14,7 +14,7 @@ import torch.nn as nn
 
 from errors import UsageError
 from sim.actions import Action
-from sim.tasks import TASK_INDEX, TASKS
+from sim.tasks import TASK_INDEX, TASKS, check_task_names
 from storage.images import decode_resize
 from storage.schema import JPEG_QUALITY
 from trainer.checkpoint import LoadedCheckpoint, load_checkpoint
@@ -47,12 +47,9 @@ class PolicyRuntime:
                  mirror_tasks: tuple[str, ...] = ()):
         if backend not in BACKENDS:
             raise UsageError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
-        unknown = [t for t in mirror_tasks if t not in TASK_INDEX]
-        if unknown:
-            raise UsageError(f"unknown task to mirror: {', '.join(unknown)}")
+        self.mirror_tasks = check_task_names(mirror_tasks, "tasks to mirror")
         self.ckpt = ckpt
         self.backend = backend
-        self.mirror_tasks = tuple(t for t in TASKS if t in mirror_tasks)
         self._mirrored = np.array([t in mirror_tasks for t in TASKS])  # by task index
         self.width, self.height = ckpt.config.input_size
         self._wrapper = ExportWrapper(ckpt.model()).eval()

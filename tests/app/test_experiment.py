@@ -166,6 +166,8 @@ def test_each_network_of_a_plan_has_steps_of_its_own():
     # evaluations with the mirror image's second opinion are steps of their own, trainings not
     assert Plan().evaluation_kind == ""
     assert Plan(mirror_tasks=("to_hallway", "traverse_classroom")).evaluation_kind == "-mirror-tc-toh"
+    with pytest.raises(ValueError, match="--mirror-tasks: unknown task fly; expected some of"):
+        Plan(mirror_tasks=("to_hallway", "fly"))  # a plan built without the CLI (the page's jobs)
     with pytest.raises(ValueError, match="--backbone must be one of compact, lite, resnet18"):
         Plan(backbone="tiny")
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from errors import UsageError
 from sim.mapfile import parse_map
+from sim.tasks import UnknownTask
 from sim.trials import summarize
 from sim.world import World
 from tests.sim import maps
@@ -101,5 +101,5 @@ def test_mirror_tasks_average_the_command_with_the_mirror_images(runtime):
     symmetric = np.concatenate([images[:, :, : runtime.width // 2],
                                 images[:, :, : runtime.width // 2][:, :, ::-1]], axis=2)
     assert np.abs(mirrored.act_batch(symmetric, tasks)[asked, 0]).max() < 1e-6
-    with pytest.raises(UsageError, match="unknown task to mirror: fly"):
+    with pytest.raises(UnknownTask, match="tasks to mirror: unknown task fly"):
         PolicyRuntime(runtime.ckpt, mirror_tasks=("fly",))

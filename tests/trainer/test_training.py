@@ -242,6 +242,11 @@ def test_a_steering_weight_counts_the_steering_error_more_and_the_loss_shown_sta
             make_config(steer_weight=bad)
 
 
+def test_a_config_refuses_an_unknown_task_to_mirror():  # built without the CLI's check
+    with pytest.raises(ValueError, match="flip_tasks: unknown task fly; expected some of"):
+        make_config(flip_tasks=("to_hallway", "fly"))
+
+
 def test_training_reports_events(tiny_view, tmp_path):
     events = []
     train(tiny_view, tiny_config(epochs=2), tmp_path / "e.ckpt", progress=False,
