@@ -29,7 +29,7 @@ from app.checkpoints import checkpoint_path, new_id, register_checkpoint
 from app.http_edge import Seed
 from app.parent_watch import runner_env
 from errors import SmilError
-from sim.tasks import TASK_INDEX, TASKS
+from sim.tasks import TASKS, check_task_names
 from storage.datadir import DataDir
 from storage.models import Checkpoint, Job
 from storage.schema import MAX_DART_ITERATION
@@ -100,6 +100,10 @@ class TrainParams(Params):
     members: int = Field(default=1, ge=1, le=MAX_MEMBERS)  # an ensemble: smil train --members
     backbone: str | None = None  # smil train --backbone; None: the preset's
     input_size: tuple[int, int] | None = None  # (width, height): smil train --input-size; None: the preset's
+    steer_weight: float | None = Field(default=None, gt=0.0)  # smil train --steer-weight; None: 1
+    # smil train --flip-tasks: the tasks whose images are mirrored; None: the traverse tasks
+    flip_tasks: list[str] | None = Field(default=None, max_length=len(TASKS))
+    ema: float = Field(default=0.0, ge=0.0, lt=1.0)  # smil train --ema; 0: the last step's weights
 
     @field_validator("variant", "preset")
     @classmethod
@@ -129,14 +133,21 @@ class TrainParams(Params):
             check_input_size(v)
         return v
 
-    @field_validator("tasks")
+    @field_validator("tasks", "flip_tasks")
     @classmethod
-    def _tasks(cls, v: list[str] | None) -> list[str] | None:
-        bad = [t for t in v or [] if t not in TASK_INDEX]
-        if bad or v == []:
-            raise ValueError(f"unknown task {', '.join(bad) or '(none)'}; expected some of "
-                             f"{', '.join(TASKS)}")
+    def _task_names(cls, v: list[str] | None, info: ValidationInfo) -> list[str] | None:
+        if v == [] and info.field_name == "tasks":
+            raise ValueError(f"tasks names no task; expected some of {', '.join(TASKS)}")
+        if v is not None:
+            check_task_names(v, info.field_name)
         return v
+
+    @model_validator(mode="after")
+    def _a_config_the_trainer_takes(self) -> TrainParams:
+        from trainer.config import make_config
+
+        make_config(self.variant, self.preset, steer_weight=self.steer_weight)  # its bounds
+        return self
 
     @model_validator(mode="after")
     def _one_process_for_an_ensemble(self) -> TrainParams:
@@ -224,7 +235,8 @@ class TrainJob:
         for flag, value in (("--epochs", p.epochs), ("--max-steps", p.max_steps),
                             ("--seed", p.seed), ("--nproc", p.nproc if p.nproc > 1 else None),
                             ("--members", p.members if p.members > 1 else None),
-                            ("--backbone", p.backbone),
+                            ("--backbone", p.backbone), ("--steer-weight", p.steer_weight),
+                            ("--ema", p.ema or None),
                             ("--input-size", p.input_size and f"{p.input_size[0]}x{p.input_size[1]}"),
                             ("--correction-window", p.correction_window or None),
                             ("--correction-weight",
@@ -235,6 +247,8 @@ class TrainJob:
             argv += ["--tasks", ",".join(p.tasks)]
         if p.dart_iterations:
             argv += ["--dart-iterations", ",".join(map(str, p.dart_iterations))]
+        if p.flip_tasks is not None:
+            argv += ["--flip-tasks", ",".join(p.flip_tasks) or "none"]
         if p.maps:  # names the episodes carry: nothing is loaded from them
             argv += ["--maps", ",".join(p.maps)]
         if not p.corrections:

@@ -14,6 +14,7 @@ META.then((meta) => {
   fillSelect($("t-variant"), meta.variants);
   fillSelect($("t-preset"), meta.presets);
   fillSelect($("t-backbone"), meta.backbones);
+  fillSelect($("t-recipe"), Object.keys(meta.train_recipes));
   $("t-runs-on").value = meta.jobs_run_on;  // where this server runs jobs unless told
 });
 
@@ -92,6 +93,9 @@ async function startTraining(deploy) {
   if ($("t-epochs").value) body.epochs = parseInt($("t-epochs").value, 10);
   if ($("t-backbone").value) body.backbone = $("t-backbone").value;
   if (wh) body.input_size = [parseInt(wh[1], 10), parseInt(wh[2], 10)];
+  if ($("t-steer").value) body.steer_weight = parseFloat($("t-steer").value);
+  if ($("t-flip").value) body.flip_tasks = $("t-flip").value === "all" ? (await META).tasks : [];
+  if ($("t-ema").value) body.ema = parseFloat($("t-ema").value);
   if (iterations) body.dart_iterations = iterations;
   if (maps) body.maps = maps;
   Object.assign(body, { corrections, correction_window: correctionWindow,
@@ -101,6 +105,18 @@ async function startTraining(deploy) {
   const job = await api("POST", "/api/jobs", body).catch(() => null);
   if (job) { say(`job ${job.id} ${job.status}${deploy ? "; it deploys when it ends well" : ""}`); refreshJobs(); showJob(job.id); }
 }
+
+// a recipe's training fields, or the preset's when none is chosen
+$("t-recipe").onchange = async () => {
+  const meta = await META;
+  const r = meta.train_recipes[$("t-recipe").value] || {};
+  $("t-epochs").value = r.epochs ?? "";
+  $("t-members").value = r.members ?? 1;
+  $("t-steer").value = r.steer_weight ?? "";
+  const flip = r.flip_tasks;
+  $("t-flip").value = !flip ? "" : flip.length === meta.tasks.length ? "all" : flip.length ? "" : "none";
+  $("t-ema").value = r.ema ?? "";
+};
 
 $("t-train").onclick = () => startTraining(false);
 $("t-train-deploy").onclick = () => startTraining(true);

@@ -7,6 +7,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 from pydantic import BaseModel
 
+from app.experiment import RECIPES, training_recipe
 from app.jobs import JOB_KINDS
 from app.robots import ROBOTS
 from app.status import MODES
@@ -22,6 +23,9 @@ class Meta(BaseModel):
     variants: list[str]  # the first is the default
     presets: list[str]  # the first is the default
     backbones: list[str]  # a training's convolutions; each preset names its own
+    # the training fields of each `smil experiment table2 --recipe` (epochs, members,
+    # steer_weight, flip_tasks, ema): the form fills them in
+    train_recipes: dict[str, dict[str, int | float | list[str]]]
     robots: list[str]
     floors: list[str]  # the built-in maps; generated:A-B names generated ones
     job_kinds: list[str]
@@ -36,6 +40,7 @@ def router(robot_kind: str, auth, jobs_run_on: str = "local", server: str = "") 
                 variants=list(VARIANTS), robots=list(ROBOTS),
                 presets=sorted(PRESETS, key=lambda p: p != TrainConfig.preset),  # default first
                 backbones=list(BACKBONES), floors=builtin_maps(),
+                train_recipes={name: training_recipe(name) for name in RECIPES},
                 job_kinds=list(JOB_KINDS), robot=robot_kind, jobs_run_on=jobs_run_on,
                 server=server)
 

@@ -127,6 +127,11 @@ def test_the_training_process_is_not_the_server_and_runs_niced(server):
     ({"kind": "train", "members": 2, "nproc": 2}, 422, "members > 1 needs nproc 1"),
     ({"kind": "train", "backbone": "tiny"}, 422, "unknown backbone 'tiny'; expected one of compact, lite"),
     ({"kind": "train", "input_size": [4, 4]}, 422, "input size must be"),
+    ({"kind": "train", "tasks": []}, 422, "tasks names no task"),
+    ({"kind": "train", "flip_tasks": ["to_hallway", "fly"]}, 422, "flip_tasks: unknown task fly"),
+    ({"kind": "train", "steer_weight": 1000}, 422, "steer_weight must be in (0, 100.0], got 1000.0"),
+    ({"kind": "train", "steer_weight": 0}, 422, "steer_weight"),
+    ({"kind": "train", "ema": 1.0}, 422, "ema"),
     ({"kind": "eval", "checkpoint_id": "nope"}, 404, "no checkpoint 'nope'"),
 ])
 def test_bad_job_requests_get_clear_errors(server, body, code, words):

@@ -32,6 +32,27 @@ def wait_done(page) -> None:
                            timeout=240_000)
 
 
+def test_a_recipe_fills_in_its_training_and_the_checkpoint_is_trained_so(page, server):
+    from sim.tasks import TASKS
+    from trainer.checkpoint import load_checkpoint
+
+    page.wait_for_function("document.getElementById('t-selection').dataset.frames === '480'")
+    page.locator("#t-recipe").select_option("one-network")  # smil experiment table2's training
+    filled = {f: page.locator(f"#t-{f}").input_value() for f in ("epochs", "members", "steer", "flip", "ema")}
+    assert filled == {"epochs": "4", "members": "1", "steer": "4", "flip": "all", "ema": "0.998"}
+    start_from_the_form(page, epochs=1)
+    wait_done(page)
+    job_id = page.locator("#job-id").inner_text()
+    with server.client() as c:
+        ckpt = c.get(f"/api/jobs/{job_id}").json()["checkpoint_id"]
+    trained = load_checkpoint(server.state.data.root / "checkpoints" / f"{ckpt}.safetensors")
+    assert trained.config.ema == 0.998 and trained.config.steer_weight == 4.0
+    assert tuple(trained.config.flip_tasks) == TASKS and trained.config.members == 1
+    page.locator("#t-recipe").select_option("")  # back to the preset's
+    filled = {f: page.locator(f"#t-{f}").input_value() for f in ("epochs", "members", "steer", "flip", "ema")}
+    assert filled == {"epochs": "", "members": "1", "steer": "", "flip": "", "ema": ""}
+
+
 def test_the_forms_selectors_come_from_the_servers_lists(page):
     from trainer.config import VARIANTS
 

@@ -77,6 +77,11 @@ def test_meta_lists_what_the_page_builds_its_selectors_from(live):
     assert meta["tasks"] == list(TASKS) and meta["variants"] == list(VARIANTS)
     assert sorted(meta["presets"]) == sorted(PRESETS) and meta["presets"][0] == "cpu-quick"
     assert meta["backbones"] == ["compact", "lite", "resnet18"]
+    # the training form fills in a Table II recipe's training (smil experiment table2 --recipe)
+    assert meta["train_recipes"]["one-network"] == {"epochs": 4, "members": 1, "steer_weight": 4.0,
+                                                    "flip_tasks": list(TASKS), "ema": 0.998}
+    assert meta["train_recipes"]["published"]["members"] == 3
+    assert "ema" not in meta["train_recipes"]["published"]
     assert meta["modes"] == ["manual", "expert", "autonomous"]
     assert {"sim", "create2"} <= set(meta["robots"]) and meta["robot"] == "sim"
     assert {"floor1", "floor3"} <= set(meta["floors"]) and "train" in meta["job_kinds"]
