@@ -320,6 +320,11 @@ def test_the_published_recipe_is_the_plan_of_the_published_table():
                   "generated:0-15", "--task-weights", "to_classroom=2,to_hallway=2",
                   "--variants", "smil,multihead,plain")
     assert json.loads(json.dumps(dataclasses.asdict(recipe))) == one["plan"]
+    # and, given the paper protocol, of the paper protocol's one-network table
+    paper = json.loads((Path(__file__).parents[2] /
+                        "docs/results/table2-paper-members1-ema/table2.json").read_text())
+    recipe = plan("--recipe", "one-network", "--protocol", "paper", "--variants", "smil,multihead,plain")
+    assert json.loads(json.dumps(dataclasses.asdict(recipe))) == paper["plan"]
 
 
 def test_the_table_says_how_many_training_seeds_each_variant_it_holds_had():
