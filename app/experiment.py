@@ -83,7 +83,7 @@ RECIPES: dict[str, dict] = {
     # docs/results/table2-generated-members1-ema/: the same collection and training with one
     # network a training, saved as its weights' moving average: a third of the ensembles'
     # training (and less of their driving), and smil at the paper's rates on the generated
-    # protocol
+    # protocol (not on the paper protocol: docs/results/table2-paper-members1-ema/)
     "one-network": _PUBLISHED | {"members": 1, "ema": 0.998},
 }
 # a recipe's fields that are its trainings' (`smil train` flags; the page's training form

@@ -113,8 +113,8 @@ $("t-recipe").onchange = async () => {
   $("t-epochs").value = r.epochs ?? "";
   $("t-members").value = r.members ?? 1;
   $("t-steer").value = r.steer_weight ?? "";
-  const flip = r.flip_tasks;
-  $("t-flip").value = !flip ? "" : flip.length === meta.tasks.length ? "all" : flip.length ? "" : "none";
+  const flips = r.flip_tasks?.length;  // undefined: the preset's (the traverse tasks)
+  $("t-flip").value = flips === 0 ? "none" : flips === meta.tasks.length ? "all" : "";
   $("t-ema").value = r.ema ?? "";
 };
 

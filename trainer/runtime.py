@@ -50,7 +50,7 @@ class PolicyRuntime:
         self.mirror_tasks = check_task_names(mirror_tasks, "tasks to mirror")
         self.ckpt = ckpt
         self.backend = backend
-        self._mirrored = np.array([t in mirror_tasks for t in TASKS])  # by task index
+        self._mirrored = np.array([t in self.mirror_tasks for t in TASKS])  # by task index
         self.width, self.height = ckpt.config.input_size
         self._wrapper = ExportWrapper(ckpt.model()).eval()
         self._infer = {"eager": self._eager, "torchscript": self._eager,
