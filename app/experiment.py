@@ -101,6 +101,10 @@ def training_recipe(name: str) -> dict:
 TASK_SHORT = {"traverse_hallway": "th", "traverse_classroom": "tc", "to_classroom": "toc",
               "to_hallway": "toh"}  # in step names
 EVAL_SEED = 100_000  # every checkpoint meets the same starts: the comparison is paired
+# collection seed s draws its demonstrations' and HG-DAgger runs' seeds from s * COLLECT_SEED_STRIDE
+# on: far apart enough that no two collections (nor the evaluation) share an episode's seed
+COLLECT_SEED_STRIDE = 10_000_000
+MAX_COLLECT_SEED = 1000
 MAX_TASK_WEIGHT = 10
 
 
@@ -140,10 +144,15 @@ class Plan:
     # evaluated with the command averaged with the mirror image's (trainer/runtime.py)
     mirror_tasks: tuple[str, ...] = ()
     size: tuple[int, int] = (320, 240)
+    # another collection of the same recipe: other starts, noise, looks, clutter and HG-DAgger
+    # runs (0: the collection every published table was made from)
+    collect_seed: int = 0
 
     def __post_init__(self):
         if not self.variants:
             raise UsageError("--variants names no variant")
+        if not 0 <= self.collect_seed <= MAX_COLLECT_SEED:
+            raise UsageError(f"--collect-seed must be 0 to {MAX_COLLECT_SEED}, got {self.collect_seed}")
         check_task_names(self.mirror_tasks, "--mirror-tasks")
         for name in self.appearances:
             check_appearance(name, "--appearance")
@@ -216,6 +225,12 @@ class Plan:
 
     def seeds_of(self, variant: str) -> list[int]:
         return list(range(self.train_seeds if variant in HEADLINE else 1))
+
+    @property
+    def collection_seed(self) -> int:
+        """Where the collection's seeds start (DART iteration k: + 100,000 k; HG-DAgger:
+        + DAGGER_SEED); 0 for collection seed 0, as before the seed could be chosen."""
+        return self.collect_seed * COLLECT_SEED_STRIDE
 
 
 @dataclass
@@ -327,7 +342,7 @@ SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "back
 BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "crop_shift_x": 0.08, "steer_weight": 1.0,
                        "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed", "ema": 0.0,
                        "starts": "table1", "members": 1, "input_size": None, "backbone": None,
-                       "task_weights": {}, "mirror_tasks": []}
+                       "task_weights": {}, "mirror_tasks": [], "collect_seed": 0}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -407,7 +422,8 @@ def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int,
     data = DataDir(data_dir)
     dart = DartPlan(iterations=plan.dart_iterations, episodes=episodes, alpha=plan.alpha,
                     preset=plan.preset, epochs=plan.dart_epochs, size=plan.size,
-                    appearance=plan.appearance, clutter=plan.clutter, starts=plan.starts)
+                    appearance=plan.appearance, clutter=plan.clutter, starts=plan.starts,
+                    seed=plan.collection_seed)
     result = collect_iteration(data, load_spec(spec, data_dir / "maps", log), dart, k, log)
     if k + 1 < plan.dart_iterations:
         est = estimate_iteration(data, dart, k, progress=False)
@@ -426,7 +442,7 @@ def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
     set_aside(data, [e.id for e in data.catalog.episodes(deleted=None)], "table2", log)
     counts = collect_episodes(data, load_spec(spec, data_dir / "maps", log),
                               {t: plan.episodes_of(t) for t in TASKS}, TASKS,
-                              noise_settings(plan.noise), seed=0, size=plan.size,
+                              noise_settings(plan.noise), seed=plan.collection_seed, size=plan.size,
                               appearance=plan.appearance, log=log, clutter=plan.clutter,
                               starts=plan.starts)
     return {"episodes": sum(counts.values()), "outcomes": counts}
@@ -457,14 +473,14 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     # variant's and ensemble's demonstrations, stay those of the plan without them
     metrics = _train(replace(plan, input_size=None, members=1, backbone=None, flip_tasks=None,
                              ema=0.0),
-                     data_dir, spec, "smil", 0, path)["metrics"]
+                     data_dir, spec, "smil", plan.collect_seed, path)["metrics"]
     register_checkpoint(data, path, "trained", checkpoint_id)
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1,
                         episodes={t: plan.dagger_runs_of(t) for t in TASKS},
                         preset=plan.preset, size=plan.size, appearance=plan.appearance,
                         clutter=plan.clutter)
     episodes = drive_under_watch(data, load_spec(spec, data_dir / "maps", log), dagger, k,
-                                 checkpoint_id, DAGGER_SEED + 100_000 * k, log)
+                                 checkpoint_id, plan.collection_seed + DAGGER_SEED + 100_000 * k, log)
     row = iteration_row(k, checkpoint_id, None, episodes)
     row.id = next((r.id for r in data.catalog.dagger_iterations() if r.iteration == k), None)
     row = data.catalog.put(row)  # the page's DART panel shows the iterations (an attempt's replaced)
@@ -653,6 +669,8 @@ def _plan_clauses(plan: dict) -> list[str]:
         clauses.append("every task's training images mirrored" if flip == TASKS else
                        f"the training images of {', '.join(flip)} mirrored" if flip else
                        "no training image mirrored")
+    if collect_seed := plan.get("collect_seed"):
+        clauses.append(f"collection seed {collect_seed} (another collection of the same recipe)")
     if weights := plan.get("task_weights"):
         clauses.append("demonstrations and HG-DAgger runs weighted "
                        + ", ".join(f"{t} × {w}" for t, w in weights.items()))

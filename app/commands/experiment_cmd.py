@@ -111,6 +111,10 @@ def register(sub) -> None:
                    "again and trains nothing")
     t.add_argument("--tasks", type=task_list, help="tasks to evaluate: all (default), or some")
     t.add_argument("--size", type=image_size, metavar="WxH")
+    t.add_argument("--collect-seed", type=non_negative_int, metavar="S",
+                   help="another collection of the same recipe (other starts, noise, looks and "
+                        "HG-DAgger runs) in a new --data and --out, to see how much a table "
+                        "owes its collection (default 0: the published tables' collection)")
     t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")
     t.add_argument("--out", type=Path, required=True, help="where the steps and tables go")
     t.add_argument("--json", action="store_true", default=False, help="print table2.json on stdout")

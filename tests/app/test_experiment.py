@@ -233,6 +233,47 @@ def test_a_weighted_steering_is_said_in_the_table_checked_first_and_old_runs_res
     assert json.loads((tmp_path / "plan.json").read_text())["steer_weight"] == 1.0
 
 
+def test_another_collection_seed_collects_other_demonstrations_and_is_a_plan_of_its_own(tmp_path):
+    """The same recipe collected again (--collect-seed 1): other starts and noise, so a table
+    can be repeated on a second collection; the seed is said in the table, a run of one seed
+    is not resumed with another, and runs from before the seed existed resume at 0."""
+    from app.experiment import COLLECT_SEED_STRIDE, Plan, _collect_steps, _same_plan
+    from app.experiment import summarize_table, table_markdown
+    from storage.datadir import DataDir
+    from storage.reader import EpisodeReader
+
+    def collect(seed: int) -> dict[str, tuple[str, int]]:
+        """Each task's demonstration: its seed and frames."""
+        plan = Plan(collect_seed=seed, dart_iterations=0, episodes=1, appearance="fixed", size=(64, 48))
+        data = DataDir(tmp_path / f"data{seed}")
+        [(name, fn)] = list(_collect_steps(plan, data.root, "floor3", tmp_path / f"out{seed}", None))
+        assert name == "collect" and fn()["episodes"] == 4
+        out = {}
+        for e in data.catalog.episodes(deleted=False):
+            with EpisodeReader(data.root / e.file) as r:
+                out[e.task] = (r.meta.extra["seed"], e.frames)
+        return out
+
+    first, second = collect(0), collect(1)
+    assert sorted(first) == sorted(second) and len(first) == 4
+    for task in first:
+        assert int(second[task][0]) == int(first[task][0]) + COLLECT_SEED_STRIDE
+    assert [first[t][1] for t in first] != [second[t][1] for t in first]  # other drives
+
+    said = table_markdown(summarize_table(Plan(collect_seed=1), "floor3", ["floor1"], []))
+    assert "collection seed 1 (another collection of the same recipe)" in said
+    assert "collection seed" not in table_markdown(summarize_table(Plan(), "floor3", ["floor1"], []))
+    _plan_written_without(tmp_path, "collect_seed")  # a run collected before: seed 0
+    with pytest.raises(ValueError, match="collect_seed"):
+        _same_plan(Plan(collect_seed=1), tmp_path)
+    _same_plan(Plan(), tmp_path)
+    with pytest.raises(ValueError, match="--collect-seed must be 0 to 1000"):
+        Plan(collect_seed=1001)
+    bad = smil_here("experiment", "table2", "--collect-seed", "-1", "--data", str(tmp_path / "d"),
+                    "--out", str(tmp_path / "o"), check=False)
+    assert bad.returncode == 2 and "--collect-seed" in bad.stderr
+
+
 def test_a_collection_without_dart_iterations_says_its_fixed_noise_in_the_table():
     from app.experiment import Plan, summarize_table, table_markdown
 
@@ -303,12 +344,15 @@ def test_the_published_recipe_is_the_plan_of_the_published_table():
         return plan_of(build_parser().parse_args(["experiment", "table2", *flags,
                                                   "--data", "D", "--out", "O"]))
 
+    def same_plan(recipe, table: dict) -> None:
+        """The recipe's plan is the table's; fields added since are at what that run did."""
+        mine = json.loads(json.dumps(dataclasses.asdict(recipe)))
+        newer = {k: mine.pop(k) for k in set(mine) - set(table["plan"])}
+        assert mine == table["plan"]
+        assert newer == {k: BEFORE_THEY_EXISTED[k] for k in newer}
+
     published = json.loads((Path(__file__).parents[2] / "docs/results/table2-paper.json").read_text())
-    recipe = plan("--recipe", "published", "--variants", "smil,multihead,plain")
-    mine = json.loads(json.dumps(dataclasses.asdict(recipe)))
-    newer = {k: mine.pop(k) for k in set(mine) - set(published["plan"])}
-    assert mine == published["plan"]
-    assert newer == {k: BEFORE_THEY_EXISTED[k] for k in newer}  # fields since: as the run did
+    same_plan(plan("--recipe", "published", "--variants", "smil,multihead,plain"), published)
     assert plan() == Plan()  # no flag: the plan's own defaults
     beside = plan("--recipe", "published", "--members", "1", "--clutter", "fixed")
     assert (beside.members, beside.clutter, beside.episodes) == (1, "fixed", 16)  # a flag wins
@@ -319,12 +363,12 @@ def test_the_published_recipe_is_the_plan_of_the_published_table():
     recipe = plan("--recipe", "one-network", "--protocol", "generated", "--train-floors",
                   "generated:0-15", "--task-weights", "to_classroom=2,to_hallway=2",
                   "--variants", "smil,multihead,plain")
-    assert json.loads(json.dumps(dataclasses.asdict(recipe))) == one["plan"]
+    same_plan(recipe, one)
     # and, given the paper protocol, of the paper protocol's one-network table
     paper = json.loads((Path(__file__).parents[2] /
                         "docs/results/table2-paper-members1-ema/table2.json").read_text())
-    recipe = plan("--recipe", "one-network", "--protocol", "paper", "--variants", "smil,multihead,plain")
-    assert json.loads(json.dumps(dataclasses.asdict(recipe))) == paper["plan"]
+    same_plan(plan("--recipe", "one-network", "--protocol", "paper", "--variants", "smil,multihead,plain"),
+              paper)
 
 
 def test_the_table_says_how_many_training_seeds_each_variant_it_holds_had():
