@@ -9,8 +9,9 @@ import pytest
 from tests.cli import smil as run_smil
 from tests.cli import smil_here
 
-# the networks small (32 x 24) where the collection's own (the preset's) need not be
-TINY = ["--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
+# the networks small (32 x 24) where the collection's own (the preset's) need not be; a
+# collection seed of its own (other published tests collect at 0)
+TINY = ["--collect-seed", "2", "--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--input-size", "32x24", "--crop-shift-x", "0", "--steer-weight", "2",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
         "--clutter", "random", "--starts", "spread", "--flip-tasks", "all",
@@ -22,6 +23,7 @@ def smil(*args):
 
 
 def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
+    from app.experiment import COLLECT_SEED_STRIDE, DAGGER_SEED
     from sim.tasks import TASKS
     from storage.datadir import DataDir
     from storage.reader import EpisodeReader
@@ -62,6 +64,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     with EpisodeReader(DataDir(data).root / demos[0].file) as r:  # among rearranged clutter
         assert r.meta.extra["clutter"] and r.meta.map == "floor3"
         assert r.meta.extra["starts"] == "spread"  # the goal tasks near their goal
+    assert "collection seed 2" in (out / "table2.md").read_text()
 
     # then HG-DAgger: a policy on those drove one run a task under the expert's watch
     runs = [e for e in kept if e.mode == "autonomous"]
@@ -73,6 +76,13 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     assert all(e.autonomy is not None for e in runs)
     with EpisodeReader(DataDir(data).root / runs[0].file) as r:  # the policy among them too
         assert r.meta.extra["clutter"] and r.meta.extra["checkpoint"] == corrected["checkpoint_id"]
+    # collection seed 2's demonstrations and HG-DAgger runs: seeds of its own, none of seed 0's
+    seeds = {}
+    for e in demos + runs:
+        with EpisodeReader(DataDir(data).root / e.file) as r:
+            seeds.setdefault(e.mode, []).append(int(r.meta.extra["seed"]) - 2 * COLLECT_SEED_STRIDE)
+    assert all(0 <= s < DAGGER_SEED for s in seeds["expert"])
+    assert all(DAGGER_SEED <= s < COLLECT_SEED_STRIDE for s in seeds["autonomous"])
     [row] = DataDir(data).catalog.dagger_iterations()  # what the page's DART panel shows
     assert row.iteration == 1 and row.checkpoint_id == corrected["checkpoint_id"]
     policy = DataDir(data).catalog.checkpoint(row.checkpoint_id)
