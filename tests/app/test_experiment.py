@@ -247,8 +247,14 @@ def test_another_collection_seed_collects_other_demonstrations_and_is_a_plan_of_
     """The same recipe collected again (--collect-seed 1): other starts and noise, so a table
     can be repeated on a second collection; the seed is said in the table, a run of one seed
     is not resumed with another, and runs from before the seed existed resume at 0."""
-    from app.experiment import COLLECT_SEED_STRIDE, Plan, _collect_steps, _same_plan
-    from app.experiment import summarize_table, table_markdown
+    from app.experiment import (
+        COLLECT_SEED_STRIDE,
+        Plan,
+        _collect_steps,
+        _same_plan,
+        summarize_table,
+        table_markdown,
+    )
     from storage.datadir import DataDir
     from storage.reader import EpisodeReader
 
