@@ -39,12 +39,16 @@ class DaggerPlan:
     safety: SafetySettings = SafetySettings()
     clutter: str = "fixed"  # random: the policy drives among rearranged clutter (sim/clutter.py)
 
+    def seed_of(self, k: int) -> int:
+        """Iteration k's first seed: its runs' starts (none of another iteration's)."""
+        return self.seed + 100_000 * k
+
 
 def run_iteration(data: DataDir, floors: list, plan: DaggerPlan, k: int,
                   previous: str | None, log=sys.stderr) -> DaggerIteration:
     """Iteration k: record (the expert alone for k = 0, else the policy `previous` under
     the expert's watch), train on everything so far, record the iteration."""
-    seed = plan.seed + 100_000 * k
+    seed = plan.seed_of(k)
     if k == 0:
         collect_episodes(data, floors, plan.episodes, plan.tasks, noise_settings(plan.noise), seed=seed,
                          size=plan.size, appearance=plan.appearance, log=log,

@@ -448,7 +448,7 @@ def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
     return {"episodes": sum(counts.values()), "outcomes": counts}
 
 
-DAGGER_SEED = 1_000_000  # iteration k's starts: DAGGER_SEED + 100_000 k (none of DART's)
+DAGGER_SEED = 1_000_000  # iteration k's starts: DaggerPlan.seed_of(k) from here (none of DART's)
 
 
 def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: int, prefix: str,
@@ -478,9 +478,9 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1,
                         episodes={t: plan.dagger_runs_of(t) for t in TASKS},
                         preset=plan.preset, size=plan.size, appearance=plan.appearance,
-                        clutter=plan.clutter)
+                        clutter=plan.clutter, seed=plan.collection_seed + DAGGER_SEED)
     episodes = drive_under_watch(data, load_spec(spec, data_dir / "maps", log), dagger, k,
-                                 checkpoint_id, plan.collection_seed + DAGGER_SEED + 100_000 * k, log)
+                                 checkpoint_id, dagger.seed_of(k), log)
     row = iteration_row(k, checkpoint_id, None, episodes)
     row.id = next((r.id for r in data.catalog.dagger_iterations() if r.iteration == k), None)
     row = data.catalog.put(row)  # the page's DART panel shows the iterations (an attempt's replaced)
