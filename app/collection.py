@@ -39,30 +39,32 @@ def arrangement(seed: int, j: int, clutter: str) -> Arrangement | None:
 
 
 def spread_runs(floors: int, episodes: PerTask, tasks, seed: int, clutter: str,
-                rounds_before: int = 0) -> list[list[Demo]]:
+                rounds_before: int = 0, doors: str = "square") -> list[list[Demo]]:
     """The runs of each floor: run k of a task on floor (rounds_before × count + k) mod
     `floors`, its seed seed + 1000 * task index + k, among the clutter `arrangement`
     (seed, k // floors). `rounds_before`: rounds of as many runs that came before (HG-DAgger's
     earlier iterations), so that a round goes on at the floor where they stopped and fewer
-    runs than floors reach every floor over the rounds, not the first ones each time."""
+    runs than floors reach every floor over the rounds, not the first ones each time.
+    `doors`: how their experts take doors (sim/tasks.DOOR_RULES)."""
     runs: list[list[Demo]] = [[] for _ in range(floors)]
     for task in tasks:
         count = count_of(episodes, task)
         for k in range(count):
             runs[(rounds_before * count + k) % floors].append(
-                Demo(task, seed + 1000 * TASK_INDEX[task] + k, arrangement(seed, k // floors, clutter)))
+                Demo(task, seed + 1000 * TASK_INDEX[task] + k, arrangement(seed, k // floors, clutter),
+                     doors))
     return runs
 
 
 def collect_episodes(data: DataDir, floors: list, episodes: PerTask, tasks, settings: DartSettings,
                      seed: int = 0, size: tuple[int, int] = (320, 240), appearance: str = "fixed",
                      log=sys.stderr, desc: str = "collect", starts: str = "table1",
-                     clutter: str = "fixed") -> dict[str, int]:
+                     clutter: str = "fixed", doors: str = "square") -> dict[str, int]:
     """`episodes` expert episodes per task (or a count for each task), spread over the floors
     (`spread_runs`), each floor's driven many robots at a time (app/expert_recording.py);
     their outcomes counted. With `clutter` random, each drives among an `arrangement` of its
     floor's loose obstacles."""
-    demos = spread_runs(len(floors), episodes, tasks, seed, clutter)
+    demos = spread_runs(len(floors), episodes, tasks, seed, clutter, doors=doors)
     outcomes: dict[str, int] = {}
     with tqdm(total=sum(map(len, demos)), desc=desc, unit="episode", file=log,
               disable=None) as bar:

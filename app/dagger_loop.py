@@ -38,6 +38,7 @@ class DaggerPlan:
     correction_weight: float = 1.0
     safety: SafetySettings = SafetySettings()
     clutter: str = "fixed"  # random: the policy drives among rearranged clutter (sim/clutter.py)
+    doors: str = "square"  # how the expert (and safety driver) takes doors (sim/tasks.DOOR_RULES)
 
     def seed_of(self, k: int) -> int:
         """Iteration k's first seed: its runs' starts (none of another iteration's)."""
@@ -52,7 +53,7 @@ def run_iteration(data: DataDir, floors: list, plan: DaggerPlan, k: int,
     if k == 0:
         collect_episodes(data, floors, plan.episodes, plan.tasks, noise_settings(plan.noise), seed=seed,
                          size=plan.size, appearance=plan.appearance, log=log,
-                         desc="DAgger 0: demonstrations", clutter=plan.clutter)
+                         desc="DAgger 0: demonstrations", clutter=plan.clutter, doors=plan.doors)
         episodes = [e for e in data.catalog.episodes() if e.mode == "expert"]
     else:
         episodes = drive_under_watch(data, floors, plan, k, previous, seed, log)
@@ -69,7 +70,8 @@ def drive_under_watch(data: DataDir, floors: list, plan: DaggerPlan, k: int, che
 
     runtime = PolicyRuntime.load(checkpoint_path(data, checkpoint_id))
     # iteration k goes on at the floors where iteration k - 1's runs stopped
-    runs = spread_runs(len(floors), plan.episodes, plan.tasks, seed, plan.clutter, rounds_before=k - 1)
+    runs = spread_runs(len(floors), plan.episodes, plan.tasks, seed, plan.clutter, rounds_before=k - 1,
+                       doors=plan.doors)
     out: list[Episode] = []
     with tqdm(total=sum(map(len, runs)), desc=f"DAgger {k}: policy drives", unit="episode",
               file=log, disable=None) as bar:

@@ -33,6 +33,7 @@ class DartPlan:
     appearance: str = "fixed"
     clutter: str = "fixed"  # random: loose obstacles rearranged per episode group (sim/clutter.py)
     starts: str = "table1"  # spread: the goal tasks start anywhere near their goal (sim/spread_starts.py)
+    doors: str = "square"  # how the expert takes doors (sim/tasks.DOOR_RULES)
 
     def __post_init__(self):
         if not 0 <= self.alpha <= MAX_ALPHA:
@@ -51,7 +52,7 @@ def collect_iteration(data: DataDir, floors: list, plan: DartPlan, k: int, log=s
     outcomes = collect_episodes(data, floors, plan.episodes, TASKS, settings_for(data, k),
                                 seed=plan.seed + 100_000 * k, size=plan.size,
                                 appearance=plan.appearance, log=log, desc=f"DART {k}: collect",
-                                clutter=plan.clutter, starts=plan.starts)
+                                clutter=plan.clutter, starts=plan.starts, doors=plan.doors)
     return {"iteration": k, "episodes": sum(outcomes.values()), "outcomes": outcomes}
 
 

@@ -48,7 +48,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from errors import UsageError
-from sim.tasks import TASKS, check_appearance, check_task_names
+from sim.tasks import DOOR_RULES, TASKS, check_appearance, check_task_names
 from sim.trials import cluster_interval, wilson
 from trainer.config import (
     BACKBONES,
@@ -147,10 +147,14 @@ class Plan:
     # another collection of the same recipe: other starts, noise, looks, clutter and HG-DAgger
     # runs (0: the collection every published table was made from)
     collect_seed: int = 0
+    # how the scripted expert (and HG-DAgger's safety driver) takes doors (sim/tasks.DOOR_RULES)
+    doors: str = "square"
 
     def __post_init__(self):
         if not self.variants:
             raise UsageError("--variants names no variant")
+        if self.doors not in DOOR_RULES:
+            raise UsageError(f"--doors must be one of {', '.join(DOOR_RULES)}, got {self.doors}")
         if not 0 <= self.collect_seed <= MAX_COLLECT_SEED:
             raise UsageError(f"--collect-seed must be 0 to {MAX_COLLECT_SEED}, got {self.collect_seed}")
         check_task_names(self.mirror_tasks, "--mirror-tasks")
@@ -342,7 +346,8 @@ SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "back
 BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "crop_shift_x": 0.08, "steer_weight": 1.0,
                        "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed", "ema": 0.0,
                        "starts": "table1", "members": 1, "input_size": None, "backbone": None,
-                       "task_weights": {}, "mirror_tasks": [], "collect_seed": 0}
+                       "task_weights": {}, "mirror_tasks": [], "collect_seed": 0,
+                       "doors": "square"}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -423,7 +428,7 @@ def _collect_dart(plan: Plan, data_dir: Path, spec: str, out: Path, k: int,
     dart = DartPlan(iterations=plan.dart_iterations, episodes=episodes, alpha=plan.alpha,
                     preset=plan.preset, epochs=plan.dart_epochs, size=plan.size,
                     appearance=plan.appearance, clutter=plan.clutter, starts=plan.starts,
-                    seed=plan.collection_seed)
+                    seed=plan.collection_seed, doors=plan.doors)
     result = collect_iteration(data, load_spec(spec, data_dir / "maps", log), dart, k, log)
     if k + 1 < plan.dart_iterations:
         est = estimate_iteration(data, dart, k, progress=False)
@@ -444,7 +449,7 @@ def _collect_fixed(plan: Plan, data_dir: Path, spec: str, log) -> dict:
                               {t: plan.episodes_of(t) for t in TASKS}, TASKS,
                               noise_settings(plan.noise), seed=plan.collection_seed, size=plan.size,
                               appearance=plan.appearance, log=log, clutter=plan.clutter,
-                              starts=plan.starts)
+                              starts=plan.starts, doors=plan.doors)
     return {"episodes": sum(counts.values()), "outcomes": counts}
 
 
@@ -478,7 +483,8 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1,
                         episodes={t: plan.dagger_runs_of(t) for t in TASKS},
                         preset=plan.preset, size=plan.size, appearance=plan.appearance,
-                        clutter=plan.clutter, seed=plan.collection_seed + DAGGER_SEED)
+                        clutter=plan.clutter, seed=plan.collection_seed + DAGGER_SEED,
+                        doors=plan.doors)
     episodes = drive_under_watch(data, load_spec(spec, data_dir / "maps", log), dagger, k,
                                  checkpoint_id, dagger.seed_of(k), log)
     row = iteration_row(k, checkpoint_id, None, episodes)
@@ -671,6 +677,8 @@ def _plan_clauses(plan: dict) -> list[str]:
                        "no training image mirrored")
     if collect_seed := plan.get("collect_seed"):
         clauses.append(f"collection seed {collect_seed} (another collection of the same recipe)")
+    if plan.get("doors", Plan.doors) == "shortest":
+        clauses.append("the expert taking doors the shortest way (no square-door rule)")
     if weights := plan.get("task_weights"):
         clauses.append("demonstrations and HG-DAgger runs weighted "
                        + ", ".join(f"{t} × {w}" for t, w in weights.items()))

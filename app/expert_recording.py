@@ -45,11 +45,13 @@ class Demo:
     task: str
     seed: int
     clutter: Arrangement | None = None  # None: the floor's own
+    doors: str = "square"  # how its expert takes doors (sim/tasks.DOOR_RULES)
 
     def extra(self) -> dict[str, str]:
-        """What the episode's metadata says about the run: its seed, and its arrangement's
-        (Arrangement.metadata)."""
-        return {"seed": str(self.seed), **(self.clutter.metadata() if self.clutter else {})}
+        """What the episode's metadata says about the run: its seed, its arrangement's
+        (Arrangement.metadata), and its expert's door rule where not the default."""
+        doors = {} if self.doors == "square" else {"expert_doors": self.doors}
+        return {"seed": str(self.seed), **(self.clutter.metadata() if self.clutter else {}), **doors}
 
 
 @dataclass
@@ -176,7 +178,7 @@ def place(env: VecEnv, world: World, i: int, demo: Demo, appearance: str,
     look = episode_look(world.spec, demo.seed, appearance)
     if look is not None:
         env.set_look(*look, robot=i)
-    expert = make_expert(world, demo.task, demo.seed)
+    expert = make_expert(world, demo.task, demo.seed, demo.doors)
     expert.reset(tuple(float(v) for v in env.poses[i]))
     return expert
 

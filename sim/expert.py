@@ -15,6 +15,7 @@ from sim.actions import MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, STOP, Action
 from sim.dynamics import wrap_angle
 from sim.mapfile import Region
 from sim.planner import Grid, descend, grid_for
+from sim.tasks import DOOR_RULES
 from sim.world import World, per_world
 
 CRUISE_SPEED = 0.42  # m/s
@@ -96,8 +97,11 @@ class Expert:
     `reachable` is False when the map gives the task no way to its goal from the start.
     """
 
-    def __init__(self, world: World, seed: int | None = None):
+    def __init__(self, world: World, seed: int | None = None, doors: str = "square"):
+        if doors not in DOOR_RULES:
+            raise ValueError(f"doors is one of {', '.join(DOOR_RULES)}, got {doors!r}")
         self.world = world
+        self.doors = doors
         self.grid = grid_for(world)
         self.follower = Follower(self.grid)
         self.rng = np.random.default_rng(seed)
@@ -126,7 +130,9 @@ class Expert:
 
     def _square_to(self, door, reach: float) -> np.ndarray:
         """Extra cost per metre of each cell within `reach` of the door: AXIS_PENALTY per
-        metre off its axis (0 elsewhere)."""
+        metre off its axis (0 elsewhere, and everywhere where doors are taken the shortest way)."""
+        if self.doors == "shortest":
+            return np.zeros(self.grid.region.shape)
         cx, cy = door.center
         return AXIS_PENALTY * np.where(self._disk(cx, cy, reach), door.off_axis(*self.grid.centres()), 0.0)
 
@@ -220,7 +226,7 @@ class ToClassroomExpert(Expert):
     def door_fields(self) -> list[tuple[Region, np.ndarray]]:
         """Each classroom with a door and the cost to go into it from every cell; the
         same for every start, so built once a world (`_door_fields`)."""
-        return _door_fields(self.world)
+        return _DOOR_FIELDS[self.doors](self.world)
 
     def _build_door_fields(self) -> list[tuple[Region, np.ndarray]]:  # a Dijkstra a classroom
         g, fields = self.grid, []
@@ -241,7 +247,8 @@ class ToClassroomExpert(Expert):
         return self._disk(cx + nx * 1.0, cy + ny * 1.0, 0.5) & (self.grid.region == index)
 
 
-_door_fields = per_world(lambda world: ToClassroomExpert(world)._build_door_fields())
+_DOOR_FIELDS = {rule: per_world(lambda world, rule=rule: ToClassroomExpert(world, doors=rule)
+                                 ._build_door_fields()) for rule in DOOR_RULES}
 
 
 class ToHallwayExpert(Expert):
@@ -269,6 +276,6 @@ EXPERTS: dict[str, type[Expert]] = {
 }
 
 
-def make_expert(world: World, task: str, seed: int | None = None) -> Expert:
-    return EXPERTS[task](world, seed)
+def make_expert(world: World, task: str, seed: int | None = None, doors: str = "square") -> Expert:
+    return EXPERTS[task](world, seed, doors)
 

@@ -48,6 +48,12 @@ CLUTTER: tuple[str, ...] = typing.get_args(Clutter)
 Appearance = Literal["fixed", "random", "wide"]
 APPEARANCE: tuple[str, ...] = typing.get_args(Appearance)
 
+# How the goal tasks' scripted expert takes doors: square to them, crossing near the
+# opening's middle (sim/expert.py AXIS_PENALTY), or the shortest way, cutting the near
+# frame's corner (what every collection did before the square rule; kept to compare by).
+DoorRule = Literal["square", "shortest"]
+DOOR_RULES: tuple[str, ...] = typing.get_args(DoorRule)
+
 
 class UnknownTask(SmilError, ValueError):
     """A task name that is not one of TASKS."""

@@ -55,9 +55,10 @@ def run_trials(world: World, task: str | list[str], seeds: list[int],
 
 
 def run_expert_trials(world: World, task: str, trials: int, seed: int = 0,
-                      batch: int = 16, on_done: Callable[[TrialResult], None] | None = None
-                      ) -> list[TrialResult]:
-    """The scripted expert on `trials` starts (seeds seed, seed+1, ...), `batch` at a time."""
+                      batch: int = 16, on_done: Callable[[TrialResult], None] | None = None,
+                      doors: str = "square") -> list[TrialResult]:
+    """The scripted expert (taking doors by the rule `doors`, sim/tasks.DOOR_RULES) on
+    `trials` starts (seeds seed, seed+1, ...), `batch` at a time."""
     results: list[TrialResult] = []
     for first in range(0, trials, batch):
         seeds = list(range(seed + first, seed + min(trials, first + batch)))
@@ -66,7 +67,7 @@ def run_expert_trials(world: World, task: str, trials: int, seed: int = 0,
         def act(env: VecEnv, _obs, experts=experts, seeds=seeds):
             if not experts:  # built on the first step, from the reset poses
                 for i, s in enumerate(seeds):
-                    experts.append(make_expert(world, task, s))
+                    experts.append(make_expert(world, task, s, doors))
                     experts[-1].reset(tuple(env.poses[i]))
             return [ex.act(tuple(env.poses[i])) for i, ex in enumerate(experts)]
 

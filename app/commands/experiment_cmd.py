@@ -26,7 +26,7 @@ from app.commands.common import (
 
 def register(sub) -> None:
     from app.experiment import PROTOCOLS, RECIPES
-    from sim.tasks import STARTS
+    from sim.tasks import DOOR_RULES, STARTS
     from trainer.config import BACKBONES, PRESETS, VARIANTS
 
     p = sub.add_parser("experiment", help="the paper's experiments")
@@ -115,6 +115,11 @@ def register(sub) -> None:
                    help="another collection of the same recipe (other starts, noise, looks and "
                         "HG-DAgger runs) in a new --data and --out, to see how much a table "
                         "owes its collection (default 0: the published tables' collection)")
+    t.add_argument("--doors", choices=DOOR_RULES,
+                   help="how the scripted expert takes doors in the collection's demonstrations "
+                        "and as HG-DAgger's safety driver: square (default: crossing near the "
+                        "opening's middle, heading through it) or shortest (cutting the near "
+                        "frame's corner, as every collection did before the square rule)")
     t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")
     t.add_argument("--out", type=Path, required=True, help="where the steps and tables go")
     t.add_argument("--json", action="store_true", default=False, help="print table2.json on stdout")

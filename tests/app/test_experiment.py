@@ -10,8 +10,10 @@ from tests.cli import smil as run_smil
 from tests.cli import smil_here
 
 # the networks small (32 x 24) where the collection's own (the preset's) need not be; a
-# collection seed of its own (other published tests collect at 0)
-TINY = ["--collect-seed", "2", "--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
+# collection seed of its own (other published tests collect at 0); the expert taking doors the
+# shortest way (the square rule, the default, is the one the other tests collect with)
+TINY = ["--collect-seed", "2", "--doors", "shortest",
+        "--variants", "smil", "--train-seeds", "1", "--trials", "1", "--episodes", "3",
         "--input-size", "32x24", "--crop-shift-x", "0", "--steer-weight", "2",
         "--dart-iterations", "2", "--dart-epochs", "1", "--epochs", "1", "--tasks", "to_hallway",
         "--clutter", "random", "--starts", "spread", "--flip-tasks", "all",
@@ -65,6 +67,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
         assert r.meta.extra["clutter"] and r.meta.map == "floor3"
         assert r.meta.extra["starts"] == "spread"  # the goal tasks near their goal
     assert "collection seed 2" in (out / "table2.md").read_text()
+    assert "the expert taking doors the shortest way" in (out / "table2.md").read_text()
 
     # then HG-DAgger: a policy on those drove one run a task under the expert's watch
     runs = [e for e in kept if e.mode == "autonomous"]
@@ -81,6 +84,7 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     for e in demos + runs:
         with EpisodeReader(DataDir(data).root / e.file) as r:
             seeds.setdefault(e.mode, []).append(int(r.meta.extra["seed"]) - 2 * COLLECT_SEED_STRIDE)
+            assert r.meta.extra["expert_doors"] == "shortest"  # the expert and the safety driver
     assert all(0 <= s < DAGGER_SEED for s in seeds["expert"])
     assert all(DAGGER_SEED <= s < COLLECT_SEED_STRIDE for s in seeds["autonomous"])
     [row] = DataDir(data).catalog.dagger_iterations()  # what the page's DART panel shows
@@ -288,6 +292,28 @@ def test_another_collection_seed_collects_other_demonstrations_and_is_a_plan_of_
     bad = smil_here("experiment", "table2", "--collect-seed", "-1", "--data", str(tmp_path / "d"),
                     "--out", str(tmp_path / "o"), check=False)
     assert bad.returncode == 2 and "--collect-seed" in bad.stderr
+
+
+def test_the_expert_door_rule_is_a_plan_of_its_own(tmp_path):
+    """--doors shortest collects with the expert of before the square-door rule: said in the
+    table, not resumed from a square-door run, and runs from before it existed resume as
+    square (all of them collected so); an unknown rule is refused."""
+    from app.experiment import Plan, _same_plan, summarize_table, table_markdown
+
+    def said(plan):
+        return table_markdown(summarize_table(plan, "floor3", ["floor1"], []))
+
+    assert "doors the shortest way" in said(Plan(doors="shortest"))
+    assert "doors" not in said(Plan())
+    _plan_written_without(tmp_path, "doors")
+    with pytest.raises(ValueError, match="doors"):
+        _same_plan(Plan(doors="shortest"), tmp_path)
+    _same_plan(Plan(), tmp_path)
+    with pytest.raises(ValueError, match="--doors must be one of square, shortest"):
+        Plan(doors="round")
+    bad = smil_here("experiment", "table2", "--doors", "round", "--data", str(tmp_path / "d"),
+                    "--out", str(tmp_path / "o"), check=False)
+    assert bad.returncode == 2 and "--doors" in bad.stderr
 
 
 def test_a_collection_without_dart_iterations_says_its_fixed_noise_in_the_table():

@@ -88,11 +88,11 @@ def test_to_classroom_keeps_to_the_middle_of_the_hallway_until_near_the_door(flo
     assert middle < 0.4 and middle < 0.5 * shortest, (middle, shortest)
 
 
-def _door_crossings(world, task: str, trials: int = 4) -> list[float]:
+def _door_crossings(world, task: str, trials: int = 4, doors: str = "square") -> list[float]:
     """Where the expert's runs cross a classroom's door line: the distance from the door's
     centre as a share of the half width the robot's centre can use (0: the middle, 1: the
     frame grazed)."""
-    results = run_expert_trials(world, task, trials, seed=100000)
+    results = run_expert_trials(world, task, trials, seed=100000, doors=doors)
     assert all(r.success for r in results), results
     out = []
     for r in results:
@@ -107,14 +107,20 @@ def _door_crossings(world, task: str, trials: int = 4) -> list[float]:
 
 
 @pytest.mark.parametrize("floor", ["floor3", "floor1"])
-def test_to_classroom_goes_through_the_door_near_its_middle(floor, monkeypatch):
-    """The shortest way cuts the corner and passes the near frame by about 0.1 m, where a
-    policy that turns a little early hits it; the expert's way crosses near the middle."""
+def test_to_classroom_goes_through_the_door_near_its_middle(floor):
+    """The shortest way (the door rule `shortest`, one world for both: its door fields are
+    kept per rule) cuts the corner and passes the near frame by about 0.1 m, where a policy
+    that turns a little early hits it; the expert's way crosses near the middle."""
     import numpy as np
 
-    import sim.expert
-
-    square = np.median(_door_crossings(as_world(floor), "to_classroom"))
-    monkeypatch.setattr(sim.expert, "AXIS_PENALTY", 0.0)  # the corner cut
-    cut = np.median(_door_crossings(as_world(floor), "to_classroom"))
+    world = as_world(floor)
+    square = np.median(_door_crossings(world, "to_classroom"))
+    cut = np.median(_door_crossings(world, "to_classroom", doors="shortest"))
     assert square < 0.35 and square < 0.6 * cut, (square, cut)
+
+
+def test_an_unknown_door_rule_is_refused(straight_world):
+    from sim.expert import make_expert
+
+    with pytest.raises(ValueError, match="square, shortest"):
+        make_expert(straight_world, "to_classroom", 0, doors="round")
