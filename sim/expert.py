@@ -225,7 +225,7 @@ class ToClassroomExpert(Expert):
 
     def door_fields(self) -> list[tuple[Region, np.ndarray]]:
         """Each classroom with a door and the cost to go into it from every cell; the
-        same for every start, so built once a world (`_door_fields`)."""
+        same for every start, so built once a world and door rule (`_DOOR_FIELDS`)."""
         return _DOOR_FIELDS[self.doors](self.world)
 
     def _build_door_fields(self) -> list[tuple[Region, np.ndarray]]:  # a Dijkstra a classroom
