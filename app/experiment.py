@@ -73,18 +73,20 @@ PAPER = {  # Table II of the paper: traverse hallway, traverse classroom, to cla
 # Named plans: the settings behind a published table, so running it again is one command
 # (`--recipe NAME`; a flag given beside it wins). Which variants, seeds and floors stay the
 # command's own.
-# docs/results/table2-paper.json: trained on floor 3, SMIL at or above the paper on floor 1
+# docs/results/table2-paper.json: trained on floor 3, SMIL at or above the paper on floor 1;
+# collected before the expert took doors square, so its expert took them the shortest way
 _PUBLISHED = {"episodes": 16, "dart_iterations": 2, "dart_epochs": 2, "dagger_iterations": 2,
               "dagger_runs": 6, "epochs": 4, "size": (160, 120), "clutter": "random",
               "starts": "mixed", "members": 3, "steer_weight": 4.0, "flip_tasks": TASKS,
-              "appearance": "random,wide"}
+              "appearance": "random,wide", "doors": "shortest"}
 RECIPES: dict[str, dict] = {
     "published": _PUBLISHED,
     # docs/results/table2-generated-members1-ema/: the same collection and training with one
     # network a training, saved as its weights' moving average: a third of the ensembles'
     # training (and less of their driving), and smil at the paper's rates on the generated
-    # protocol (not on the paper protocol: docs/results/table2-paper-members1-ema/)
-    "one-network": _PUBLISHED | {"members": 1, "ema": 0.998},
+    # protocol (not on the paper protocol: docs/results/table2-paper-members1-ema/); its
+    # tables were collected with doors taken square
+    "one-network": _PUBLISHED | {"members": 1, "ema": 0.998, "doors": "square"},
 }
 # a recipe's fields that are its trainings' (`smil train` flags; the page's training form
 # fills them in): the rest say how the experiment collects
