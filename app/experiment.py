@@ -642,6 +642,12 @@ STARTS_CLAUSES = {
 }
 
 
+# how the expert took doors, where not square in and out (sim/expert.py)
+DOORS_CLAUSES = {"shortest": "the expert taking doors the shortest way (no square-door rule)",
+                 "square-in": "the expert taking doors square into a classroom and the shortest "
+                              "way out"}
+
+
 def _plan_clauses(plan: dict) -> list[str]:
     """What the table's sentence says of a plan that is not the preset's."""
     clauses = []
@@ -679,8 +685,8 @@ def _plan_clauses(plan: dict) -> list[str]:
                        "no training image mirrored")
     if collect_seed := plan.get("collect_seed"):
         clauses.append(f"collection seed {collect_seed} (another collection of the same recipe)")
-    if plan.get("doors", Plan.doors) == "shortest":
-        clauses.append("the expert taking doors the shortest way (no square-door rule)")
+    if (doors := plan.get("doors", Plan.doors)) in DOORS_CLAUSES:
+        clauses.append(DOORS_CLAUSES[doors])
     if weights := plan.get("task_weights"):
         clauses.append("demonstrations and HG-DAgger runs weighted "
                        + ", ".join(f"{t} × {w}" for t, w in weights.items()))

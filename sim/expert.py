@@ -128,10 +128,11 @@ class Expert:
         xs, ys = self.grid.centres()
         return (xs - x) ** 2 + (ys - y) ** 2 <= radius * radius
 
-    def _square_to(self, door, reach: float) -> np.ndarray:
+    def _square_to(self, door, reach: float, inward: bool) -> np.ndarray:
         """Extra cost per metre of each cell within `reach` of the door: AXIS_PENALTY per
-        metre off its axis (0 elsewhere, and everywhere where doors are taken the shortest way)."""
-        if self.doors == "shortest":
+        metre off its axis (0 elsewhere, and everywhere where the door rule takes this way
+        through it, into a classroom or out of one, the shortest way)."""
+        if self.doors == "shortest" or (self.doors == "square-in" and not inward):
             return np.zeros(self.grid.region.shape)
         cx, cy = door.center
         return AXIS_PENALTY * np.where(self._disk(cx, cy, reach), door.off_axis(*self.grid.centres()), 0.0)
@@ -238,7 +239,7 @@ class ToClassroomExpert(Expert):
             off_middle = np.where(self._disk(cx, cy, DOOR_APPROACH), 0.0, g.hallway_offset)
             fields.append((room, g.field(self._inside(room, i), g.region_mask(halls + [i]),
                                          g.cost + CENTRE_PENALTY * off_middle
-                                         + self._square_to(room.door, DOOR_APPROACH))))
+                                         + self._square_to(room.door, DOOR_APPROACH, inward=True))))
         return fields
 
     def _inside(self, room: Region, index: int) -> np.ndarray:
@@ -264,7 +265,7 @@ class ToHallwayExpert(Expert):
         halls = self._region_ids(lambda r: r.kind == "hallway")
         cx, cy = room.door.center
         goal = self._disk(cx, cy, 1.6) & g.region_mask(halls)
-        square = self._square_to(room.door, DOOR_EXIT)
+        square = self._square_to(room.door, DOOR_EXIT, inward=False)
         self._set_goal(goal, g.region_mask(halls + [rid]), pose, g.cost + square)
 
 

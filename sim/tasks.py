@@ -49,9 +49,10 @@ Appearance = Literal["fixed", "random", "wide"]
 APPEARANCE: tuple[str, ...] = typing.get_args(Appearance)
 
 # How the goal tasks' scripted expert takes doors: square to them, crossing near the
-# opening's middle (sim/expert.py AXIS_PENALTY), or the shortest way, cutting the near
-# frame's corner (what every collection did before the square rule; kept to compare by).
-DoorRule = Literal["square", "shortest"]
+# opening's middle (sim/expert.py AXIS_PENALTY), in and out; square into a classroom and the
+# shortest way out (square-in); or the shortest way, cutting the near frame's corner (what
+# every collection did before the square rule).
+DoorRule = Literal["square", "square-in", "shortest"]
 DOOR_RULES: tuple[str, ...] = typing.get_args(DoorRule)
 
 

@@ -118,7 +118,8 @@ def register(sub) -> None:
     t.add_argument("--doors", choices=DOOR_RULES,
                    help="how the scripted expert takes doors in the collection's demonstrations "
                         "and as HG-DAgger's safety driver: square (default: crossing near the "
-                        "opening's middle, heading through it) or shortest (cutting the near "
+                        "opening's middle, heading through it), square-in (square into a "
+                        "classroom, the shortest way out) or shortest (cutting the near "
                         "frame's corner, as every collection did before the square rule)")
     t.add_argument("--data", type=Path, required=True, help="the experiment's own data folder")
     t.add_argument("--out", type=Path, required=True, help="where the steps and tables go")

@@ -309,7 +309,8 @@ def test_the_expert_door_rule_is_a_plan_of_its_own(tmp_path):
     with pytest.raises(ValueError, match="doors"):
         _same_plan(Plan(doors="shortest"), tmp_path)
     _same_plan(Plan(), tmp_path)
-    with pytest.raises(ValueError, match="--doors must be one of square, shortest"):
+    assert "doors square into a classroom and the shortest way out" in said(Plan(doors="square-in"))
+    with pytest.raises(ValueError, match="--doors must be one of square, square-in, shortest"):
         Plan(doors="round")
     bad = smil_here("experiment", "table2", "--doors", "round", "--data", str(tmp_path / "d"),
                     "--out", str(tmp_path / "o"), check=False)

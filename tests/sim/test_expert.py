@@ -119,8 +119,15 @@ def test_to_classroom_goes_through_the_door_near_its_middle(floor):
     assert square < 0.35 and square < 0.6 * cut, (square, cut)
 
 
+def test_square_in_takes_doors_square_into_a_classroom_and_the_shortest_way_out():
+    world = as_world("floor1")
+    for task, like in (("to_classroom", "square"), ("to_hallway", "shortest")):
+        assert _door_crossings(world, task, doors="square-in") == _door_crossings(world, task, doors=like)
+    assert _door_crossings(world, "to_hallway") != _door_crossings(world, "to_hallway", doors="shortest")
+
+
 def test_an_unknown_door_rule_is_refused(straight_world):
     from sim.expert import make_expert
 
-    with pytest.raises(ValueError, match="square, shortest"):
+    with pytest.raises(ValueError, match="square, square-in, shortest"):
         make_expert(straight_world, "to_classroom", 0, doors="round")
