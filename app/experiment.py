@@ -667,6 +667,8 @@ def _plan_clauses(plan: dict) -> list[str]:
     if (members := plan.get("members", 1)) > 1:
         clauses.append(f"each training an ensemble of {members} networks trained apart, their "
                        "commands averaged")
+    if epochs := plan.get("epochs"):  # None: the preset's
+        clauses.append(f"{epochs} epochs a training")
     if ema := plan.get("ema"):
         clauses.append(f"each network saved as its weights' moving average (decay {ema:g} a step)")
     if size := plan.get("input_size"):

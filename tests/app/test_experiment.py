@@ -232,6 +232,16 @@ def test_a_crop_kept_from_shifting_sideways_is_said_in_the_table_and_checked_bef
         Plan(crop_shift_x=0.7)
 
 
+def test_a_training_length_given_is_said_in_the_table():
+    from app.experiment import Plan, summarize_table, table_markdown
+
+    def sentence(plan):
+        return table_markdown(summarize_table(plan, "floor3", ["floor1"], []))
+
+    assert "8 epochs a training" in sentence(Plan(epochs=8))
+    assert "epochs a training" not in sentence(Plan())  # the preset's, said by its name
+
+
 def test_a_weighted_steering_is_said_in_the_table_checked_first_and_old_runs_resume_at_the_mse(tmp_path):
     from app.experiment import Plan, _same_plan, summarize_table, table_markdown
 
