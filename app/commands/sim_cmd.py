@@ -16,7 +16,7 @@ from sim.env import SimEnv, as_world, start_pose
 from sim.expert import make_expert
 from sim.mapfile import load_map
 from sim.render import Renderer
-from sim.tasks import TASKS
+from sim.tasks import DOOR_RULES, TASKS
 from sim.topdown import draw_topdown
 from sim.trials import run_expert_trials, summarize
 
@@ -38,6 +38,9 @@ def register(sub) -> None:
     _map_task(e, allow_all=True)
     e.add_argument("--trials", type=positive_int, required=True)
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--doors", choices=DOOR_RULES, default="square",
+                   help="how the expert takes doors (as smil experiment table2 --doors): square "
+                        "(default), square-in or shortest")
     _add_arrangement_args(e)
     e.add_argument("--trace", type=Path, metavar="DIR",
                    help="write DIR/expert-FLOOR-TASK.png: the floor from above with every trial's "
@@ -106,8 +109,9 @@ def expert(args) -> int:
               file=sys.stderr, disable=None) as bar:
         for task in tasks:
             results += run_expert_trials(world, task, args.trials, args.seed,
-                                         on_done=lambda _: bar.update())
-    summary = {"map": world.spec.name, "seed": args.seed, "tasks": summarize(results)}
+                                         on_done=lambda _: bar.update(), doors=args.doors)
+    summary = {"map": world.spec.name, "seed": args.seed, "doors": args.doors,
+               "tasks": summarize(results)}
     if args.trace:
         write_traces(args.trace, f"expert-{world.spec.name}", world.spec, results)
     if args.json:

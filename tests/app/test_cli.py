@@ -54,6 +54,22 @@ def test_sim_expert_json_is_the_only_thing_on_stdout(tmp_path):
     assert arranged.shape == trace.shape and (arranged != trace).any()
 
 
+def test_sim_expert_takes_doors_by_the_rule_asked():
+    def to_hallway(*doors):
+        doc = json.loads(smil_here("sim", "expert", "--map", "floor3", "--task", "to_hallway",
+                                   "--trials", "4", "--json", *doors).stdout)
+        return doc["doors"], doc["tasks"]["to_hallway"]
+
+    (square, s), (shortest, c) = to_hallway(), to_hallway("--doors", "shortest")
+    assert (square, shortest) == ("square", "shortest")
+    assert s["success_rate"] == c["success_rate"] == 1.0
+    # the shortest way out cuts the door's corner where square turns onto its axis first
+    assert c["mean_duration_s"] < s["mean_duration_s"]
+    bad = smil_here("sim", "expert", "--map", "floor3", "--task", "to_hallway", "--trials", "1",
+                    "--doors", "round", check=False)
+    assert bad.returncode == 2 and "--doors" in bad.stderr
+
+
 def test_bad_map_file_exits_2_with_the_path_and_no_traceback(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"format": "smil-map/1", "name": "x", "wall_height": 2.6,
