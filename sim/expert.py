@@ -37,6 +37,11 @@ DOOR_APPROACH = 2.5  # m from the door's centre where the middle line no longer 
 AXIS_PENALTY = 6.0  # extra cost per metre travelled, per metre off the door's axis
 DOOR_EXIT = 1.2  # m: out of a classroom, the axis counts this close to the door (from 2.5 m it
 # squeezed between the desks near floor 1's doors: 62 % of to_hallway runs arrived)
+# the ways through a classroom's door ("in", "out") each door rule (sim/tasks.DOOR_RULES)
+# takes square; the others it takes the shortest way
+SQUARE_WAYS: dict[str, frozenset[str]] = {"square": frozenset({"in", "out"}),
+                                          "square-in": frozenset({"in"}),
+                                          "shortest": frozenset()}
 GOAL_REACHED = 1.2  # m, for waypoints of the traverse tasks
 GOAL_CLEARANCE = 0.6  # m: waypoints are picked among cells at least this far from obstacles
 
@@ -128,12 +133,12 @@ class Expert:
         xs, ys = self.grid.centres()
         return (xs - x) ** 2 + (ys - y) ** 2 <= radius * radius
 
-    def _square_to(self, door, reach: float, inward: bool) -> np.ndarray:
+    def _square_to(self, door, reach: float, way: str) -> np.ndarray | float:
         """Extra cost per metre of each cell within `reach` of the door: AXIS_PENALTY per
-        metre off its axis (0 elsewhere, and everywhere where the door rule takes this way
-        through it, into a classroom or out of one, the shortest way)."""
-        if self.doors == "shortest" or (self.doors == "square-in" and not inward):
-            return np.zeros(self.grid.region.shape)
+        metre off its axis (0 elsewhere, and everywhere where the door rule takes this
+        `way` through it, "in" to a classroom or "out", the shortest way: SQUARE_WAYS)."""
+        if way not in SQUARE_WAYS[self.doors]:
+            return 0.0
         cx, cy = door.center
         return AXIS_PENALTY * np.where(self._disk(cx, cy, reach), door.off_axis(*self.grid.centres()), 0.0)
 
@@ -239,7 +244,7 @@ class ToClassroomExpert(Expert):
             off_middle = np.where(self._disk(cx, cy, DOOR_APPROACH), 0.0, g.hallway_offset)
             fields.append((room, g.field(self._inside(room, i), g.region_mask(halls + [i]),
                                          g.cost + CENTRE_PENALTY * off_middle
-                                         + self._square_to(room.door, DOOR_APPROACH, inward=True))))
+                                         + self._square_to(room.door, DOOR_APPROACH, "in"))))
         return fields
 
     def _inside(self, room: Region, index: int) -> np.ndarray:
@@ -265,7 +270,7 @@ class ToHallwayExpert(Expert):
         halls = self._region_ids(lambda r: r.kind == "hallway")
         cx, cy = room.door.center
         goal = self._disk(cx, cy, 1.6) & g.region_mask(halls)
-        square = self._square_to(room.door, DOOR_EXIT, inward=False)
+        square = self._square_to(room.door, DOOR_EXIT, "out")
         self._set_goal(goal, g.region_mask(halls + [rid]), pose, g.cost + square)
 
 
