@@ -566,36 +566,39 @@ def table_so_far(plan: Plan, train_spec: str, test_floors: list[str], trials: li
     return table
 
 
+def trial_cell(rows: list[dict]) -> dict:
+    """One cell of a table from its trials (`success`, `duration_s`, and `floor` and
+    `train_seed`, the clusters of the interval over floors and seeds): rate, Wilson interval,
+    durations."""
+    n, k = len(rows), sum(r["success"] for r in rows)
+    d = [r["duration_s"] for r in rows]
+    mean = sum(d) / n if n else 0.0
+    std = math.sqrt(sum((x - mean) ** 2 for x in d) / n) if n else 0.0
+    out = {"rate": round(k / n, 4) if n else 0.0, "ci95": list(wilson(k, n)), "trials": n,
+           "mean_duration_s": round(mean, 2), "std_duration_s": round(std, 2)}
+    counts: dict[tuple, list[int]] = {}
+    for r in rows:
+        c = counts.setdefault((r["floor"], r["train_seed"]), [0, 0])
+        c[0] += bool(r["success"])
+        c[1] += 1
+    clustered = cluster_interval({key: tuple(c) for key, c in counts.items()})
+    if clustered is not None:  # trials are not independent across a floor or a run
+        out["ci95_floors_seeds"] = list(clustered)
+    return out
+
+
 def summarize_table(plan: Plan, train_spec: str, test_floors: list[str], trials: list[dict]) -> dict:
     """The table2.json of docs/architecture.md: `variants` pools the test floors; `per_floor` keeps them."""
-
-    def cell(rows: list[dict]) -> dict:
-        n, k = len(rows), sum(r["success"] for r in rows)
-        d = [r["duration_s"] for r in rows]
-        mean = sum(d) / n if n else 0.0
-        std = math.sqrt(sum((x - mean) ** 2 for x in d) / n) if n else 0.0
-        out = {"rate": round(k / n, 4) if n else 0.0, "ci95": list(wilson(k, n)), "trials": n,
-               "mean_duration_s": round(mean, 2), "std_duration_s": round(std, 2)}
-        counts: dict[tuple, list[int]] = {}
-        for r in rows:
-            c = counts.setdefault((r["floor"], r["train_seed"]), [0, 0])
-            c[0] += bool(r["success"])
-            c[1] += 1
-        clustered = cluster_interval({key: tuple(c) for key, c in counts.items()})
-        if clustered is not None:  # trials are not independent across a floor or a run
-            out["ci95_floors_seeds"] = list(clustered)
-        return out
-
-    variants = {v: {t: cell([r for r in trials if r["variant"] == v and r["task"] == t])
+    variants = {v: {t: trial_cell([r for r in trials if r["variant"] == v and r["task"] == t])
                     for t in plan.tasks} for v in plan.variants}
-    per_floor = {f: {v: {t: cell([r for r in trials if r["variant"] == v and r["task"] == t
+    per_floor = {f: {v: {t: trial_cell([r for r in trials if r["variant"] == v and r["task"] == t
                                   and r["floor"] == f]) for t in plan.tasks}
                      for v in plan.variants} for f in test_floors}
 
     def seeds(v: str) -> list[int]:  # driven, or (a table of no trials yet) planned
         return sorted({r["train_seed"] for r in trials if r["variant"] == v}) or plan.seeds_of(v)
 
-    per_seed = {v: {str(s): {t: cell([r for r in trials if r["variant"] == v and r["task"] == t
+    per_seed = {v: {str(s): {t: trial_cell([r for r in trials if r["variant"] == v and r["task"] == t
                                       and r["train_seed"] == s])["rate"] for t in plan.tasks}
                      for s in seeds(v)} for v in plan.variants}
     return {"protocol": plan.protocol, "preset": plan.preset, "trials_per_floor": plan.trials,
