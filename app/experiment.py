@@ -48,7 +48,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from errors import UsageError
-from sim.tasks import DOOR_RULES, TASKS, check_appearance, check_task_names
+from sim.tasks import APPEARANCE, DOOR_RULES, TASKS, check_appearance, check_task_names
 from sim.trials import cluster_interval, wilson
 from trainer.config import (
     BACKBONES,
@@ -632,7 +632,14 @@ def goal_check(variants: dict[str, dict[str, dict]]) -> dict[str, dict[str, bool
 # the demonstrations' looks where they are not the default's (a third of the materials recoloured)
 APPEARANCE_CLAUSES = {"fixed": "the demonstrations seen in the training floors' own looks",
                       "wide": "every material of the training floors recoloured and repatterned "
-                              "in each demonstration"}
+                              "in each demonstration",
+                      "any": "every material of the training floors recoloured (from the whole "
+                             "colour range) and repatterned in each demonstration"}
+
+# each look, in a sentence that names several
+LOOK_SHORT = {"fixed": "the floors' own", "random": "a third of the materials recoloured",
+              "wide": "every one", "any": "every one, from the whole colour range"}
+assert set(LOOK_SHORT) == set(APPEARANCE)  # a new look is named in the sentence too
 
 # where the goal tasks' demonstrations started, where not at the Table I starts (sim/spread_starts.py)
 STARTS_CLAUSES = {
@@ -660,9 +667,9 @@ def _plan_clauses(plan: dict) -> list[str]:
                        f"steering, {throttle:g} in throttle) instead of DART iterations")
     looks = plan.get("appearance", "random").split(",")
     if len(looks) > 1:
+        said = "; ".join(f"{look}: {LOOK_SHORT[look]}" for look in looks)
         clauses.append(f"the whole collection made once in each look of {', '.join(looks)} "
-                       "(random: a third of the materials recoloured; wide: every one) and "
-                       "pooled")
+                       f"({said}) and pooled")
     elif looks != ["random"]:
         clauses.append(APPEARANCE_CLAUSES[looks[0]])
     if (starts := plan.get("starts", Plan.starts)) in STARTS_CLAUSES:

@@ -43,9 +43,10 @@ Clutter = Literal["fixed", "random", "doors", "full", "pillars"]
 CLUTTER: tuple[str, ...] = typing.get_args(Clutter)
 
 # How collection sees the floor: as its map says, or each episode with other materials,
-# light, fog, colour and camera mounting, a third of the materials recoloured (random) or
-# every one (wide) (sim/appearance.py says how far); evaluation always sees the map's.
-Appearance = Literal["fixed", "random", "wide"]
+# light, fog, colour and camera mounting, a third of the materials recoloured (random),
+# every one (wide), or every one in colours drawn from the whole range (any)
+# (sim/appearance.py says how far); evaluation always sees the map's.
+Appearance = Literal["fixed", "random", "wide", "any"]
 APPEARANCE: tuple[str, ...] = typing.get_args(Appearance)
 
 # How the goal tasks' scripted expert takes doors: square to them, crossing near the

@@ -22,7 +22,7 @@ class SimConfig(RobotConfig):
     appearance: Appearance = field(default="fixed", metadata={
         "help": "random gives every recording another look of the floor (materials, light, "
                 "fog, colour, camera mounting), for human driving; wide recolours every "
-                "material (sim/appearance.py)"})
+                "material, any from the whole colour range (sim/appearance.py)"})
 
 
 class SimRobot(Robot):

@@ -461,7 +461,7 @@ def test_the_demonstrations_looks_and_starts_are_said_in_the_table_where_not_the
     assert "demonstrations started" not in said(Plan())
     assert "saved as its weights' moving average (decay 0.998 a step)" in said(Plan(ema=0.998))
     assert "moving average" not in said(Plan())
-    with pytest.raises(ValueError, match="fixed, random, wide"):
+    with pytest.raises(ValueError, match="fixed, random, wide, any"):
         Plan(appearance="sometimes")
 
 

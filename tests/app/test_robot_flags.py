@@ -68,7 +68,7 @@ def test_an_unknown_appearance_is_refused_by_each_way_in_with_the_names_it_takes
     from app.robots.sim_robot import SimRobot
     from errors import SmilError
 
-    with pytest.raises(SmilError, match=r"^appearance must be one of fixed, random, wide, got 'often'"):
+    with pytest.raises(SmilError, match=r"^appearance must be one of fixed, random, wide, any, got 'often'"):
         SimRobot(width=64, height=48, appearance="often")  # a config built by code, not flags
-    with pytest.raises(SmilError, match=r"^--appearance must be one of fixed, random, wide"):
+    with pytest.raises(SmilError, match=r"^--appearance must be one of fixed, random, wide, any"):
         Plan(appearance="often")  # or a plan.json edited by hand
