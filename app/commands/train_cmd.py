@@ -113,6 +113,11 @@ def register(sub) -> None:
                         "is rendered and averaged down, else this size is rendered and "
                         "resized as the training view resized the recordings")
     e.add_argument("--mirror-tasks", type=flip_list, default=(), metavar="TASKS", help=MIRROR_HELP)
+    e.add_argument("--materials-of", metavar="MAP[:NAMES]",
+                   help="drive each floor in another floor's materials (a built-in map NAME "
+                        "or a PATH; :desk,hall_floor for only those): every material name "
+                        "both define takes MAP's colour and pattern, walls, doors and "
+                        "furniture stay where they are; tells a floor's shape from its looks")
     e.add_argument("--exact-camera", action="store_true",
                    help="render the recorded camera (--camera) and pass every frame through "
                         "its JPEG, as on the robot (slower; the default renders at the "
@@ -233,6 +238,23 @@ def train(args) -> int:
     return 0
 
 
+def _in_materials_of(text: str, floors, specs):
+    """--materials-of MAP[:NAMES]: the floors in MAP's materials, and per floor the names
+    that kept their own look. (The first colon ends MAP: a PATH with one cannot be named.)"""
+    from sim.appearance import borrowed_materials
+    from sim.mapfile import load_map
+
+    source, _, names = text.partition(":")
+    donor = load_map(source)
+    names = _names(names, "materials") if names else ()
+    try:
+        borrowed = [borrowed_materials(spec, donor, names) for spec in specs]
+    except ValueError as e:
+        raise UsageError(f"--materials-of: {e}") from None
+    return ([spec for spec, _ in borrowed],
+            {f.label: list(kept) for f, (_, kept) in zip(floors, borrowed)})
+
+
 def evaluate(args) -> int:
     from sim.env import as_world
     from sim.floors import Floor, load_floors, parse_floor_spec
@@ -249,6 +271,9 @@ def evaluate(args) -> int:
 
     floors = parse_floor_spec(args.floors) if args.floors else [Floor(source=args.map)]
     specs = load_floors(floors, Path(args.data) / "maps")
+    kept_materials = {}  # per floor, the material names that kept their own look
+    if args.materials_of:
+        specs, kept_materials = _in_materials_of(args.materials_of, floors, specs)
     rt = PolicyRuntime.load(args.checkpoint, args.backend, args.export, args.mirror_tasks)
     camera = args.camera or recorded_camera(rt)  # what the demonstrations were recorded at
     trained = rt.ckpt.trained_tasks
@@ -291,6 +316,8 @@ def evaluate(args) -> int:
                "seed": args.seed, "camera": list(camera), "rendered": list(rendered),
                "input": [rt.width, rt.height], "mirror_tasks": list(rt.mirror_tasks),
                "tasks": summarize(results), "floors": per_floor}
+    if args.materials_of:  # which of each floor's materials kept their own look
+        summary["materials_of"] = {"map": args.materials_of, "kept": kept_materials}
     if args.safety_driver:  # the rates above are then those of the policy with its driver
         summary["safety_driver"] = {"driver": args.safety_driver, **safety_summary(safety),
                                     "floors": safety_per_floor}
@@ -299,6 +326,9 @@ def evaluate(args) -> int:
         return 0
     print(f"camera {camera[0]}x{camera[1]}: rendered at {rendered[0]}x{rendered[1]} for "
           f"the policy's {rt.width}x{rt.height} input")
+    for label, kept in kept_materials.items():
+        print(f"{label} in {args.materials_of}'s materials"
+              + (f" (its own: {', '.join(kept)})" if kept else ""))
     for name, table in ({**per_floor, "pooled": summary["tasks"]} if len(floors) > 1
                         else {summary["map"]: summary["tasks"]}).items():
         print(name)

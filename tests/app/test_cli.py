@@ -137,14 +137,20 @@ def test_train_takes_the_flip_colour_size_and_ensemble_settings_into_the_checkpo
     assert policy_view(rt)[0] == (64, 48) and policy_view(rt, (48, 36))[0] == (48, 36)
     run = smil("eval", "--checkpoint", str(tmp_path / "b.ckpt"), "--map", "floor1", "--trials", "1",
                "--tasks", "traverse_hallway", "--json", "--camera", "192x144",
-               "--trace", str(tmp_path / "trace"), "--mirror-tasks", "traverse_hallway")
+               "--trace", str(tmp_path / "trace"), "--mirror-tasks", "traverse_hallway",
+               "--materials-of", "floor3")
     shown = json.loads(run.stdout)
     assert shown["mirror_tasks"] == ["traverse_hallway"]
+    assert shown["materials_of"] == {"map": "floor3", "kept": {  # floor 3 names none of these
+        "floor1": ["pillar", "cabinet", "person_green", "person_yellow"]}}
     assert shown["camera"] == [192, 144] and shown["rendered"] == [96, 72]
     assert shown["input"] == [48, 36]
     assert shown["tasks"]["traverse_hallway"]["trials"] == 1
     trace = Image.open(tmp_path / "trace" / "trace-floor1-traverse_hallway.png")  # --trace: its path
     assert trace.size == draw_topdown(load_map("floor1")).size
+    bad = smil_here("eval", "--checkpoint", str(tmp_path / "b.ckpt"), "--map", "floor1",
+                    "--trials", "1", "--materials-of", "floor3:desk,pillar", check=False)
+    assert bad.returncode == 2 and "pillar: not a material of both floor1 and floor3" in bad.stderr
     # what cannot be trained is said before anything is
     for args, words in ((("--input-size", "8x8"), ["input size must be 16 to 1024"]),
                         (("--flip-tasks", "fly"), ["unknown task", "fly"]),
