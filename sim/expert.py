@@ -42,6 +42,7 @@ DOOR_EXIT = 1.2  # m: out of a classroom, the axis counts this close to the door
 SQUARE_WAYS: dict[str, frozenset[str]] = {"square": frozenset({"in", "out"}),
                                           "square-in": frozenset({"in"}),
                                           "shortest": frozenset()}
+assert tuple(SQUARE_WAYS) == DOOR_RULES  # a new rule says its ways here
 GOAL_REACHED = 1.2  # m, for waypoints of the traverse tasks
 GOAL_CLEARANCE = 0.6  # m: waypoints are picked among cells at least this far from obstacles
 
