@@ -232,8 +232,8 @@ class ToClassroomExpert(Expert):
 
     def door_fields(self) -> list[tuple[Region, np.ndarray]]:
         """Each classroom with a door and the cost to go into it from every cell; the
-        same for every start, so built once a world and door rule (`_DOOR_FIELDS`)."""
-        return _DOOR_FIELDS[self.doors](self.world)
+        same for every start, so built once a world and way in (`_DOOR_FIELDS`)."""
+        return _DOOR_FIELDS["in" in SQUARE_WAYS[self.doors]](self.world)
 
     def _build_door_fields(self) -> list[tuple[Region, np.ndarray]]:  # a Dijkstra a classroom
         g, fields = self.grid, []
@@ -254,8 +254,14 @@ class ToClassroomExpert(Expert):
         return self._disk(cx + nx * 1.0, cy + ny * 1.0, 0.5) & (self.grid.region == index)
 
 
-_DOOR_FIELDS = {rule: per_world(lambda world, rule=rule: ToClassroomExpert(world, doors=rule)
-                                 ._build_door_fields()) for rule in DOOR_RULES}
+def _door_fields_for(square_in: bool):
+    """The door fields of the rules that take doors in square (or not): they depend on that
+    way only, so square and square-in share theirs."""
+    rule = next(r for r in DOOR_RULES if ("in" in SQUARE_WAYS[r]) == square_in)
+    return per_world(lambda world: ToClassroomExpert(world, doors=rule)._build_door_fields())
+
+
+_DOOR_FIELDS = {square_in: _door_fields_for(square_in) for square_in in (True, False)}
 
 
 class ToHallwayExpert(Expert):

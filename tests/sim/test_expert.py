@@ -3,7 +3,7 @@
 import pytest
 
 from sim.env import as_world
-from sim.tasks import TASKS
+from sim.tasks import DOOR_RULES, TASKS
 from sim.trials import run_expert_trials, summarize
 
 
@@ -124,6 +124,11 @@ def test_square_in_takes_doors_square_into_a_classroom_and_the_shortest_way_out(
     for task, like in (("to_classroom", "square"), ("to_hallway", "shortest")):
         assert _door_crossings(world, task, doors="square-in") == _door_crossings(world, task, doors=like)
     assert _door_crossings(world, "to_hallway") != _door_crossings(world, "to_hallway", doors="shortest")
+    # the way in is square's, so are its door fields: built once for both (a Dijkstra a classroom)
+    from sim.expert import ToClassroomExpert
+
+    fields = {rule: ToClassroomExpert(world, doors=rule).door_fields() for rule in DOOR_RULES}
+    assert fields["square-in"] is fields["square"] and fields["shortest"] is not fields["square"]
 
 
 def test_an_unknown_door_rule_is_refused(straight_world):
