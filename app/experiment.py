@@ -629,17 +629,13 @@ def goal_check(variants: dict[str, dict[str, dict]]) -> dict[str, dict[str, bool
     return goal
 
 
-# the demonstrations' looks where they are not the default's (a third of the materials recoloured)
-APPEARANCE_CLAUSES = {"fixed": "the demonstrations seen in the training floors' own looks",
-                      "wide": "every material of the training floors recoloured and repatterned "
-                              "in each demonstration",
-                      "any": "every material of the training floors recoloured (from the whole "
-                             "colour range) and repatterned in each demonstration"}
-
-# each look, in a sentence that names several
-LOOK_SHORT = {"fixed": "the floors' own", "random": "a third of the materials recoloured",
-              "wide": "every one", "any": "every one, from the whole colour range"}
-assert set(LOOK_SHORT) == set(APPEARANCE)  # a new look is named in the sentence too
+# each look of the demonstrations, said once for the sentence of one look and of several
+LOOKS_SAID = {"fixed": "the training floors' own looks",
+              "random": "a look with a third of the training floors' materials recoloured",
+              "wide": "a look with every material of the training floors recoloured and repatterned",
+              "any": "a look with every material of the training floors recoloured (from the "
+                     "whole colour range) and repatterned"}
+assert set(LOOKS_SAID) == set(APPEARANCE)  # a new look is named in the sentence too
 
 # where the goal tasks' demonstrations started, where not at the Table I starts (sim/spread_starts.py)
 STARTS_CLAUSES = {
@@ -667,11 +663,11 @@ def _plan_clauses(plan: dict) -> list[str]:
                        f"steering, {throttle:g} in throttle) instead of DART iterations")
     looks = plan.get("appearance", "random").split(",")
     if len(looks) > 1:
-        said = "; ".join(f"{look}: {LOOK_SHORT[look]}" for look in looks)
+        said = "; ".join(f"{look}: {LOOKS_SAID[look]}" for look in looks)
         clauses.append(f"the whole collection made once in each look of {', '.join(looks)} "
                        f"({said}) and pooled")
-    elif looks != ["random"]:
-        clauses.append(APPEARANCE_CLAUSES[looks[0]])
+    elif looks != ["random"]:  # the default's is not said
+        clauses.append(f"each demonstration seen in {LOOKS_SAID[looks[0]]}")
     if (starts := plan.get("starts", Plan.starts)) in STARTS_CLAUSES:
         clauses.append(STARTS_CLAUSES[starts])
     if (members := plan.get("members", 1)) > 1:

@@ -448,6 +448,10 @@ def test_the_demonstrations_looks_and_starts_are_said_in_the_table_where_not_the
     assert "every material of the training floors recoloured and repatterned" in said(Plan(appearance="wide"))
     assert "the training floors' own looks" in said(Plan(appearance="fixed"))
     assert "recoloured" not in said(Plan()) and "own looks" not in said(Plan())
+    several = said(Plan(appearance="random,any"))  # each look said as it is said alone
+    assert ("random: a look with a third of the training floors' materials recoloured; any: a "
+            "look with every material of the training floors recoloured (from the whole colour "
+            "range)") in several
     # and what the variants' trainings mirror, where it is not the trainer's default
     from sim.tasks import TASKS
 
