@@ -103,6 +103,8 @@ class Expert:
     `reachable` is False when the map gives the task no way to its goal from the start.
     """
 
+    takes_doors = False  # whether the door rule (`doors`, SQUARE_WAYS) changes its routes
+
     def __init__(self, world: World, seed: int | None = None, doors: str = "square"):
         if doors not in DOOR_RULES:
             raise ValueError(f"doors is one of {', '.join(DOOR_RULES)}, got {doors!r}")
@@ -215,6 +217,8 @@ class ToClassroomExpert(Expert):
     """Into the classroom whose door is nearest by path, preferring doors ahead; down the
     middle of the hallway until close to the door."""
 
+    takes_doors = True
+
     def reset(self, pose) -> None:
         g = self.grid
         best = None
@@ -266,6 +270,8 @@ _DOOR_FIELDS = {square_in: _door_fields_for(square_in) for square_in in (True, F
 
 class ToHallwayExpert(Expert):
     """Out of the start classroom through its door into the hallway."""
+
+    takes_doors = True
 
     def reset(self, pose) -> None:
         g = self.grid

@@ -77,6 +77,29 @@ def test_the_expert_drives_a_generated_floor_on_every_task():
     assert doc == gen.floor_for_seed(4) and min(rates.values()) >= gen.MIN_SUCCESS
 
 
+def test_the_goal_tasks_are_checked_under_every_door_rule_and_the_worst_counts(monkeypatch):
+    """A collection may take doors by any rule, so a floor one rule cannot drive is rejected."""
+    import dataclasses
+
+    import sim.trials
+    from sim.tasks import DOOR_RULES
+
+    real, driven = sim.trials.run_expert_trials, []
+
+    def shortest_fails_out(world, task, trials, seed=0, doors="square", **kw):
+        driven.append((task, doors))
+        results = real(world, task, trials, seed=seed, doors=doors, **kw)
+        if (task, doors) == ("to_hallway", "shortest"):  # as if that rule could not leave a room
+            results = [dataclasses.replace(r, success=False) for r in results]
+        return results
+
+    monkeypatch.setattr(sim.trials, "run_expert_trials", shortest_fails_out)
+    rates = gen.check_floor(gen.floor_for_seed(4), trials=2)
+    assert sorted(driven) == sorted([("traverse_hallway", "square"), ("traverse_classroom", "square")]
+                                    + [(t, r) for t in ("to_classroom", "to_hallway") for r in DOOR_RULES])
+    assert rates["to_hallway"] == 0.0 and min(rates[t] for t in rates if t != "to_hallway") >= gen.MIN_SUCCESS
+
+
 def test_a_floor_the_expert_cannot_drive_is_rejected(monkeypatch):
     calls = []
 
