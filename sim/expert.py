@@ -103,7 +103,9 @@ class Expert:
     `reachable` is False when the map gives the task no way to its goal from the start.
     """
 
-    takes_doors = False  # whether the door rule (`doors`, SQUARE_WAYS) changes its routes
+    # the way through a classroom's door its routes take ("in", "out"), which the door rule
+    # (`doors`, SQUARE_WAYS) takes square or not; None: the rule does not change its routes
+    door_way: str | None = None
 
     def __init__(self, world: World, seed: int | None = None, doors: str = "square"):
         if doors not in DOOR_RULES:
@@ -136,11 +138,16 @@ class Expert:
         xs, ys = self.grid.centres()
         return (xs - x) ** 2 + (ys - y) ** 2 <= radius * radius
 
-    def _square_to(self, door, reach: float, way: str) -> np.ndarray | float:
+    @property
+    def square_doors(self) -> bool:
+        """Whether the door rule takes this expert's way through doors square."""
+        return self.door_way in SQUARE_WAYS[self.doors]
+
+    def _square_to(self, door, reach: float) -> np.ndarray | float:
         """Extra cost per metre of each cell within `reach` of the door: AXIS_PENALTY per
-        metre off its axis (0 elsewhere, and everywhere where the door rule takes this
-        `way` through it, "in" to a classroom or "out", the shortest way: SQUARE_WAYS)."""
-        if way not in SQUARE_WAYS[self.doors]:
+        metre off its axis (0 elsewhere, and everywhere where the door rule takes the
+        expert's way through it the shortest way: SQUARE_WAYS)."""
+        if not self.square_doors:
             return 0.0
         cx, cy = door.center
         return AXIS_PENALTY * np.where(self._disk(cx, cy, reach), door.off_axis(*self.grid.centres()), 0.0)
@@ -217,7 +224,7 @@ class ToClassroomExpert(Expert):
     """Into the classroom whose door is nearest by path, preferring doors ahead; down the
     middle of the hallway until close to the door."""
 
-    takes_doors = True
+    door_way = "in"
 
     def reset(self, pose) -> None:
         g = self.grid
@@ -237,7 +244,7 @@ class ToClassroomExpert(Expert):
     def door_fields(self) -> list[tuple[Region, np.ndarray]]:
         """Each classroom with a door and the cost to go into it from every cell; the
         same for every start, so built once a world and way in (`_DOOR_FIELDS`)."""
-        return _DOOR_FIELDS["in" in SQUARE_WAYS[self.doors]](self.world)
+        return _DOOR_FIELDS[self.square_doors](self.world)
 
     def _build_door_fields(self) -> list[tuple[Region, np.ndarray]]:  # a Dijkstra a classroom
         g, fields = self.grid, []
@@ -249,7 +256,7 @@ class ToClassroomExpert(Expert):
             off_middle = np.where(self._disk(cx, cy, DOOR_APPROACH), 0.0, g.hallway_offset)
             fields.append((room, g.field(self._inside(room, i), g.region_mask(halls + [i]),
                                          g.cost + CENTRE_PENALTY * off_middle
-                                         + self._square_to(room.door, DOOR_APPROACH, "in"))))
+                                         + self._square_to(room.door, DOOR_APPROACH))))
         return fields
 
     def _inside(self, room: Region, index: int) -> np.ndarray:
@@ -271,7 +278,7 @@ _DOOR_FIELDS = {square_in: _door_fields_for(square_in) for square_in in (True, F
 class ToHallwayExpert(Expert):
     """Out of the start classroom through its door into the hallway."""
 
-    takes_doors = True
+    door_way = "out"
 
     def reset(self, pose) -> None:
         g = self.grid
@@ -283,7 +290,7 @@ class ToHallwayExpert(Expert):
         halls = self._region_ids(lambda r: r.kind == "hallway")
         cx, cy = room.door.center
         goal = self._disk(cx, cy, 1.6) & g.region_mask(halls)
-        square = self._square_to(room.door, DOOR_EXIT, "out")
+        square = self._square_to(room.door, DOOR_EXIT)
         self._set_goal(goal, g.region_mask(halls + [rid]), pose, g.cost + square)
 
 
@@ -297,4 +304,17 @@ EXPERTS: dict[str, type[Expert]] = {
 
 def make_expert(world: World, task: str, seed: int | None = None, doors: str = "square") -> Expert:
     return EXPERTS[task](world, seed, doors)
+
+
+def distinct_door_rules(task: str) -> tuple[str, ...]:
+    """One door rule for each route the task's expert can drive: the first rule that takes
+    its way through doors square and the first that does not (one rule where no rule
+    changes its routes). Driving these is driving every rule."""
+    way = EXPERTS[task].door_way
+    if way is None:
+        return DOOR_RULES[:1]
+    first: dict[bool, str] = {}
+    for rule in DOOR_RULES:
+        first.setdefault(way in SQUARE_WAYS[rule], rule)
+    return tuple(first.values())
 

@@ -12,7 +12,7 @@ traverse_hallway at a hallway end, traverse_classroom at each door, to_classroom
 `floor_for_seed(seed)` is a pure function of the seed: the same seed gives the same floor.
 `generate(seed)` keeps drawing from the seed's own stream until the scripted expert drives
 a draw at MIN_SUCCESS or better on every task, under every door rule for the goal tasks
-(`check_floor`), and rejects the others.
+(`check_floor`, each route once), and rejects the others.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import numpy as np
 from errors import SmilError
 from sim.layout import hwall, r3, vwall
 from sim.mapfile import PATTERNS, parse_map
-from sim.tasks import DOOR_RULES, TASKS
+from sim.tasks import TASKS
 
 FURNITURE = ("rows", "clusters", "columns", "empty")
 MIN_SUCCESS = 0.95
@@ -248,16 +248,16 @@ class _Builder:
 
 def check_floor(doc: dict, trials: int = 20, seed: int = 0) -> dict[str, float]:
     """The scripted expert's success rate per task on the floor: the lowest over the door
-    rules for a task whose expert takes doors by the rule (a collection may use any of
-    them: `smil experiment table2 --doors`)."""
-    from sim.expert import EXPERTS
+    rules (a collection may use any of them: `smil experiment table2 --doors`), each
+    route driven once (`distinct_door_rules`)."""
+    from sim.expert import distinct_door_rules
     from sim.trials import run_expert_trials, summarize
     from sim.world import World
 
     world = World(parse_map(doc, source=doc["name"]))
     rates = {}
     for task in TASKS:
-        rules = DOOR_RULES if EXPERTS[task].takes_doors else ("square",)
+        rules = distinct_door_rules(task)
         rates[task] = min(summarize(run_expert_trials(world, task, trials, seed=seed, doors=rule))
                           [task]["success_rate"] for rule in rules)
     return rates

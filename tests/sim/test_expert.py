@@ -3,6 +3,7 @@
 import pytest
 
 from sim.env import as_world
+from sim.expert import ToClassroomExpert, distinct_door_rules, make_expert
 from sim.tasks import DOOR_RULES, TASKS
 from sim.trials import run_expert_trials, summarize
 
@@ -125,14 +126,24 @@ def test_square_in_takes_doors_square_into_a_classroom_and_the_shortest_way_out(
         assert _door_crossings(world, task, doors="square-in") == _door_crossings(world, task, doors=like)
     assert _door_crossings(world, "to_hallway") != _door_crossings(world, "to_hallway", doors="shortest")
     # the way in is square's, so are its door fields: built once for both (a Dijkstra a classroom)
-    from sim.expert import ToClassroomExpert
-
     fields = {rule: ToClassroomExpert(world, doors=rule).door_fields() for rule in DOOR_RULES}
     assert fields["square-in"] is fields["square"] and fields["shortest"] is not fields["square"]
 
 
-def test_an_unknown_door_rule_is_refused(straight_world):
-    from sim.expert import make_expert
+def test_one_door_rule_a_route_is_what_drives_every_rule():
+    """The rules distinct_door_rules leaves out drive routes of a rule it keeps (so the
+    generator's check drives four goal-task runs, not six)."""
+    world = as_world("floor1")
+    assert distinct_door_rules("to_classroom") == ("square", "shortest")
+    assert distinct_door_rules("to_hallway") == ("square", "square-in")
+    assert distinct_door_rules("traverse_hallway") == distinct_door_rules("traverse_classroom") == ("square",)
+    for task in ("to_classroom", "to_hallway"):
+        routes = {rule: _door_crossings(world, task, doors=rule) for rule in DOOR_RULES}
+        kept = distinct_door_rules(task)
+        assert len({repr(routes[r]) for r in kept}) == len(kept)  # each kept rule its own route
+        assert all(any(routes[r] == routes[k] for k in kept) for r in DOOR_RULES)
 
+
+def test_an_unknown_door_rule_is_refused(straight_world):
     with pytest.raises(ValueError, match="square, square-in, shortest"):
         make_expert(straight_world, "to_classroom", 0, doors="round")

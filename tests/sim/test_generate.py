@@ -82,21 +82,23 @@ def test_the_goal_tasks_are_checked_under_every_door_rule_and_the_worst_counts(m
     import dataclasses
 
     import sim.trials
-    from sim.tasks import DOOR_RULES
 
     real, driven = sim.trials.run_expert_trials, []
 
     def shortest_fails_out(world, task, trials, seed=0, doors="square", **kw):
         driven.append((task, doors))
         results = real(world, task, trials, seed=seed, doors=doors, **kw)
-        if (task, doors) == ("to_hallway", "shortest"):  # as if that rule could not leave a room
-            results = [dataclasses.replace(r, success=False) for r in results]
+        if (task, doors) == ("to_hallway", "square-in"):  # as if the shortest way out could not
+            results = [dataclasses.replace(r, success=False) for r in results]  # leave a room
         return results
 
     monkeypatch.setattr(sim.trials, "run_expert_trials", shortest_fails_out)
     rates = gen.check_floor(gen.floor_for_seed(4), trials=2)
-    assert sorted(driven) == sorted([("traverse_hallway", "square"), ("traverse_classroom", "square")]
-                                    + [(t, r) for t in ("to_classroom", "to_hallway") for r in DOOR_RULES])
+    # each route once: to_classroom's square-in is square's way in, to_hallway's shortest is
+    # square-in's way out (tests/sim/test_expert.py)
+    assert sorted(driven) == sorted([("traverse_hallway", "square"), ("traverse_classroom", "square"),
+                                     ("to_classroom", "square"), ("to_classroom", "shortest"),
+                                     ("to_hallway", "square"), ("to_hallway", "square-in")])
     assert rates["to_hallway"] == 0.0 and min(rates[t] for t in rates if t != "to_hallway") >= gen.MIN_SUCCESS
 
 
