@@ -59,6 +59,7 @@ from trainer.config import (
     TrainConfig,
     check_input_size,
 )
+from trainer.precision import PRECISIONS
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -151,12 +152,19 @@ class Plan:
     collect_seed: int = 0
     # how the scripted expert (and HG-DAgger's safety driver) takes doors (sim/tasks.DOOR_RULES)
     doors: str = "square"
+    # the variants' trainings and evaluations on a CPU: fp32 or bf16 (trainer/precision.py);
+    # the collection's own policies train and drive in fp32 whatever it says, so a collection
+    # is the same in either
+    precision: str = "fp32"
 
     def __post_init__(self):
         if not self.variants:
             raise UsageError("--variants names no variant")
         if self.doors not in DOOR_RULES:
             raise UsageError(f"--doors must be one of {', '.join(DOOR_RULES)}, got {self.doors}")
+        if self.precision not in PRECISIONS:
+            raise UsageError(f"--precision must be one of {', '.join(PRECISIONS)}, got "
+                             f"{self.precision}")
         if not 0 <= self.collect_seed <= MAX_COLLECT_SEED:
             raise UsageError(f"--collect-seed must be 0 to {MAX_COLLECT_SEED}, got {self.collect_seed}")
         check_task_names(self.mirror_tasks, "--mirror-tasks")
@@ -202,7 +210,8 @@ class Plan:
         """What the names of this plan's trainings and evaluations end with: other backbones,
         input sizes and ensembles have steps of their own, so one out folder compares them on
         one collection ("-lite-160x120-x3": ensembles of three lite networks at 160 x 120;
-        "-ema0.998": the weights' moving average saved; "": the preset's network). Naming the
+        "-ema0.998": the weights' moving average saved; "-bf16": trained and driven in bf16;
+        "": the preset's network in fp32). Naming the
         preset's own backbone or input size is no change, so such a run reuses the preset's
         steps instead of training them again."""
         preset = PRESETS[self.preset]
@@ -210,7 +219,8 @@ class Plan:
         sized = self.input_size and tuple(self.input_size) != tuple(preset["input_size"])
         size = f"-{self.input_size[0]}x{self.input_size[1]}" if sized else ""
         ema = f"-ema{self.ema:g}" if self.ema else ""
-        return backbone + size + ema + (f"-x{self.members}" if self.members > 1 else "")
+        bf16 = "-bf16" if self.precision == "bf16" else ""
+        return backbone + size + ema + (f"-x{self.members}" if self.members > 1 else "") + bf16
 
     @property
     def evaluation_kind(self) -> str:
@@ -343,13 +353,13 @@ def run_table2(plan: Plan, data_dir: Path, out: Path, log=sys.stderr) -> dict:
 
 # each training has steps of its own (Plan.training_kind)
 SHARED_ACROSS_PLANS = ("variants", "train_seeds", "members", "input_size", "backbone", "ema",
-                       "mirror_tasks")
+                       "mirror_tasks", "precision")
 # Fields a plan file written before they existed lacks, with what such a run did then.
 BEFORE_THEY_EXISTED = {"steer_balance": 0.0, "crop_shift_x": 0.08, "steer_weight": 1.0,
                        "dagger_iterations": 0, "dagger_runs": 6, "clutter": "fixed", "ema": 0.0,
                        "starts": "table1", "members": 1, "input_size": None, "backbone": None,
                        "task_weights": {}, "mirror_tasks": [], "collect_seed": 0,
-                       "doors": "square"}
+                       "doors": "square", "precision": "fp32"}
 
 
 def _same_plan(plan: Plan, out: Path) -> None:
@@ -475,11 +485,11 @@ def _collect_corrections(plan: Plan, data_dir: Path, spec: str, out: Path, k: in
     checkpoint_id = new_id(f"table2-dagger{k}")
     path = checkpoint_path(data, checkpoint_id)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # one network of the preset's, flipping what the trainer flips, whatever --members,
-    # --input-size, --backbone, --ema and --flip-tasks say: the collection, and so every
+    # one network of the preset's in fp32, flipping what the trainer flips, whatever --members,
+    # --input-size, --backbone, --ema, --flip-tasks and --precision say: the collection, and so every
     # variant's and ensemble's demonstrations, stay those of the plan without them
     metrics = _train(replace(plan, input_size=None, members=1, backbone=None, flip_tasks=None,
-                             ema=0.0),
+                             ema=0.0, precision="fp32"),
                      data_dir, spec, "smil", plan.collect_seed, path)["metrics"]
     register_checkpoint(data, path, "trained", checkpoint_id)
     dagger = DaggerPlan(iterations=plan.dagger_iterations + 1,
@@ -513,7 +523,8 @@ def _train(plan: Plan, data_dir: Path, spec: str, variant: str, seed: int, ckpt:
                       steer_balance=plan.steer_balance, crop_shift_x=plan.crop_shift_x,
                       steer_weight=plan.steer_weight,
                       ema=plan.ema, members=plan.members,
-                      input_size=plan.input_size, backbone=plan.backbone)
+                      input_size=plan.input_size, backbone=plan.backbone,
+                      cpu_precision=plan.precision)
     data = DataDir(data_dir)
     selection = Selection(maps=floor_names(spec))
     view = training_view(data, selection, cfg.input_size, ENVIRONMENTS, cfg.val_fraction, seed)
@@ -533,7 +544,8 @@ def _evaluate(plan: Plan, data_dir: Path, ckpt: Path, floor, log, traces: Path, 
     world = as_world(floor.load(cache=data_dir / "maps"))
     with tqdm(total=plan.trials * len(plan.tasks), desc=f"drive {floor.name}", unit="trial",
               file=log, disable=None) as bar:
-        results = evaluate(PolicyRuntime.load(ckpt, mirror_tasks=plan.mirror_tasks), world,
+        results = evaluate(PolicyRuntime.load(ckpt, mirror_tasks=plan.mirror_tasks,
+                                               precision=plan.precision), world,
                            plan.trials, EVAL_SEED, plan.tasks,
                            camera=plan.size, on_done=lambda _r: bar.update())
     save_traces(world.spec, results, traces, name)
@@ -701,6 +713,8 @@ def _plan_clauses(plan: dict) -> list[str]:
     if mirror := plan.get("mirror_tasks"):
         clauses.append(f"driven with the command of {_spoken_list(list(mirror))} averaged with "
                        "the mirror image's")
+    if plan.get("precision", "fp32") == "bf16":
+        clauses.append("the variants trained and driven in bf16 mixed precision")
     return clauses
 
 

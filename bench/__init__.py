@@ -64,6 +64,7 @@ def _all() -> list[Benchmark]:
         app_bench,
         ddp_bench,
         eval_bench,
+        precision_bench,
         reliability_bench,
         sim_bench,
         storage_bench,
@@ -72,7 +73,7 @@ def _all() -> list[Benchmark]:
 
     return (sim_bench.BENCHMARKS + storage_bench.BENCHMARKS + app_bench.BENCHMARKS
             + trainer_bench.BENCHMARKS + ddp_bench.BENCHMARKS + eval_bench.BENCHMARKS
-            + reliability_bench.BENCHMARKS)
+            + precision_bench.BENCHMARKS + reliability_bench.BENCHMARKS)
 
 
 BENCHMARKS: list[Benchmark] = _all()

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 from errors import SmilError
 from sim.tasks import TASKS, check_task_names
+from trainer.precision import PRECISIONS
 
 # Flipping a goal-directed task's image swaps the side its goal is on (a door on the left
 # becomes a door on the right that the floor does not have), so only the traverse tasks,
@@ -99,6 +100,9 @@ class TrainConfig:
     val_fraction: float = 0.15
     seed: int = 0
     amp: bool = True  # mixed precision, on CUDA only
+    # on a CPU: fp32, or bf16 mixed precision (trainer/precision.py: about 1.7 times a step
+    # where the CPU computes bf16 natively; every table before 2026-12-25 trained in fp32)
+    cpu_precision: str = "fp32"
     channels_last: bool = True  # on CUDA only
 
     def to_dict(self) -> dict:
@@ -165,6 +169,9 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
         raise ConfigError(f"ema is a decay per step in [0, 1), got {cfg.ema}")
     check_input_size(cfg.input_size)
     check_backbone(cfg.backbone)
+    if cfg.cpu_precision not in PRECISIONS:
+        raise ConfigError(f"cpu_precision must be one of {', '.join(PRECISIONS)}, got "
+                          f"{cfg.cpu_precision!r}")
     if not 1 <= cfg.members <= MAX_MEMBERS:
         raise ConfigError(f"members must be 1 to {MAX_MEMBERS}, got {cfg.members}")
     if not 0.0 <= cfg.steer_balance <= 2.0:

@@ -18,6 +18,7 @@ from sim.tasks import TASK_INDEX, TASKS, check_task_names
 from storage.images import decode_resize
 from storage.schema import JPEG_QUALITY
 from trainer.checkpoint import LoadedCheckpoint, load_checkpoint
+from trainer.precision import PRECISIONS, cpu_autocast
 
 BACKENDS = ("eager", "torchscript", "onnx")
 
@@ -41,12 +42,19 @@ class PolicyRuntime:
     forward, for networks trained with those tasks' images mirrored. Where the two opinions
     are two different choices their mean is neither, so it is asked for by task; measured,
     it helped one network on some tasks and hurt it on others, and did not help an
-    ensemble (docs/results.md, session 35)."""
+    ensemble (docs/results.md, session 35).
+
+    `precision` (eager backend): fp32, or bf16 mixed precision on the CPU, about twice the
+    batched forward's speed where the CPU computes bf16 natively (trainer/precision.py)."""
 
     def __init__(self, ckpt: LoadedCheckpoint, backend: str = "eager", export_path: Path | None = None,
-                 mirror_tasks: tuple[str, ...] = ()):
+                 mirror_tasks: tuple[str, ...] = (), precision: str = "fp32"):
         if backend not in BACKENDS:
             raise UsageError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+        if precision not in PRECISIONS or (precision != "fp32" and backend != "eager"):
+            raise UsageError(f"precision {precision!r}: the eager backend runs "
+                             f"{' or '.join(PRECISIONS)}, the exported ones fp32")
+        self.precision = precision
         self.mirror_tasks = check_task_names(mirror_tasks, "tasks to mirror")
         self.ckpt = ckpt
         self.backend = backend
@@ -70,10 +78,10 @@ class PolicyRuntime:
 
     @classmethod
     def load(cls, checkpoint: Path | str, backend: str = "eager",
-             export_path: Path | str | None = None, mirror_tasks: tuple[str, ...] = ()
-             ) -> PolicyRuntime:
+             export_path: Path | str | None = None, mirror_tasks: tuple[str, ...] = (),
+             precision: str = "fp32") -> PolicyRuntime:
         return cls(load_checkpoint(checkpoint), backend, Path(export_path) if export_path else None,
-                   mirror_tasks)
+                   mirror_tasks, precision)
 
     @property
     def metadata(self) -> dict:
@@ -111,7 +119,9 @@ class PolicyRuntime:
 
     @torch.inference_mode()
     def _eager(self, images, tasks):
-        return self._wrapper(torch.from_numpy(images), torch.from_numpy(tasks)).numpy()
+        with cpu_autocast(self.precision):
+            out = self._wrapper(torch.from_numpy(images), torch.from_numpy(tasks))
+        return out.float().numpy()
 
     def _onnx(self, images, tasks):
         return self._session.run(None, {"images": images, "task": tasks})[0]

@@ -26,6 +26,7 @@ from trainer.batches import BatchMaker, Images, model_layout
 from trainer.checkpoint import save_checkpoint
 from trainer.config import ConfigError, TrainConfig
 from trainer.models import SmilNet, build_model
+from trainer.precision import cpu_autocast
 from trainer.sampler import batches_for, correction_weights, steering_weights
 
 log = logging.getLogger(__name__)
@@ -125,6 +126,8 @@ def validate(net: SmilNet, c: TrainConfig, images: Images, view: TrainingView, i
 
 
 def _autocast(c: TrainConfig, device):
+    if device.type == "cpu":
+        return cpu_autocast(c.cpu_precision, device)
     enabled = c.amp and device.type == "cuda"
     return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
 

@@ -32,6 +32,33 @@ def add_clutter_arg(p: argparse.ArgumentParser, help: str = CLUTTER_HELP,
     p.add_argument("--clutter", choices=CLUTTER, default=default, help=help)
 
 
+PRECISION_HELP = ("arithmetic on a CPU: fp32, bf16 (mixed precision: about 1.7 times a training "
+                  "step and 2 times an evaluation where the CPU computes bf16 natively, commands "
+                  "within about 1e-3 of fp32's) or auto (bf16 where native, else fp32; "
+                  "trainer/precision.py)")
+
+
+def add_precision_arg(p: argparse.ArgumentParser, help: str = PRECISION_HELP,
+                      default: object = "fp32") -> None:
+    """`--precision auto|fp32|bf16`, as every command that trains or drives a policy takes it;
+    `auto` is resolved as it is read, so what is recorded is what ran."""
+    from trainer.precision import CHOICES
+
+    p.add_argument("--precision", type=precision_choice, metavar="|".join(CHOICES),
+                   default=default, help=help)
+
+
+def precision_choice(text: str) -> str:
+    """auto, fp32 or bf16 (an argparse type): what runs, `auto` resolved for this CPU."""
+    from errors import UsageError
+    from trainer.precision import resolve
+
+    try:
+        return resolve(text)
+    except UsageError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 APPEARANCE_HELP = ("random: each episode sees the floor with other materials, light, fog, colour "
                    "and camera mounting, a third of the materials recoloured; wide: every material "
                    "recoloured and repatterned (sim/appearance.py); evaluation never does")

@@ -11,7 +11,9 @@ from app.commands.common import (
     APPEARANCE_HELP,
     FLIP_HELP,
     MIRROR_HELP,
+    PRECISION_HELP,
     add_clutter_arg,
+    add_precision_arg,
     appearance_list,
     flip_list,
     image_size,
@@ -109,6 +111,11 @@ def register(sub) -> None:
                    help="evaluation: " + MIRROR_HELP + ". The trainings are the same, so a run "
                    "with other mirror tasks in the same --out drives the trained checkpoints "
                    "again and trains nothing")
+    add_precision_arg(t, default=argparse.SUPPRESS,
+                      help="the variants' trainings and evaluations: " + PRECISION_HELP +
+                      "; default fp32, as every published table. Their steps are named apart "
+                      "(-bf16), so one --out compares both on one collection, whose own "
+                      "policies stay fp32")
     t.add_argument("--tasks", type=task_list, help="tasks to evaluate: all (default), or some")
     t.add_argument("--size", type=image_size, metavar="WxH")
     t.add_argument("--collect-seed", type=non_negative_int, metavar="S",

@@ -13,7 +13,9 @@ from tqdm import tqdm
 from app.commands.common import (
     FLIP_HELP,
     MIRROR_HELP,
+    PRECISION_HELP,
     add_data_arg,
+    add_precision_arg,
     flip_list,
     image_size,
     int_list,
@@ -78,6 +80,8 @@ def register(sub) -> None:
                    help="also train on the frames a deployed policy drove, its own commands as "
                         "labels (left out by default: that is the policy copying itself)")
     p.add_argument("--device", help="cpu, cuda, cuda:1 (default: cuda if there is one)")
+    add_precision_arg(p, help="on a CPU: " + PRECISION_HELP + "; default fp32 (CUDA trains in "
+                      "bf16 mixed precision by itself)")
     p.add_argument("--seed", type=int)
     p.add_argument("--max-steps", type=positive_int, help="stop after this many steps (smoke runs)")
     p.add_argument("--events", type=Path, help="also append the JSON events to this file")
@@ -113,6 +117,8 @@ def register(sub) -> None:
                         "is rendered and averaged down, else this size is rendered and "
                         "resized as the training view resized the recordings")
     e.add_argument("--mirror-tasks", type=flip_list, default=(), metavar="TASKS", help=MIRROR_HELP)
+    add_precision_arg(e, help="the policy's forward (eager backend): " + PRECISION_HELP +
+                      "; default fp32")
     e.add_argument("--materials-of", metavar="MAP[:NAMES]",
                    help="drive each floor in another floor's materials (a built-in map NAME "
                         "or a PATH; :desk,hall_floor for only those): every material name "
@@ -173,7 +179,7 @@ def train(args) -> int:
                       flip_tasks=args.flip_tasks, steer_balance=args.steer_balance,
                       correction_weight=args.correction_weight, ema=args.ema,
                       crop_shift_x=args.crop_shift_x, steer_weight=args.steer_weight,
-                      members=args.members,
+                      members=args.members, cpu_precision=args.precision,
                       **({"channel_shuffle": 0.0, "channel_gain": 0.0} if args.no_colour else {}))
     ranks = distributed.from_env()
     if cfg.members > 1 and (ranks is not None or args.nproc > 1 or args.nnodes > 1):
@@ -274,7 +280,8 @@ def evaluate(args) -> int:
     kept_materials = {}  # per floor, the material names that kept their own look
     if args.materials_of:
         specs, kept_materials = _in_materials_of(args.materials_of, floors, specs)
-    rt = PolicyRuntime.load(args.checkpoint, args.backend, args.export, args.mirror_tasks)
+    rt = PolicyRuntime.load(args.checkpoint, args.backend, args.export, args.mirror_tasks,
+                            args.precision)
     camera = args.camera or recorded_camera(rt)  # what the demonstrations were recorded at
     trained = rt.ckpt.trained_tasks
     tasks = args.tasks or tuple(t for t in TASKS if t in trained)

@@ -151,6 +151,23 @@ def test_table2_runs_end_to_end_and_resumes_from_its_finished_steps(tmp_path):
     spent = averaged.stderr.split("this run spent")[1].split(";")[0]
     assert "train" in spent and "collect" not in spent and "dagger" not in spent
     assert load_checkpoint(out / "checkpoints" / "smil-0-32x24-ema0.9.safetensors").config.ema == 0.9
+    # so is one in bf16, on the same collection, said in the table; the collection's own
+    # policies stay fp32 (its HG-DAgger iteration, done again here as if cut short, trains fp32)
+    [before] = DataDir(data).catalog.dagger_iterations()
+    (out / "steps" / "dagger-1.json").unlink()
+    mixed = smil("experiment", "table2", *TINY, "--precision", "bf16", "--variants", "smil",
+                 "--data", str(data), "--out", str(out))
+    assert mixed.returncode == 0, mixed.stderr
+    spent = mixed.stderr.split("this run spent")[1].split(";")[0]
+    assert "train" in spent and "dagger" in spent and "collect" not in spent
+    bf16 = load_checkpoint(out / "checkpoints" / "smil-0-32x24-bf16.safetensors").config
+    assert bf16.cpu_precision == "bf16" and bf16.ema == 0.0
+    assert (out / "steps" / "eval-smil-0-32x24-bf16-floor1.json").is_file()
+    assert "the variants trained and driven in bf16 mixed precision" in (out / "table2.md").read_text()
+    [row] = DataDir(data).catalog.dagger_iterations()
+    redone = DataDir(data).catalog.checkpoint(row.checkpoint_id)
+    assert row.checkpoint_id != before.checkpoint_id
+    assert load_checkpoint(data / redone.path).config.cpu_precision == "fp32"
 
     first_config = load_checkpoint(out / "checkpoints" / "smil-0-32x24.safetensors").config
     assert first_config.members == 1 and first_config.crop_shift_x == 0.0  # the plan's crop
@@ -177,6 +194,10 @@ def test_each_network_of_a_plan_has_steps_of_its_own():
     assert Plan(backbone="compact", input_size=(80, 60)).training_kind == ""
     assert Plan(preset="paper", backbone="compact").training_kind == "-compact"
     assert Plan(ema=0.998, members=3).training_kind == "-ema0.998-x3"  # the average is another network
+    assert Plan(ema=0.998, precision="bf16").training_kind == "-ema0.998-bf16"  # and bf16's
+    assert Plan(precision="fp32").training_kind == ""
+    with pytest.raises(ValueError, match="--precision must be one of fp32, bf16"):
+        Plan(precision="auto")  # resolved before a plan is made (the CLI does)
     # evaluations with the mirror image's second opinion are steps of their own, trainings not
     assert Plan().evaluation_kind == ""
     assert Plan(mirror_tasks=("to_hallway", "traverse_classroom")).evaluation_kind == "-mirror-tc-toh"
