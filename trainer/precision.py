@@ -2,11 +2,13 @@
 convolutions and matrix products in bfloat16, the weights, optimizer and losses in fp32).
 
 On a CPU that computes bf16 natively (AVX-512 BF16 or AMX) bf16 runs a cpu-quick training
-step about 1.7 times and a batched evaluation forward about 2.2 times as fast as fp32
+step about 1.7 times and an evaluation's batched forward about 2 times as fast as fp32
 (`smil bench --only trainer.precision`); elsewhere oneDNN emulates it, slower than fp32, so
 `auto` picks bf16 only where it is native. The commands a network gives differ from fp32's
-by about 1e-3 (tested); every table before 2026-12-25 was trained and driven in fp32.
-CUDA keeps its own switch (TrainConfig.amp).
+by about 1e-3 (the test bounds it under 0.02), and a policy driven in bf16 ends 99 % of its
+trials as in fp32; a policy trained in bf16 is another draw of the training
+(docs/results.md, session 45), so the default stays fp32, the precision of every published
+table. CUDA keeps its own switch (TrainConfig.amp).
 """
 
 from __future__ import annotations

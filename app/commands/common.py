@@ -33,9 +33,9 @@ def add_clutter_arg(p: argparse.ArgumentParser, help: str = CLUTTER_HELP,
 
 
 PRECISION_HELP = ("arithmetic on a CPU: fp32, bf16 (mixed precision: about 1.7 times a training "
-                  "step and 2 times an evaluation where the CPU computes bf16 natively, commands "
-                  "within about 1e-3 of fp32's) or auto (bf16 where native, else fp32; "
-                  "trainer/precision.py)")
+                  "step and 2 times an evaluation's batched forward where the CPU computes bf16 "
+                  "natively, commands within about 1e-3 of fp32's) or auto (bf16 where native, "
+                  "else fp32; trainer/precision.py)")
 
 
 def add_precision_arg(p: argparse.ArgumentParser, help: str = PRECISION_HELP,
