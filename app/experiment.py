@@ -59,7 +59,7 @@ from trainer.config import (
     TrainConfig,
     check_input_size,
 )
-from trainer.precision import PRECISIONS
+from trainer.precision import check_precision
 
 PROTOCOLS = {  # train floors, test floors
     "paper": ("floor3", "floor1"),
@@ -162,9 +162,7 @@ class Plan:
             raise UsageError("--variants names no variant")
         if self.doors not in DOOR_RULES:
             raise UsageError(f"--doors must be one of {', '.join(DOOR_RULES)}, got {self.doors}")
-        if self.precision not in PRECISIONS:
-            raise UsageError(f"--precision must be one of {', '.join(PRECISIONS)}, got "
-                             f"{self.precision}")
+        check_precision(self.precision, "--precision")
         if not 0 <= self.collect_seed <= MAX_COLLECT_SEED:
             raise UsageError(f"--collect-seed must be 0 to {MAX_COLLECT_SEED}, got {self.collect_seed}")
         check_task_names(self.mirror_tasks, "--mirror-tasks")

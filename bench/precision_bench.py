@@ -22,9 +22,9 @@ from sim.tasks import ENVIRONMENTS
 from storage.training_view import Selection, training_view
 from trainer.config import make_config
 from trainer.models import build_model
-from trainer.precision import cpu_autocast, cpu_has_native_bf16
+from trainer.precision import cpu_has_native_bf16
 from trainer.runtime import PolicyRuntime
-from trainer.train import losses, make_optimizer, train
+from trainer.train import make_optimizer, train, train_step
 
 BLOCKS, BLOCK_STEPS = 6, 5
 
@@ -64,22 +64,18 @@ def bench_precision() -> list[Result]:
 def _train_step_rates() -> tuple[float, float]:
     """Images/s of cpu-quick smil training steps (forward, backward, AdamW) on one synthetic
     batch, fp32 and bf16 in alternating blocks of one model and optimizer."""
-    cfg = make_config("smil", "cpu-quick")
+    configs = {p: make_config("smil", "cpu-quick", cpu_precision=p) for p in ("fp32", "bf16")}
     torch.manual_seed(0)
-    net = build_model(cfg).train()
-    opt = make_optimizer(net, cfg)
-    x, task, env, actions = _synthetic_batch(cfg)
+    net = build_model(configs["fp32"]).train()
+    opt = make_optimizer(net, configs["fp32"])
+    x, task, env, actions = _synthetic_batch(configs["fp32"])
     x = x.contiguous()
 
     def block(precision: str) -> float:
         start = time.perf_counter()
         for _ in range(BLOCK_STEPS):
-            with cpu_autocast(precision):
-                loss, _, _, _ = losses(net, cfg, x, task, actions, env)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-        return BLOCK_STEPS * cfg.batch_size / (time.perf_counter() - start)
+            train_step(net, opt, configs[precision], x, task, env, actions)
+        return BLOCK_STEPS * configs[precision].batch_size / (time.perf_counter() - start)
 
     block("fp32"), block("bf16")  # warm-up: thread pools, oneDNN's kernels
     rates = {"fp32": [], "bf16": []}

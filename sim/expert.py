@@ -265,10 +265,15 @@ class ToClassroomExpert(Expert):
         return self._disk(cx + nx * 1.0, cy + ny * 1.0, 0.5) & (self.grid.region == index)
 
 
+def _first_rule(way: str, square: bool) -> str | None:
+    """The first door rule that takes `way` ("in", "out") square (or not); None if none."""
+    return next((r for r in DOOR_RULES if (way in SQUARE_WAYS[r]) == square), None)
+
+
 def _door_fields_for(square_in: bool):
     """The door fields of the rules that take doors in square (or not): they depend on that
     way only, so square and square-in share theirs."""
-    rule = next(r for r in DOOR_RULES if ("in" in SQUARE_WAYS[r]) == square_in)
+    rule = _first_rule("in", square_in)
     return per_world(lambda world: ToClassroomExpert(world, doors=rule)._build_door_fields())
 
 
@@ -313,8 +318,5 @@ def distinct_door_rules(task: str) -> tuple[str, ...]:
     way = EXPERTS[task].door_way
     if way is None:
         return DOOR_RULES[:1]
-    first: dict[bool, str] = {}
-    for rule in DOOR_RULES:
-        first.setdefault(way in SQUARE_WAYS[rule], rule)
-    return tuple(first.values())
+    return tuple(r for r in (_first_rule(way, True), _first_rule(way, False)) if r)
 

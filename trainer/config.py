@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from errors import SmilError
 from sim.tasks import TASKS, check_task_names
-from trainer.precision import PRECISIONS
+from trainer.precision import check_precision
 
 # Flipping a goal-directed task's image swaps the side its goal is on (a door on the left
 # becomes a door on the right that the floor does not have), so only the traverse tasks,
@@ -169,9 +169,7 @@ def make_config(variant: str = "smil", preset: str = "cpu-quick", **overrides) -
         raise ConfigError(f"ema is a decay per step in [0, 1), got {cfg.ema}")
     check_input_size(cfg.input_size)
     check_backbone(cfg.backbone)
-    if cfg.cpu_precision not in PRECISIONS:
-        raise ConfigError(f"cpu_precision must be one of {', '.join(PRECISIONS)}, got "
-                          f"{cfg.cpu_precision!r}")
+    check_precision(cfg.cpu_precision, "cpu_precision")
     if not 1 <= cfg.members <= MAX_MEMBERS:
         raise ConfigError(f"members must be 1 to {MAX_MEMBERS}, got {cfg.members}")
     if not 0.0 <= cfg.steer_balance <= 2.0:

@@ -39,6 +39,12 @@ def cpu_has_native_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
     return any(f in flags for f in NATIVE_FLAGS)
 
 
+def check_precision(value: str, what: str = "precision") -> None:
+    """UsageError unless `value` names a precision that runs (fp32 or bf16)."""
+    if value not in PRECISIONS:
+        raise UsageError(f"{what} must be one of {', '.join(PRECISIONS)}, got {value!r}")
+
+
 def resolve(choice: str) -> Precision:
     """A flag's choice as what runs: `auto` is bf16 on a CPU with native bf16, else fp32."""
     if choice not in CHOICES:
@@ -53,8 +59,7 @@ def cpu_autocast(precision: str, device="cpu"):
     (torch is imported here: the configs that name a precision stay light to import.)"""
     import torch
 
+    check_precision(precision)
     if torch.device(device).type != "cpu" or precision == "fp32":
         return contextlib.nullcontext()
-    if precision != "bf16":
-        raise UsageError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     return torch.autocast(device_type="cpu", dtype=torch.bfloat16)

@@ -18,7 +18,7 @@ from sim.tasks import TASK_INDEX, TASKS, check_task_names
 from storage.images import decode_resize
 from storage.schema import JPEG_QUALITY
 from trainer.checkpoint import LoadedCheckpoint, load_checkpoint
-from trainer.precision import PRECISIONS, cpu_autocast
+from trainer.precision import PRECISIONS, check_precision, cpu_autocast
 
 BACKENDS = ("eager", "torchscript", "onnx")
 
@@ -51,7 +51,8 @@ class PolicyRuntime:
                  mirror_tasks: tuple[str, ...] = (), precision: str = "fp32"):
         if backend not in BACKENDS:
             raise UsageError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
-        if precision not in PRECISIONS or (precision != "fp32" and backend != "eager"):
+        check_precision(precision)
+        if precision != "fp32" and backend != "eager":
             raise UsageError(f"precision {precision!r}: the eager backend runs "
                              f"{' or '.join(PRECISIONS)}, the exported ones fp32")
         self.precision = precision
